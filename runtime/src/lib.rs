@@ -1,0 +1,27 @@
+//! The slamnav runtime library: what runs on the robot.
+//!
+//! Everything here is shared with the simulation harness, so the SLAM and state encoding that a
+//! policy is trained on are the very code that runs on the TurtleBot.
+
+pub mod dataset;
+
+/// Errors of the runtime library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: PNG: {message}")]
+    Png { path: String, message: String },
+    #[error("{path}: {message}")]
+    Dataset { path: String, message: String },
+}
+
+impl Error {
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        Self::Io { path: path.display().to_string(), source }
+    }
+}

@@ -1,0 +1,28 @@
+//! The `slamnav-sim` subcommands, as library functions so that tests can run them in-process.
+
+pub mod record;
+pub mod render;
+pub mod worlds;
+
+use crate::SimError;
+use nalgebra::Isometry2;
+
+/// Parses `X,Y,YAW` (metres, metres, radians).
+pub fn parse_pose(s: &str) -> Result<Isometry2<f64>, SimError> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let nums: Option<Vec<f64>> = parts.iter().map(|p| p.parse::<f64>().ok().filter(|v| v.is_finite())).collect();
+    match nums {
+        Some(v) if v.len() == 3 => Ok(Isometry2::new(nalgebra::Vector2::new(v[0], v[1]), v[2])),
+        _ => Err(SimError::Invalid(format!("--pose '{s}': expected X,Y,YAW (metres, metres, radians)"))),
+    }
+}
+
+/// Median of a sample (sorts in place); 0 for an empty slice.
+pub fn median(xs: &mut [f64]) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+}

@@ -1,0 +1,24 @@
+//! slamnav's simulation harness: worlds and camera (from `slamnav-world`), scripted drives and
+//! dataset recording, and — built on the runtime's SLAM and encoder — the paper's MDP, training,
+//! evaluation and the hardware-in-the-loop server.
+
+pub mod commands;
+pub mod mapview;
+pub mod tour;
+
+/// Errors of the simulation harness library.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    World(#[from] slamnav_world::WorldError),
+    #[error(transparent)]
+    Runtime(#[from] slamnav_runtime::Error),
+    #[error("{0}")]
+    Invalid(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}

@@ -1,0 +1,17 @@
+//! The worlds that ship with slamnav, embedded so that every binary can load them by name
+//! without the source tree (`--world env1` as well as `--world path/to/file.toml`).
+
+use crate::WorldError;
+use crate::world::World;
+use std::path::Path;
+
+/// (name, file text) of every shipped world, in presentation order.
+pub const SHIPPED_WORLDS: &[(&str, &str)] = &[("gallery", include_str!("../../../configs/worlds/gallery.toml"))];
+
+/// Loads a world by shipped name (`env1`) or by file path.
+pub fn load_world(name_or_path: &str) -> Result<World, WorldError> {
+    if let Some((name, text)) = SHIPPED_WORLDS.iter().find(|(n, _)| *n == name_or_path) {
+        return World::from_toml(text, &format!("configs/worlds/{name}.toml (built in)"));
+    }
+    World::load(Path::new(name_or_path))
+}
