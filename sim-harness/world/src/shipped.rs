@@ -6,7 +6,10 @@ use crate::world::World;
 use std::path::Path;
 
 /// (name, file text) of every shipped world, in presentation order.
-pub const SHIPPED_WORLDS: &[(&str, &str)] = &[("gallery", include_str!("../../../configs/worlds/gallery.toml"))];
+pub const SHIPPED_WORLDS: &[(&str, &str)] = &[
+    ("gallery", include_str!("../../../configs/worlds/gallery.toml")),
+    ("env1", include_str!("../../../configs/worlds/env1.toml")),
+];
 
 /// Loads a world by shipped name (`env1`) or by file path.
 pub fn load_world(name_or_path: &str) -> Result<World, WorldError> {

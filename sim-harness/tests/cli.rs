@@ -1,0 +1,124 @@
+//! The `slamnav-sim` binary as a user runs it.
+
+use slamnav_runtime::dataset::png_io;
+use std::path::Path;
+use std::process::Command;
+
+fn sim(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_slamnav-sim")).args(args).output().expect("slamnav-sim runs")
+}
+
+/// The last stdout line, parsed as the one JSON object `--json` promises.
+fn last_json(out: &std::process::Output) -> serde_json::Value {
+    assert!(out.status.success(), "failed: {}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout.lines().last().expect("some output");
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}"))
+}
+
+#[test]
+fn render_writes_images_and_reports_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let report = last_json(&sim(&[
+        "render",
+        "--world",
+        "gallery",
+        "--pose",
+        "1.5,1.3,0.3",
+        "--out",
+        out,
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--json",
+    ]));
+    assert!(report["render_ms"].as_f64().unwrap() > 0.0);
+    let valid = report["valid_depth_fraction"].as_f64().unwrap();
+    assert!(valid > 0.3 && valid <= 1.0, "{valid}");
+    let rgb = png_io::read(&dir.path().join("rgb.png")).unwrap();
+    assert_eq!((rgb.width, rgb.height, rgb.channels, rgb.bit_depth), (320, 240, 3, 8));
+    let depth = png_io::read(&dir.path().join("depth.png")).unwrap();
+    assert_eq!((depth.width, depth.height, depth.channels, depth.bit_depth), (320, 240, 1, 16));
+    let valid_px = depth.samples.iter().filter(|&&d| d > 0).count() as f64 / depth.samples.len() as f64;
+    assert!((valid_px - valid).abs() < 1e-9, "depth.png agrees with the reported valid fraction");
+    assert!(depth.samples.iter().all(|&d| d == 0 || (500..=4000).contains(&d)), "millimetres in range");
+    assert!(dir.path().join("map.png").exists());
+}
+
+#[test]
+fn record_writes_a_tum_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    let report = last_json(&sim(&[
+        "record",
+        "--world",
+        "gallery",
+        "--frames",
+        "40",
+        "--out",
+        seq.to_str().unwrap(),
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--json",
+    ]));
+    assert_eq!(report["frames"].as_u64(), Some(40));
+    let lines = |name: &str| -> Vec<String> {
+        std::fs::read_to_string(seq.join(name))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(String::from)
+            .collect()
+    };
+    let (rgb, depth, gt) = (lines("rgb.txt"), lines("depth.txt"), lines("groundtruth.txt"));
+    assert_eq!((rgb.len(), depth.len(), gt.len()), (40, 40, 40));
+    let mut last_t = -1.0;
+    for (r, g) in rgb.iter().zip(&gt) {
+        let (t, file) = r.split_once(' ').unwrap();
+        let t: f64 = t.parse().unwrap();
+        assert!(t > last_t, "timestamps increase");
+        last_t = t;
+        assert!(Path::new(&seq.join(file)).exists(), "{file}");
+        let f: Vec<f64> = g.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        assert_eq!(f.len(), 8, "timestamp tx ty tz qx qy qz qw");
+        assert_eq!(f[0], t);
+        let qn = (f[4] * f[4] + f[5] * f[5] + f[6] * f[6] + f[7] * f[7]).sqrt();
+        assert!((qn - 1.0).abs() < 1e-5);
+        assert!((f[3] - 0.45).abs() < 1e-6, "camera height of the gallery");
+    }
+    // Depth PNGs use TUM's factor: 5000 per metre.
+    let (_, first_depth) = depth[0].split_once(' ').unwrap();
+    let d = png_io::read(&seq.join(first_depth)).unwrap();
+    assert!(d.samples.iter().all(|&v| v == 0 || (2500..=20000).contains(&v)), "0.5–4 m × 5000");
+    let cam = std::fs::read_to_string(seq.join("camera.toml")).unwrap();
+    assert!(cam.contains("width = 160") && cam.contains("depth_factor = 5000"));
+}
+
+#[test]
+fn bad_input_fails_with_a_clear_message() {
+    let out = sim(&["render", "--world", "no_such_world.toml", "--pose", "0,0,0", "--out", "/tmp/never"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no_such_world.toml") && err.contains("cannot read"), "{err}");
+    let out = sim(&["render", "--world", "gallery", "--pose", "1,2", "--out", "/tmp/never"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expected X,Y,YAW"));
+}
+
+#[test]
+fn worlds_lists_every_shipped_world() {
+    let report = last_json(&sim(&["worlds", "--json"]));
+    let worlds = report["worlds"].as_array().unwrap();
+    assert_eq!(worlds.len(), slamnav_world::SHIPPED_WORLDS.len());
+    for w in worlds {
+        assert!(w["free_area_m2"].as_f64().unwrap() > 5.0, "{w}");
+        let p = w["plain_fraction"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&p));
+    }
+    let gallery = worlds.iter().find(|w| w["name"] == "gallery").unwrap();
+    assert_eq!(gallery["plain_fraction"].as_f64(), Some(0.0), "the gallery is textured everywhere");
+}
