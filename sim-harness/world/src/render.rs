@@ -100,6 +100,8 @@ pub struct Renderer {
     bf_steps: f32,
     /// Disparity noise standard deviation in quantisation steps.
     sigma_steps: f32,
+    /// Index of the last disparity table entry, as a float.
+    q_last: f32,
     /// Per-frame, per-row plane tables (floor, ceiling): depth and disparity.
     floor_rows: Vec<PlaneRow>,
     ceiling_rows: Vec<PlaneRow>,
@@ -177,6 +179,7 @@ impl Renderer {
             disparity_mm,
             bf_steps: bf_steps as f32,
             sigma_steps: (d.disparity_sigma_px * steps) as f32,
+            q_last: q_max as f32,
             floor_rows: vec![PlaneRow::default(); k.height as usize],
             ceiling_rows: vec![PlaneRow::default(); k.height as usize],
             scratch: ColumnImage {
@@ -534,12 +537,12 @@ impl Renderer {
         let scale = tex.fixed_scale(level);
         let disparity = self.bf_steps / hit.z;
         let exact_mm = exact_depth_mm(hit.z, &self.camera.depth);
-        let x = fixed(hit.s, scale);
+        let mut column = tex.column(level, fixed(hit.s, scale));
         let (texels, depths) = out.run(ctx.u, v0, v1);
         let rows = texels.iter_mut().zip(depths.iter_mut()).zip(&self.row_yn[v0..v1]);
         for (v, ((t, d), &yn)) in (v0..v1).zip(rows) {
             let height = hcam - yn * hit.z;
-            *t = scale_packed(tex.sample_fixed(level, x, fixed(height, scale)), hit.mult as u32);
+            *t = scale_packed(column.sample(fixed(height, scale)), hit.mult as u32);
             *d = self.depth_sample(disparity, exact_mm, (v * ctx.w + ctx.u) as u32, ctx.noise_key);
         }
     }
@@ -605,7 +608,9 @@ impl Renderer {
             let z = self.bf_steps / noisy;
             return range_mm(z, d);
         }
-        let q = (noisy + 0.5) as usize;
+        // Clamping in float first keeps the conversion a single instruction; the last table
+        // entry is beyond the near limit and reads 0 (invalid), as a too-near return should.
+        let q = (noisy + 0.5).clamp(0.0, self.q_last) as usize;
         self.disparity_mm.get(q).copied().unwrap_or(0)
     }
 }

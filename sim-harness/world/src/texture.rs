@@ -218,6 +218,25 @@ impl Texture {
         lerp_packed(top, bottom, wy)
     }
 
+    /// A sampler for one texture column (fixed x), for runs of pixels down a vertical face.
+    #[inline(always)]
+    pub fn column(&self, level: usize, x: i32) -> ColumnSampler<'_> {
+        let lvl = &self.levels[level];
+        let mask = lvl.size as i32 - 1;
+        let x0 = ((x >> 8) & mask) as usize;
+        ColumnSampler {
+            texels: &lvl.texels,
+            shift: lvl.shift,
+            mask,
+            x0,
+            x1: (x0 + 1) & mask as usize,
+            wx: (x & 0xFF) as u32,
+            cached_y: i32::MIN,
+            h0: 0,
+            h1: 0,
+        }
+    }
+
     /// Mean colour of the whole texture (its 1×1 mip), as 8-bit RGB.
     pub fn mean_colour(&self) -> [u8; 3] {
         let p = self.levels[self.levels.len() - 1].texels[0];
@@ -238,6 +257,49 @@ impl Texture {
     }
 }
 
+/// Bilinear sampling down one texture column. The horizontal blend of a texel row is the same
+/// for every pixel of the run, so it is computed once per texel row and reused while the pixels
+/// walk down (or up) the texture — two blends a pixel instead of three, fewer loads.
+pub struct ColumnSampler<'t> {
+    texels: &'t [u32],
+    shift: u32,
+    mask: i32,
+    x0: usize,
+    x1: usize,
+    wx: u32,
+    cached_y: i32,
+    h0: u32,
+    h1: u32,
+}
+
+impl ColumnSampler<'_> {
+    #[inline(always)]
+    fn row(&self, y: i32) -> u32 {
+        let base = ((y & self.mask) as usize) << self.shift;
+        lerp_packed(self.texels[base + self.x0], self.texels[base + self.x1], self.wx)
+    }
+
+    /// The sample at 24.8 fixed-point texel row `y`.
+    #[inline(always)]
+    pub fn sample(&mut self, y: i32) -> u32 {
+        let yi = y >> 8;
+        if yi != self.cached_y {
+            if yi + 1 == self.cached_y {
+                self.h1 = self.h0;
+                self.h0 = self.row(yi);
+            } else if yi - 1 == self.cached_y {
+                self.h0 = self.h1;
+                self.h1 = self.row(yi + 1);
+            } else {
+                self.h0 = self.row(yi);
+                self.h1 = self.row(yi + 1);
+            }
+            self.cached_y = yi;
+        }
+        lerp_packed(self.h0, self.h1, (y & 0xFF) as u32)
+    }
+}
+
 /// Metres → 24.8 fixed-point texel coordinates, shifted by half a texel so that texel centres
 /// sit at integers. `as i32` truncates towards zero, which for negative coordinates is off by at
 /// most 1/256 texel — invisible, and it keeps a libm `floor` call out of the per-pixel path.
@@ -246,15 +308,19 @@ pub fn fixed(coord_m: f32, fixed_scale: f32) -> i32 {
     (coord_m * fixed_scale - 128.0) as i32
 }
 
-/// Linear interpolation of two packed RGB texels with an 8-bit weight (0 = a, 256 = b), two
-/// channels per integer operation.
+/// Linear interpolation of two packed RGB texels with an 8-bit weight (0 = a, 255 ≈ b), two
+/// channels per integer operation: a + (b − a)·w/256 per lane in wrapping arithmetic. A negative
+/// lane difference borrows from the lane above, but the borrow only reaches bits that the mask
+/// clears, so each channel is within one level of the exact blend (checked exhaustively enough
+/// in the tests) at half the multiplies of the two-product form.
 #[inline(always)]
 pub fn lerp_packed(a: u32, b: u32, w: u32) -> u32 {
     const LANES: u32 = 0x00FF_00FF;
-    let iw = 256 - w;
-    let rb = ((a & LANES) * iw + (b & LANES) * w) >> 8;
-    let g = (((a >> 8) & LANES) * iw + ((b >> 8) & LANES) * w) >> 8;
-    (rb & LANES) | ((g & LANES) << 8)
+    let (ra, rb) = (a & LANES, b & LANES);
+    let (ga, gb) = ((a >> 8) & LANES, (b >> 8) & LANES);
+    let r = ((rb.wrapping_sub(ra).wrapping_mul(w) >> 8).wrapping_add(ra)) & LANES;
+    let g = ((gb.wrapping_sub(ga).wrapping_mul(w) >> 8).wrapping_add(ga)) & LANES;
+    r | (g << 8)
 }
 
 /// Scales a packed texel by `m / 256` (m ≤ 256).
@@ -675,14 +741,39 @@ mod tests {
 
     #[test]
     fn packed_lerp_matches_per_channel() {
-        let a = 10 | (200 << 8) | (30 << 16);
-        let b = 250 | (130 << 16); // green 0
-        let m = lerp_packed(a, b, 128);
-        assert_eq!(m & 0xFF, 130);
-        assert_eq!((m >> 8) & 0xFF, 100);
-        assert_eq!((m >> 16) & 0xFF, 80);
+        let mut rng = SplitMix64::new(11);
+        for _ in 0..200_000 {
+            let (a, b) = (rng.next_u64() as u32 & 0x00FF_FFFF, rng.next_u64() as u32 & 0x00FF_FFFF);
+            let w = rng.below(256) as u32;
+            let m = lerp_packed(a, b, w);
+            for ch in 0..3 {
+                let (x, y) = ((a >> (8 * ch)) & 0xFF, (b >> (8 * ch)) & 0xFF);
+                let want = ((x * (256 - w) + y * w) >> 8) as i32;
+                let got = ((m >> (8 * ch)) & 0xFF) as i32;
+                assert!((got - want).abs() <= 1, "a {a:06x} b {b:06x} w {w} ch {ch}: {got} vs {want}");
+            }
+            assert_eq!(m >> 24, 0, "nothing leaks above the blue channel");
+        }
+        let (a, b) = (10 | (200 << 8) | (30 << 16), 250 | (130 << 16));
         assert_eq!(lerp_packed(a, b, 0), a);
         assert_eq!(scale_packed(b, 256), b);
+    }
+
+    #[test]
+    fn column_sampler_equals_general_sampler() {
+        let t = Texture::generate(TextureParams::new(TextureKind::Books, 4));
+        for level in [0, 2, 5] {
+            let k = t.fixed_scale(level);
+            let x = fixed(0.731, k);
+            let mut col = t.column(level, x);
+            // down, up and jumping, as runs do
+            let ys: Vec<f32> =
+                (0..300).map(|i| 1.9 - i as f32 * 0.0031).chain((0..50).map(|i| i as f32 * 0.37)).collect();
+            for y in ys {
+                let yf = fixed(y, k);
+                assert_eq!(col.sample(yf), t.sample_fixed(level, x, yf), "level {level} y {y}");
+            }
+        }
     }
 
     #[test]
