@@ -9,6 +9,8 @@ use std::path::Path;
 pub const SHIPPED_WORLDS: &[(&str, &str)] = &[
     ("gallery", include_str!("../../../configs/worlds/gallery.toml")),
     ("env1", include_str!("../../../configs/worlds/env1.toml")),
+    ("env2", include_str!("../../../configs/worlds/env2.toml")),
+    ("env3", include_str!("../../../configs/worlds/env3.toml")),
 ];
 
 /// Loads a world by shipped name (`env1`) or by file path.
