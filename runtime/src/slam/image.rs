@@ -1,0 +1,157 @@
+//! 8-bit grey images, the ORB pyramid's resampling and smoothing.
+
+/// A row-major 8-bit grey image.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GrayImage {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<u8>,
+}
+
+impl GrayImage {
+    pub fn new(width: usize, height: usize) -> Self {
+        Self { width, height, data: vec![0; width * height] }
+    }
+
+    pub fn from_vec(width: usize, height: usize, data: Vec<u8>) -> Option<Self> {
+        (data.len() == width * height).then_some(Self { width, height, data })
+    }
+
+    #[inline(always)]
+    pub fn at(&self, x: usize, y: usize) -> u8 {
+        self.data[y * self.width + x]
+    }
+
+    #[inline(always)]
+    pub fn row(&self, y: usize) -> &[u8] {
+        &self.data[y * self.width..(y + 1) * self.width]
+    }
+
+    /// Resizes `src` into `self` (whose size is the target) by bilinear interpolation with
+    /// pixel-centre alignment, as OpenCV's `INTER_LINEAR` does for downscaling by < 2.
+    pub fn resize_from(&mut self, src: &GrayImage) {
+        let (sw, sh) = (src.width, src.height);
+        let (dw, dh) = (self.width, self.height);
+        if dw == 0 || dh == 0 {
+            return;
+        }
+        let fx = sw as f32 / dw as f32;
+        let fy = sh as f32 / dh as f32;
+        // Column taps and weights (8-bit fixed point), computed once per call.
+        let xs: Vec<(usize, usize, u32)> = (0..dw)
+            .map(|x| {
+                let s = ((x as f32 + 0.5) * fx - 0.5).max(0.0);
+                let x0 = (s as usize).min(sw - 1);
+                let x1 = (x0 + 1).min(sw - 1);
+                (x0, x1, ((s - x0 as f32) * 256.0) as u32)
+            })
+            .collect();
+        for y in 0..dh {
+            let s = ((y as f32 + 0.5) * fy - 0.5).max(0.0);
+            let y0 = (s as usize).min(sh - 1);
+            let y1 = (y0 + 1).min(sh - 1);
+            let wy = ((s - y0 as f32) * 256.0) as u32;
+            let (r0, r1) = (src.row(y0), src.row(y1));
+            let out = &mut self.data[y * dw..(y + 1) * dw];
+            for (o, &(x0, x1, wx)) in out.iter_mut().zip(&xs) {
+                let top = r0[x0] as u32 * (256 - wx) + r0[x1] as u32 * wx;
+                let bottom = r1[x0] as u32 * (256 - wx) + r1[x1] as u32 * wx;
+                *o = ((top * (256 - wy) + bottom * wy + (1 << 15)) >> 16) as u8;
+            }
+        }
+    }
+
+    /// 7×7 Gaussian blur with σ = 2 (ORB's descriptor smoothing), separable, borders replicated.
+    /// `tmp` is scratch of the same size, kept by the caller to avoid allocation.
+    pub fn gaussian_blur_into(&self, tmp: &mut Vec<u16>, out: &mut GrayImage) {
+        // exp(−x²/8) for x = −3..3 in 8-bit fixed point, summing to 256.
+        const K: [u16; 7] = [18, 34, 49, 54, 49, 34, 18];
+        let (w, h) = (self.width, self.height);
+        out.width = w;
+        out.height = h;
+        out.data.resize(w * h, 0);
+        tmp.resize(w * h, 0);
+        if w < 7 || h < 7 {
+            out.data.copy_from_slice(&self.data);
+            return;
+        }
+        // Horizontal pass into u16 (×256); the interior vectorises.
+        for y in 0..h {
+            let src = self.row(y);
+            let dst = &mut tmp[y * w..(y + 1) * w];
+            for x in 0..3 {
+                dst[x] = tap(src, x as isize, &K);
+                dst[w - 1 - x] = tap(src, (w - 1 - x) as isize, &K);
+            }
+            for (x, d) in dst.iter_mut().enumerate().take(w - 3).skip(3) {
+                let s = &src[x - 3..x + 4];
+                *d = K[0] * s[0] as u16
+                    + K[1] * s[1] as u16
+                    + K[2] * s[2] as u16
+                    + K[3] * s[3] as u16
+                    + K[4] * s[4] as u16
+                    + K[5] * s[5] as u16
+                    + K[6] * s[6] as u16;
+            }
+        }
+        // Vertical pass: seven rows combined element-wise (vectorises), u32 accumulators.
+        for y in 0..h {
+            let rows: [&[u16]; 7] = std::array::from_fn(|k| {
+                let yy = (y as isize + k as isize - 3).clamp(0, h as isize - 1) as usize;
+                &tmp[yy * w..(yy + 1) * w]
+            });
+            let dst = &mut out.data[y * w..(y + 1) * w];
+            for x in 0..w {
+                let mut acc = 0u32;
+                for k in 0..7 {
+                    acc += K[k] as u32 * rows[k][x] as u32;
+                }
+                dst[x] = ((acc + (1 << 15)) >> 16) as u8;
+            }
+        }
+    }
+}
+
+fn tap(src: &[u8], x: isize, k: &[u16; 7]) -> u16 {
+    let n = src.len() as isize;
+    (0..7).map(|i| k[i] * src[(x + i as isize - 3).clamp(0, n - 1) as usize] as u16).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blur_preserves_constant_and_smooths_a_step() {
+        let mut img = GrayImage::new(40, 30);
+        img.data.iter_mut().for_each(|p| *p = 100);
+        let (mut tmp, mut out) = (Vec::new(), GrayImage::new(0, 0));
+        img.gaussian_blur_into(&mut tmp, &mut out);
+        assert!(out.data.iter().all(|&p| p == 100));
+        for y in 0..30 {
+            for x in 20..40 {
+                img.data[y * 40 + x] = 200;
+            }
+        }
+        img.gaussian_blur_into(&mut tmp, &mut out);
+        let r = out.row(15);
+        assert!(r[10] == 100 && r[30] == 200);
+        assert!(r[18] > 100 && r[18] < 150 && r[21] > 150 && r[21] < 200, "{:?}", &r[15..25]);
+    }
+
+    #[test]
+    fn resize_keeps_a_gradient_linear() {
+        let mut src = GrayImage::new(120, 10);
+        for y in 0..10 {
+            for x in 0..120 {
+                src.data[y * 120 + x] = (x * 2) as u8;
+            }
+        }
+        let mut dst = GrayImage::new(100, 8);
+        dst.resize_from(&src);
+        for x in 5..95 {
+            let want = ((x as f32 + 0.5) * 1.2 - 0.5) * 2.0;
+            assert!((dst.at(x, 4) as f32 - want).abs() <= 1.0, "x {x}: {} vs {want}", dst.at(x, 4));
+        }
+    }
+}
