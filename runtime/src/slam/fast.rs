@@ -24,8 +24,6 @@ pub const CIRCLE: [(i32, i32); 16] = [
     (-1, -3),
 ];
 
-/// Contiguous arc length of FAST-9.
-const ARC: usize = 9;
 /// Pixels tested per SIMD step.
 const LANES: usize = 16;
 
@@ -76,19 +74,29 @@ fn masks(p: &[i16; 16], c: i16, t: i16) -> (u32, u32) {
 pub fn strength(img: &GrayImage, x: usize, y: usize) -> u8 {
     let p = ring(img, x, y);
     let c = img.at(x, y) as i16;
-    let mut best = 0i16;
-    for start in 0..16 {
-        // Brighter arc: the weakest of its 9 differences; darker arc likewise.
-        let (mut lo_b, mut lo_d) = (i16::MAX, i16::MAX);
-        for j in 0..ARC {
-            let d = p[(start + j) & 15] - c;
-            lo_b = lo_b.min(d);
-            lo_d = lo_d.min(-d);
-        }
-        best = best.max(lo_b).max(lo_d);
-    }
+    // Differences on the doubled circle; the weakest difference of every 9-arc by a min-tree
+    // (2, 4, 8, then 9 wide), for the brighter (d) and the darker (−d) side at once.
+    let d: [i16; 32] = std::array::from_fn(|i| p[i & 15] - c);
+    let n: [i16; 32] = std::array::from_fn(|i| c - p[i & 15]);
+    let arc_min = |v: &[i16; 32]| -> i16 {
+        let m2: [i16; 31] = std::array::from_fn(|i| v[i].min(v[i + 1]));
+        let m4: [i16; 29] = std::array::from_fn(|i| m2[i].min(m2[i + 2]));
+        let m8: [i16; 25] = std::array::from_fn(|i| m4[i].min(m4[i + 4]));
+        (0..16).map(|i| m8[i].min(v[i + 8])).max().unwrap_or(0)
+    };
+    let best = arc_min(&d).max(arc_min(&n));
     // Corner at t iff every difference exceeds t, i.e. t < best.
     (best - 1).clamp(0, 255) as u8
+}
+
+/// Lanes whose 16 ring masks contain 9 consecutive set entries (circularly): AND-trees of
+/// widths 2, 4, 8 and 9, OR-ed over the 16 starting points.
+#[inline(always)]
+fn arc9(m: &[u8x16; 16]) -> u8x16 {
+    let m2: [u8x16; 16] = std::array::from_fn(|i| m[i] & m[(i + 1) & 15]);
+    let m4: [u8x16; 16] = std::array::from_fn(|i| m2[i] & m2[(i + 2) & 15]);
+    let m8: [u8x16; 16] = std::array::from_fn(|i| m4[i] & m4[(i + 4) & 15]);
+    (0..16).fold(u8x16::splat(0), |acc, i| acc | (m8[i] & m[(i + 8) & 15]))
 }
 
 /// Appends the FAST-9 corners at `threshold` in the window [x0, x1) × [y0, y1) (clamped to a
@@ -116,29 +124,37 @@ pub fn detect(img: &GrayImage, window: [usize; 4], threshold: u8, out: &mut Vec<
         while x < x1 {
             let n = LANES.min(x1 - x);
             // Compass test on 16 pixels at once: a 9-arc always covers two neighbouring
-            // compass points (0/4/8/12), so both must be brighter, or both darker.
-            let mask = if n == LANES && x + 3 + LANES <= w {
+            // compass points (0/4/8/12), so both must be brighter, or both darker. Survivors
+            // get the full 16-point arc test, still 16 pixels at a time.
+            if n == LANES && x + 3 + LANES <= w {
                 let c = load(mid, x);
                 let hi = c.saturating_add(t);
                 let lo = c.saturating_sub(t);
+                let brighter = |p: u8x16| !p.saturating_sub(hi).cmp_eq(zero);
+                let darker = |p: u8x16| !lo.saturating_sub(p).cmp_eq(zero);
                 let pts = [load(up, x), load(mid, x + 3), load(down, x), load(mid, x - 3)];
-                let bright: [u8x16; 4] = std::array::from_fn(|i| !pts[i].saturating_sub(hi).cmp_eq(zero));
-                let dark: [u8x16; 4] = std::array::from_fn(|i| !lo.saturating_sub(pts[i]).cmp_eq(zero));
-                let pair = |m: &[u8x16; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
-                (pair(&bright) | pair(&dark)).move_mask() as u32
+                let pair = |m: [u8x16; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
+                let quick = pair(pts.map(brighter)) | pair(pts.map(darker));
+                if quick.move_mask() != 0 {
+                    let ring: [u8x16; 16] = std::array::from_fn(|i| {
+                        let (dx, dy) = CIRCLE[i];
+                        load(img.row((y as i32 + dy) as usize), (x as i32 + dx) as usize)
+                    });
+                    let full = (arc9(&ring.map(brighter)) | arc9(&ring.map(darker))) & quick;
+                    let mut bits = full.move_mask() as u32;
+                    while bits != 0 {
+                        let xx = x + bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        out.push(Corner { x: xx as u16, y: y as u16, score: strength(img, xx, y) });
+                    }
+                }
             } else {
-                (1u32 << n) - 1
-            };
-            let mut bits = mask;
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let xx = x + i;
-                let p = ring(img, xx, y);
-                let c = mid[xx] as i16;
-                let (b, d) = masks(&p, c, threshold as i16);
-                if has_arc(b) || has_arc(d) {
-                    out.push(Corner { x: xx as u16, y: y as u16, score: strength(img, xx, y) });
+                for (xx, &c) in mid.iter().enumerate().skip(x).take(n) {
+                    let p = ring(img, xx, y);
+                    let (b, d) = masks(&p, c as i16, threshold as i16);
+                    if has_arc(b) || has_arc(d) {
+                        out.push(Corner { x: xx as u16, y: y as u16, score: strength(img, xx, y) });
+                    }
                 }
             }
             x += n;

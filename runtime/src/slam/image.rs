@@ -46,17 +46,22 @@ impl GrayImage {
                 (x0, x1, ((s - x0 as f32) * 256.0) as u32)
             })
             .collect();
+        // Separable: blend the two source rows element-wise (vectorises), then gather along x
+        // from that one blended row.
+        let mut blended = vec![0u16; sw];
         for y in 0..dh {
             let s = ((y as f32 + 0.5) * fy - 0.5).max(0.0);
             let y0 = (s as usize).min(sh - 1);
             let y1 = (y0 + 1).min(sh - 1);
-            let wy = ((s - y0 as f32) * 256.0) as u32;
+            let wy = ((s - y0 as f32) * 256.0) as u16;
             let (r0, r1) = (src.row(y0), src.row(y1));
+            for ((b, &a0), &a1) in blended.iter_mut().zip(r0).zip(r1) {
+                *b = a0 as u16 * (256 - wy) + a1 as u16 * wy;
+            }
             let out = &mut self.data[y * dw..(y + 1) * dw];
             for (o, &(x0, x1, wx)) in out.iter_mut().zip(&xs) {
-                let top = r0[x0] as u32 * (256 - wx) + r0[x1] as u32 * wx;
-                let bottom = r1[x0] as u32 * (256 - wx) + r1[x1] as u32 * wx;
-                *o = ((top * (256 - wy) + bottom * wy + (1 << 15)) >> 16) as u8;
+                let v = blended[x0] as u32 * (256 - wx) + blended[x1] as u32 * wx;
+                *o = ((v + (1 << 15)) >> 16) as u8;
             }
         }
     }
@@ -75,38 +80,42 @@ impl GrayImage {
             out.data.copy_from_slice(&self.data);
             return;
         }
-        // Horizontal pass into u16 (×256); the interior vectorises.
+        // Horizontal pass, rounded back to 8 bits; the interior vectorises.
         for y in 0..h {
             let src = self.row(y);
             let dst = &mut tmp[y * w..(y + 1) * w];
             for x in 0..3 {
-                dst[x] = tap(src, x as isize, &K);
-                dst[w - 1 - x] = tap(src, (w - 1 - x) as isize, &K);
+                dst[x] = (tap(src, x as isize, &K) + 128) >> 8;
+                dst[w - 1 - x] = (tap(src, (w - 1 - x) as isize, &K) + 128) >> 8;
             }
             for (x, d) in dst.iter_mut().enumerate().take(w - 3).skip(3) {
                 let s = &src[x - 3..x + 4];
-                *d = K[0] * s[0] as u16
+                let acc = K[0] * s[0] as u16
                     + K[1] * s[1] as u16
                     + K[2] * s[2] as u16
                     + K[3] * s[3] as u16
                     + K[4] * s[4] as u16
                     + K[5] * s[5] as u16
                     + K[6] * s[6] as u16;
+                *d = (acc + 128) >> 8;
             }
         }
-        // Vertical pass: seven rows combined element-wise (vectorises), u32 accumulators.
+        // Vertical pass: seven rows combined element-wise in 16-bit lanes (≤ 256 · 255).
         for y in 0..h {
             let rows: [&[u16]; 7] = std::array::from_fn(|k| {
                 let yy = (y as isize + k as isize - 3).clamp(0, h as isize - 1) as usize;
                 &tmp[yy * w..(yy + 1) * w]
             });
             let dst = &mut out.data[y * w..(y + 1) * w];
-            for x in 0..w {
-                let mut acc = 0u32;
-                for k in 0..7 {
-                    acc += K[k] as u32 * rows[k][x] as u32;
-                }
-                dst[x] = ((acc + (1 << 15)) >> 16) as u8;
+            for (x, o) in dst.iter_mut().enumerate() {
+                let acc = K[0] * rows[0][x]
+                    + K[1] * rows[1][x]
+                    + K[2] * rows[2][x]
+                    + K[3] * rows[3][x]
+                    + K[4] * rows[4][x]
+                    + K[5] * rows[5][x]
+                    + K[6] * rows[6][x];
+                *o = ((acc as u32 + 128) >> 8) as u8;
             }
         }
     }

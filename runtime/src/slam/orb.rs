@@ -21,6 +21,9 @@ pub const BORDER: usize = 16;
 const PATTERN_RADIUS: f64 = 13.0;
 /// Side of the detection cells, pixels.
 const CELL: usize = 30;
+/// Orientation bins of the precomputed rotated patterns (a multiple of 4 so that quarter turns
+/// map bins onto bins exactly).
+const ANGLE_BINS: usize = 32;
 /// Seed of the BRIEF pattern; changing it invalidates every stored map.
 const PATTERN_SEED: u64 = 0x0B5E_ED00_0000_0001;
 
@@ -76,7 +79,11 @@ pub struct OrbExtractor {
     corners: Vec<Corner>,
     /// Half-widths of the circular orientation patch per row offset.
     umax: Vec<i32>,
-    pattern: Vec<[(i8, i8); 2]>,
+    /// The pattern rotated to the centre of each orientation bin, as (dx, dy) offsets.
+    rotated: Vec<[[(i8, i8); 2]; 256]>,
+    /// The same as image offsets for the level width they were last computed for.
+    offsets: Vec<[[i32; 2]; 256]>,
+    offsets_width: usize,
 }
 
 impl OrbExtractor {
@@ -107,7 +114,9 @@ impl OrbExtractor {
             scores: Vec::new(),
             corners: Vec::new(),
             umax,
-            pattern: brief_pattern(),
+            rotated: rotate_pattern(&brief_pattern()),
+            offsets: Vec::new(),
+            offsets_width: 0,
         }
     }
 
@@ -168,11 +177,13 @@ impl OrbExtractor {
             let selected = distribute_quadtree(&level_kps, self.budgets[level], img.width, img.height);
             self.blurred.width = 0;
             img.gaussian_blur_into(&mut self.blur_tmp, &mut self.blurred);
+            self.prepare_offsets(self.blurred.width);
             let img = &self.pyramid[level];
             let scale = self.scales[level];
             for c in selected {
                 let angle = ic_angle(img, c.x as i32, c.y as i32, &self.umax);
-                descriptors.push(describe(&self.blurred, c.x as i32, c.y as i32, angle, &self.pattern));
+                let bin = angle_bin(angle);
+                descriptors.push(describe(&self.blurred, c.x as usize, c.y as usize, &self.offsets[bin]));
                 keypoints.push(KeyPoint {
                     x: c.x as f32 * scale,
                     y: c.y as f32 * scale,
@@ -182,6 +193,19 @@ impl OrbExtractor {
                 });
             }
         }
+    }
+
+    fn prepare_offsets(&mut self, width: usize) {
+        if self.offsets_width == width && !self.offsets.is_empty() {
+            return;
+        }
+        let w = width as i32;
+        self.offsets = self
+            .rotated
+            .iter()
+            .map(|pat| std::array::from_fn(|i| pat[i].map(|(dx, dy)| dy as i32 * w + dx as i32)))
+            .collect();
+        self.offsets_width = width;
     }
 
     /// FAST at the high threshold everywhere, then at the low threshold in cells that found
@@ -242,23 +266,37 @@ fn ic_angle(img: &GrayImage, x: i32, y: i32, umax: &[i32]) -> f32 {
     (m01 as f32).atan2(m10 as f32)
 }
 
-/// Rotated BRIEF on the smoothed level.
-fn describe(img: &GrayImage, x: i32, y: i32, angle: f32, pattern: &[[(i8, i8); 2]]) -> Descriptor {
-    let (s, c) = angle.sin_cos();
-    let w = img.width as i32;
-    let at = |p: (i8, i8)| {
-        let (px, py) = (p.0 as f32, p.1 as f32);
-        let rx = (px * c - py * s).round() as i32;
-        let ry = (px * s + py * c).round() as i32;
-        img.data[((y + ry) * w + x + rx) as usize]
-    };
+/// The orientation bin whose centre is nearest to `angle`.
+fn angle_bin(angle: f32) -> usize {
+    let t = angle.rem_euclid(std::f32::consts::TAU) / std::f32::consts::TAU * ANGLE_BINS as f32;
+    (t + 0.5) as usize % ANGLE_BINS
+}
+
+/// Rotated BRIEF on the smoothed level, with the pattern of the keypoint's orientation bin.
+fn describe(img: &GrayImage, x: usize, y: usize, offsets: &[[i32; 2]; 256]) -> Descriptor {
+    let centre = (y * img.width + x) as i32;
+    let px = |o: i32| img.data[(centre + o) as usize];
     let mut d = [0u64; 4];
-    for (i, pair) in pattern.iter().enumerate() {
-        if at(pair[0]) < at(pair[1]) {
-            d[i / 64] |= 1 << (i % 64);
-        }
+    for (i, pair) in offsets.iter().enumerate() {
+        d[i / 64] |= ((px(pair[0]) < px(pair[1])) as u64) << (i % 64);
     }
     d
+}
+
+/// The pattern rotated to each bin's centre angle, rounded to whole pixels. Bins are 11.25°
+/// wide: the rounding of a rotated point moves it by ≤ 0.7 px, less than the σ = 2 smoothing.
+fn rotate_pattern(pattern: &[[(i8, i8); 2]]) -> Vec<[[(i8, i8); 2]; 256]> {
+    (0..ANGLE_BINS)
+        .map(|b| {
+            let a = b as f64 / ANGLE_BINS as f64 * std::f64::consts::TAU;
+            let (s, c) = a.sin_cos();
+            let rot = |(x, y): (i8, i8)| {
+                let (x, y) = (x as f64, y as f64);
+                ((x * c - y * s).round() as i8, (x * s + y * c).round() as i8)
+            };
+            std::array::from_fn(|i| [rot(pattern[i][0]), rot(pattern[i][1])])
+        })
+        .collect()
 }
 
 /// 256 test pairs, Gaussian (σ = 31/5 px) around the keypoint, inside the pattern disk.
@@ -453,9 +491,10 @@ mod tests {
         let mut ex = OrbExtractor::new(OrbConfig { features: 300, levels: 1, ..Default::default() });
         let (mut ka, mut da) = (Vec::new(), Vec::new());
         ex.extract(&img, &mut ka, &mut da);
-        let ex2 = OrbExtractor::new(OrbConfig::default());
+        let mut ex2 = OrbExtractor::new(OrbConfig::default());
         let (mut tmp, mut blurred) = (Vec::new(), GrayImage::new(0, 0));
         rot.gaussian_blur_into(&mut tmp, &mut blurred);
+        ex2.prepare_offsets(400);
         let mut close = 0;
         for (k, d) in ka.iter().zip(&da) {
             let (x, y) = (399 - k.y as i32, k.x as i32);
@@ -465,7 +504,7 @@ mod tests {
                 turn -= std::f32::consts::TAU;
             }
             assert!(turn.abs() < 1e-3, "orientation turns with the image: off by {turn}");
-            if hamming(d, &describe(&blurred, x, y, angle, &ex2.pattern)) <= 25 {
+            if hamming(d, &describe(&blurred, x as usize, y as usize, &ex2.offsets[angle_bin(angle)])) <= 25 {
                 close += 1;
             }
         }

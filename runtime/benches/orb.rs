@@ -1,0 +1,47 @@
+//! ORB extraction on rendered camera frames: `cargo bench -p slamnav-runtime --bench orb`.
+//! One thread. Frames come from the gallery and env1 tours (textured and plain views).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Isometry2, Vector2};
+use slamnav_runtime::slam::image::GrayImage;
+use slamnav_runtime::slam::orb::{OrbConfig, OrbExtractor};
+use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, load_world};
+use std::hint::black_box;
+
+fn frames(world: &str, w: u32, h: u32) -> Vec<GrayImage> {
+    let world = load_world(world).expect("shipped world");
+    let mut r = Renderer::new(CameraConfig::xtion(w, h));
+    let mut img = r.new_image();
+    let pts = world.tour.as_ref().map(|t| t.0.clone()).unwrap_or_default();
+    pts.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(p.x, p.y), i as f64 * 0.9));
+            r.render(&world, &robot.world_from_camera(&world), i as u64, &mut img);
+            GrayImage::from_vec(w as usize, h as usize, img.gray.clone()).expect("size matches")
+        })
+        .collect()
+}
+
+fn bench_orb(c: &mut Criterion) {
+    let mut group = c.benchmark_group("orb");
+    for (w, h, n) in [(640u32, 480u32, 1000usize), (320, 240, 500)] {
+        for world in ["gallery", "env1"] {
+            let imgs = frames(world, w, h);
+            let mut ex = OrbExtractor::new(OrbConfig { features: n, ..Default::default() });
+            let (mut kps, mut desc) = (Vec::new(), Vec::new());
+            let mut k = 0;
+            group.bench_function(format!("ours/{world}/{w}x{h}/{n}"), |b| {
+                b.iter(|| {
+                    k = (k + 1) % imgs.len();
+                    ex.extract(&imgs[k], &mut kps, &mut desc);
+                    black_box(kps.len())
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_orb);
+criterion_main!(benches);
