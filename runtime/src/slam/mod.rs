@@ -4,4 +4,7 @@
 pub mod fast;
 pub mod image;
 pub mod orb;
+/// OpenCV's `cv::ORB` as an alternative extractor backend and a cross-check.
+#[cfg(feature = "opencv")]
+pub mod orb_opencv;
 pub(crate) mod rng;
