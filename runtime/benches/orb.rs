@@ -1,5 +1,10 @@
 //! ORB extraction on rendered camera frames: `cargo bench -p slamnav-runtime --bench orb`.
 //! One thread. Frames come from the gallery and env1 tours (textured and plain views).
+//!
+//! With `--features opencv` the same frames also go through OpenCV's `cv::ORB` (ids
+//! `orb/opencv/…`, OpenCV pinned to one thread, time includes converting to our types), and
+//! with `--features bench-kornia` through kornia-imgproc's `OrbDetector` (ids `orb/kornia/…`,
+//! run inside a one-thread rayon pool), so that all contenders are measured in the same run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Vector2};
@@ -24,11 +29,16 @@ fn frames(world: &str, w: u32, h: u32) -> Vec<GrayImage> {
 }
 
 fn bench_orb(c: &mut Criterion) {
+    #[cfg(feature = "opencv")]
+    slamnav_runtime::slam::orb_opencv::set_single_threaded().expect("cv::setNumThreads(1)");
+    #[cfg(feature = "bench-kornia")]
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one-thread rayon pool");
     let mut group = c.benchmark_group("orb");
     for (w, h, n) in [(640u32, 480u32, 1000usize), (320, 240, 500)] {
         for world in ["gallery", "env1"] {
             let imgs = frames(world, w, h);
-            let mut ex = OrbExtractor::new(OrbConfig { features: n, ..Default::default() });
+            let config = OrbConfig { features: n, ..Default::default() };
+            let mut ex = OrbExtractor::new(config);
             let (mut kps, mut desc) = (Vec::new(), Vec::new());
             let mut k = 0;
             group.bench_function(format!("ours/{world}/{w}x{h}/{n}"), |b| {
@@ -38,6 +48,35 @@ fn bench_orb(c: &mut Criterion) {
                     black_box(kps.len())
                 })
             });
+            #[cfg(feature = "opencv")]
+            {
+                let mut cv = slamnav_runtime::slam::orb_opencv::OpenCvOrb::new(&config).expect("cv::ORB::create");
+                group.bench_function(format!("opencv/{world}/{w}x{h}/{n}"), |b| {
+                    b.iter(|| {
+                        k = (k + 1) % imgs.len();
+                        cv.extract(&imgs[k], &mut kps, &mut desc).expect("cv::ORB extraction");
+                        black_box(kps.len())
+                    })
+                });
+            }
+            #[cfg(feature = "bench-kornia")]
+            {
+                use kornia_image::{Image, ImageSize};
+                use kornia_imgproc::features::OrbDetector;
+                let size = |g: &GrayImage| ImageSize { width: g.width, height: g.height };
+                let kimgs: Vec<Image<u8, 1>> =
+                    imgs.iter().map(|g| Image::new(size(g), g.data.clone()).expect("kornia image")).collect();
+                let orb = OrbDetector { n_keypoints: n, ..Default::default() };
+                group.bench_function(format!("kornia/{world}/{w}x{h}/{n}"), |b| {
+                    pool.install(|| {
+                        b.iter(|| {
+                            k = (k + 1) % kimgs.len();
+                            let f = orb.detect_and_extract_u8(&kimgs[k]).expect("kornia ORB");
+                            black_box(f.len())
+                        })
+                    })
+                });
+            }
         }
     }
     group.finish();

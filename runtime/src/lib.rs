@@ -19,6 +19,13 @@ pub enum Error {
     Png { path: String, message: String },
     #[error("{path}: {message}")]
     Dataset { path: String, message: String },
+    #[error("SLAM: {0}")]
+    Slam(String),
+    /// A call into OpenCV failed (the optional `opencv` extractor backend). The operation is the
+    /// OpenCV call we made; the message is OpenCV's. Plain strings rather than `opencv::Error`,
+    /// so that this enum is the same with and without the `opencv` feature.
+    #[error("OpenCV {operation}: {message}")]
+    OpenCv { operation: &'static str, message: String },
 }
 
 impl Error {

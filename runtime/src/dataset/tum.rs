@@ -112,3 +112,216 @@ impl TumWriter {
         Ok(self.dir)
     }
 }
+
+/// One associated RGB-D pair of a sequence.
+#[derive(Debug, Clone)]
+pub struct TumFrame {
+    pub timestamp: f64,
+    pub rgb: PathBuf,
+    pub depth: PathBuf,
+}
+
+/// Intrinsics file of a sequence (`camera.toml`, as written by `slamnav-sim record`).
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetCamera {
+    #[serde(default)]
+    pub world: Option<String>,
+    #[serde(default)]
+    pub rate_hz: Option<f64>,
+    #[serde(default)]
+    pub depth_factor: Option<f64>,
+    pub intrinsics: DatasetIntrinsics,
+    #[serde(default)]
+    pub depth: Option<DatasetDepth>,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetIntrinsics {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    #[serde(default)]
+    pub distortion: Option<[f64; 5]>,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetDepth {
+    pub min_m: Option<f64>,
+    pub max_m: Option<f64>,
+    pub baseline_m: Option<f64>,
+    pub focal_px: Option<f64>,
+    pub subpixel: Option<u32>,
+    pub disparity_sigma_px: Option<f64>,
+}
+
+/// A TUM RGB-D sequence folder: associated frames and, where present, ground truth.
+#[derive(Debug, Clone)]
+pub struct TumSequence {
+    pub dir: PathBuf,
+    pub frames: Vec<TumFrame>,
+    /// Ground-truth `world_from_camera` poses by timestamp, if `groundtruth.txt` exists.
+    pub groundtruth: Option<Vec<(f64, Isometry3<f64>)>>,
+    pub depth_factor: f64,
+    pub camera: Option<DatasetCamera>,
+}
+
+/// Largest |t_rgb − t_depth| for an association, seconds (the TUM tools' default).
+pub const MAX_ASSOCIATION_DT: f64 = 0.02;
+
+fn dataset_err(path: &Path, msg: impl Into<String>) -> Error {
+    Error::Dataset { path: path.display().to_string(), message: msg.into() }
+}
+
+/// Reads a `timestamp value…` list, checking that timestamps are numbers and increase.
+fn read_list(path: &Path, min_fields: usize) -> Result<Vec<(f64, Vec<String>)>, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out: Vec<(f64, Vec<String>)> = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<String> = line.split_whitespace().map(String::from).collect();
+        if fields.len() < min_fields {
+            return Err(dataset_err(path, format!("line {}: expected {min_fields} fields, got '{line}'", n + 1)));
+        }
+        let t: f64 =
+            fields[0].parse().ok().filter(|t: &f64| t.is_finite()).ok_or_else(|| {
+                dataset_err(path, format!("line {}: timestamp '{}' is not a number", n + 1, fields[0]))
+            })?;
+        if let Some((prev, _)) = out.last()
+            && t <= *prev
+        {
+            return Err(dataset_err(
+                path,
+                format!("line {}: timestamp {t} does not increase (previous {prev})", n + 1),
+            ));
+        }
+        out.push((t, fields[1..].to_vec()));
+    }
+    Ok(out)
+}
+
+/// Reads a TUM trajectory (`timestamp tx ty tz qx qy qz qw`).
+pub fn read_trajectory(path: &Path) -> Result<Vec<(f64, Isometry3<f64>)>, Error> {
+    let rows = read_list(path, 8)?;
+    rows.into_iter()
+        .enumerate()
+        .map(|(k, (t, f))| {
+            let v: Vec<f64> = f.iter().take(7).map(|x| x.parse::<f64>().unwrap_or(f64::NAN)).collect();
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(dataset_err(path, format!("pose {}: unreadable number in {:?}", k + 1, f)));
+            }
+            let q = nalgebra::Quaternion::new(v[6], v[3], v[4], v[5]);
+            if (q.norm() - 1.0).abs() > 1e-3 {
+                return Err(dataset_err(path, format!("pose {}: quaternion norm {} is not 1", k + 1, q.norm())));
+            }
+            Ok((
+                t,
+                Isometry3::from_parts(
+                    nalgebra::Translation3::new(v[0], v[1], v[2]),
+                    nalgebra::UnitQuaternion::from_quaternion(q),
+                ),
+            ))
+        })
+        .collect()
+}
+
+impl TumSequence {
+    /// Opens a sequence; `depth_factor` overrides `camera.toml` (default 5000).
+    pub fn open(dir: &Path, depth_factor: Option<f64>) -> Result<Self, Error> {
+        if !dir.is_dir() {
+            return Err(dataset_err(dir, "not a directory"));
+        }
+        let rgb = read_list(&dir.join("rgb.txt"), 2)?;
+        let depth = read_list(&dir.join("depth.txt"), 2)?;
+        if rgb.is_empty() {
+            return Err(dataset_err(&dir.join("rgb.txt"), "no frames"));
+        }
+        let depth_times: Vec<f64> = depth.iter().map(|(t, _)| *t).collect();
+        let mut frames = Vec::with_capacity(rgb.len());
+        for (t, f) in &rgb {
+            // nearest depth timestamp
+            let i = depth_times.partition_point(|d| d < t);
+            let best = [i.checked_sub(1), (i < depth_times.len()).then_some(i)]
+                .into_iter()
+                .flatten()
+                .min_by(|&a, &b| (depth_times[a] - t).abs().total_cmp(&(depth_times[b] - t).abs()));
+            if let Some(j) = best
+                && (depth_times[j] - t).abs() <= MAX_ASSOCIATION_DT
+            {
+                frames.push(TumFrame { timestamp: *t, rgb: dir.join(&f[0]), depth: dir.join(&depth[j].1[0]) });
+            }
+        }
+        if frames.is_empty() {
+            return Err(dataset_err(dir, format!("no rgb/depth pair within {MAX_ASSOCIATION_DT} s")));
+        }
+        let gt_path = dir.join("groundtruth.txt");
+        let groundtruth = if gt_path.exists() { Some(read_trajectory(&gt_path)?) } else { None };
+        let cam_path = dir.join("camera.toml");
+        let camera: Option<DatasetCamera> = if cam_path.exists() {
+            let text = std::fs::read_to_string(&cam_path).map_err(|e| Error::io(&cam_path, e))?;
+            Some(toml::from_str(&text).map_err(|e| dataset_err(&cam_path, e.to_string()))?)
+        } else {
+            None
+        };
+        let depth_factor = depth_factor.or(camera.as_ref().and_then(|c| c.depth_factor)).unwrap_or(TUM_DEPTH_FACTOR);
+        if !(depth_factor.is_finite() && depth_factor > 0.0) {
+            return Err(dataset_err(&cam_path, format!("depth_factor must be > 0, got {depth_factor}")));
+        }
+        Ok(Self { dir: dir.to_path_buf(), frames, groundtruth, depth_factor, camera })
+    }
+
+    /// Loads frame `i`: grey image (BT.601 luma of RGB) and depth in metres (0 = invalid).
+    pub fn load(&self, i: usize, width: u32, height: u32) -> Result<(crate::slam::image::GrayImage, Vec<f32>), Error> {
+        let f = &self.frames[i];
+        let rgb = png_io::read(&f.rgb)?;
+        if (rgb.width, rgb.height) != (width, height) {
+            return Err(dataset_err(
+                &f.rgb,
+                format!("image is {}x{}, the camera is {width}x{height}", rgb.width, rgb.height),
+            ));
+        }
+        let gray: Vec<u8> = match rgb.channels {
+            1 => rgb.samples.iter().map(|&v| v as u8).collect(),
+            3 | 4 => rgb
+                .samples
+                .chunks_exact(rgb.channels as usize)
+                .map(|p| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8)
+                .collect(),
+            c => return Err(dataset_err(&f.rgb, format!("{c} channels: expected grey or RGB"))),
+        };
+        let depth = png_io::read(&f.depth)?;
+        if (depth.width, depth.height) != (width, height) || depth.channels != 1 || depth.bit_depth != 16 {
+            return Err(dataset_err(
+                &f.depth,
+                format!(
+                    "depth is {}x{}, {} channel(s), {} bit; expected {width}x{height} 16-bit grey",
+                    depth.width, depth.height, depth.channels, depth.bit_depth
+                ),
+            ));
+        }
+        let metres = depth.samples.iter().map(|&d| (d as f64 / self.depth_factor) as f32).collect();
+        let gray = crate::slam::image::GrayImage::from_vec(width as usize, height as usize, gray)
+            .ok_or_else(|| dataset_err(&f.rgb, "pixel count does not match"))?;
+        Ok((gray, metres))
+    }
+
+    /// Ground-truth pose nearest to `t` within the association tolerance.
+    pub fn groundtruth_at(&self, t: f64) -> Option<Isometry3<f64>> {
+        let gt = self.groundtruth.as_ref()?;
+        let i = gt.partition_point(|(g, _)| *g < t);
+        [i.checked_sub(1), (i < gt.len()).then_some(i)]
+            .into_iter()
+            .flatten()
+            .filter(|&j| (gt[j].0 - t).abs() <= MAX_ASSOCIATION_DT)
+            .min_by(|&a, &b| (gt[a].0 - t).abs().total_cmp(&(gt[b].0 - t).abs()))
+            .map(|j| gt[j].1)
+    }
+}

@@ -184,9 +184,10 @@ impl OrbExtractor {
                 let angle = ic_angle(img, c.x as i32, c.y as i32, &self.umax);
                 let bin = angle_bin(angle);
                 descriptors.push(describe(&self.blurred, c.x as usize, c.y as usize, &self.offsets[bin]));
+                // Level pixel centres map to level 0 with the resize's centre alignment.
                 keypoints.push(KeyPoint {
-                    x: c.x as f32 * scale,
-                    y: c.y as f32 * scale,
+                    x: (c.x as f32 + 0.5) * scale - 0.5,
+                    y: (c.y as f32 + 0.5) * scale - 0.5,
                     level: level as u8,
                     angle,
                     response: c.score as f32,

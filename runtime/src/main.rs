@@ -1,0 +1,215 @@
+//! `slamnav-runtime`: the on-robot navigation runtime, and its offline tools.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use nalgebra::Isometry3;
+use serde::Serialize;
+use slamnav_runtime::dataset::metrics::{ate_rmse, ate_rmse_aligned, rpe_trans_rmse};
+use slamnav_runtime::dataset::tum::{TumSequence, write_trajectory};
+use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "slamnav-runtime", version, about = "slamnav robot runtime and SLAM tools")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run RGB-D ORB-SLAM tracking over a TUM RGB-D sequence folder.
+    Slam {
+        /// Sequence folder (rgb.txt, depth.txt, optional groundtruth.txt and camera.toml).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Write the estimated camera trajectory in TUM format.
+        #[arg(long)]
+        trajectory_out: Option<PathBuf>,
+        /// Depth PNG scale (value per metre); default from camera.toml, else 5000.
+        #[arg(long)]
+        depth_factor: Option<f64>,
+        /// Camera intrinsics file when the folder has no camera.toml.
+        #[arg(long)]
+        camera: Option<PathBuf>,
+        /// Stop after this many frames.
+        #[arg(long)]
+        max_frames: Option<usize>,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Serialize)]
+struct SlamReport {
+    frames: usize,
+    tracked_frames: usize,
+    lost_frames: usize,
+    relocalisations: usize,
+    keyframes: usize,
+    map_points: usize,
+    /// ATE RMSE with the map anchored at the first tracked frame's true pose (no fitting).
+    ate_rmse_m: Option<f64>,
+    /// ATE RMSE after a rigid Horn alignment of the whole trajectory.
+    ate_rmse_aligned_m: Option<f64>,
+    rpe_trans_rmse_m: Option<f64>,
+    alignment: &'static str,
+    median_ms: f64,
+    p99_ms: f64,
+    stage_median_ms: StageMedians,
+}
+
+#[derive(Serialize)]
+struct StageMedians {
+    extract: f64,
+    matching: f64,
+    optimise: f64,
+    mapping: f64,
+}
+
+fn percentile(xs: &[f64], q: f64) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn camera_for(seq: &TumSequence, camera: Option<PathBuf>) -> Result<PinholeCamera> {
+    let cam = match (&seq.camera, camera) {
+        (_, Some(path)) => {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            toml::from_str::<slamnav_runtime::dataset::tum::DatasetCamera>(&text)
+                .with_context(|| format!("{}", path.display()))?
+        }
+        (Some(c), None) => c.clone(),
+        (None, None) => bail!("{}: no camera.toml; pass --camera FILE with [intrinsics]", seq.dir.display()),
+    };
+    let k = &cam.intrinsics;
+    let baseline = cam.depth.as_ref().and_then(|d| d.baseline_m).unwrap_or(0.075);
+    Ok(PinholeCamera {
+        width: k.width,
+        height: k.height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        distortion: k.distortion.unwrap_or([0.0; 5]),
+        bf: baseline * k.fx,
+    })
+}
+
+fn run_slam(
+    dataset: PathBuf,
+    trajectory_out: Option<PathBuf>,
+    depth_factor: Option<f64>,
+    camera: Option<PathBuf>,
+    max_frames: Option<usize>,
+) -> Result<SlamReport> {
+    let seq = TumSequence::open(&dataset, depth_factor)?;
+    let camera = camera_for(&seq, camera)?;
+    let mut tracker = Tracker::new(camera, TrackerConfig::for_image(camera.width));
+    let n = max_frames.unwrap_or(usize::MAX).min(seq.frames.len());
+    let (mut tracked, mut lost, mut relocs) = (0, 0, 0);
+    let mut times = Vec::with_capacity(n);
+    let mut stages: [Vec<f64>; 4] = Default::default();
+    let mut trajectory: Vec<(f64, Isometry3<f64>)> = Vec::new();
+    let mut pairs = Vec::new();
+    for i in 0..n {
+        let (gray, depth) = seq.load(i, camera.width, camera.height)?;
+        let t_frame = seq.frames[i].timestamp;
+        if tracker.state() == TrackingState::NotInitialised
+            && let Some(gt) = seq.groundtruth_at(t_frame)
+        {
+            tracker.set_initial_pose(gt);
+        }
+        let t = Instant::now();
+        let r = tracker.track(&gray, &depth, t_frame)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        for (v, x) in stages.iter_mut().zip([r.times.extract_ms, r.times.match_ms, r.times.optimise_ms, r.times.map_ms])
+        {
+            v.push(x);
+        }
+        relocs += r.relocalised as usize;
+        if std::env::var_os("SLAMNAV_TRACE").is_some() {
+            let err = match (r.world_from_camera, seq.groundtruth_at(t_frame)) {
+                (Some(p), Some(g)) => (p.translation.vector - g.translation.vector).norm(),
+                _ => f64::NAN,
+            };
+            eprintln!(
+                "frame {i}: {:?} tracked {} kps {} reloc {} kf {} err {err:.4}",
+                r.state, r.tracked, r.keypoints, r.relocalised, r.keyframe_inserted
+            );
+        }
+        match (r.state, r.world_from_camera) {
+            (TrackingState::Ok, Some(pose)) => {
+                tracked += 1;
+                trajectory.push((t_frame, pose));
+                if let Some(gt) = seq.groundtruth_at(t_frame) {
+                    pairs.push((pose, gt));
+                }
+            }
+            (TrackingState::Lost, _) => lost += 1,
+            _ => {}
+        }
+    }
+    if let Some(path) = &trajectory_out {
+        write_trajectory(path, &trajectory)?;
+    }
+    let has_gt = !pairs.is_empty();
+    Ok(SlamReport {
+        frames: n,
+        tracked_frames: tracked,
+        lost_frames: lost,
+        relocalisations: relocs,
+        keyframes: tracker.map().keyframes.len(),
+        map_points: tracker.map().points.len(),
+        ate_rmse_m: has_gt.then(|| ate_rmse(&pairs)),
+        ate_rmse_aligned_m: if has_gt { ate_rmse_aligned(&pairs) } else { None },
+        rpe_trans_rmse_m: has_gt.then(|| rpe_trans_rmse(&pairs)),
+        alignment: if has_gt {
+            "map anchored at the first tracked frame's ground-truth pose"
+        } else {
+            "none (no ground truth)"
+        },
+        median_ms: percentile(&times, 0.5),
+        p99_ms: percentile(&times, 0.99),
+        stage_median_ms: StageMedians {
+            extract: percentile(&stages[0], 0.5),
+            matching: percentile(&stages[1], 0.5),
+            optimise: percentile(&stages[2], 0.5),
+            mapping: percentile(&stages[3], 0.5),
+        },
+    })
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Some(Command::Slam { dataset, trajectory_out, depth_factor, camera, max_frames, json }) => {
+            let r = run_slam(dataset, trajectory_out, depth_factor, camera, max_frames)?;
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!(
+                    "{} frames: {} tracked, {} lost, {} relocalisations; {} keyframes, {} points",
+                    r.frames, r.tracked_frames, r.lost_frames, r.relocalisations, r.keyframes, r.map_points
+                );
+                if let (Some(a), Some(p)) = (r.ate_rmse_m, r.rpe_trans_rmse_m) {
+                    println!(
+                        "ATE RMSE {:.4} m ({}), aligned {:.4} m, RPE {:.4} m/frame",
+                        a,
+                        r.alignment,
+                        r.ate_rmse_aligned_m.unwrap_or(f64::NAN),
+                        p
+                    );
+                }
+                println!("tracking {:.2} ms median, {:.2} ms p99", r.median_ms, r.p99_ms);
+            }
+        }
+        None => bail!("nothing to do: give a subcommand (see --help); the robot loop (--config) is not built yet"),
+    }
+    Ok(())
+}
