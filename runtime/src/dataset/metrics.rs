@@ -43,8 +43,9 @@ mod tests {
 
     #[test]
     fn metrics_on_known_errors() {
-        let gt: Vec<Isometry3<f64>> =
-            (0..10).map(|i| Isometry3::new(Vector3::new(i as f64 * 0.1, 0.0, 0.0), Vector3::zeros())).collect();
+        let gt: Vec<Isometry3<f64>> = (0..10)
+            .map(|i| Isometry3::new(Vector3::new(i as f64 * 0.1, (i % 3) as f64 * 0.2, 0.0), Vector3::zeros()))
+            .collect();
         let est: Vec<Isometry3<f64>> = gt
             .iter()
             .map(|g| Isometry3::new(g.translation.vector + Vector3::new(0.0, 0.02, 0.0), Vector3::zeros()))

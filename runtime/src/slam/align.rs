@@ -27,8 +27,11 @@ pub fn rigid_align(src: &[Point3<f64>], dst: &[Point3<f64>]) -> Option<Isometry3
     }
     let mut r = v_t.transpose() * u.transpose();
     if r.determinant() < 0.0 {
+        // Reflection: flip the axis of the smallest singular value (nalgebra does not sort
+        // them, and for coplanar points that axis is the plane normal).
+        let k = (0..3).min_by(|&a, &b| sv[a].total_cmp(&sv[b])).unwrap_or(2);
         let mut d = Matrix3::identity();
-        d[(2, 2)] = -1.0;
+        d[(k, k)] = -1.0;
         r = v_t.transpose() * d * u.transpose();
     }
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
@@ -50,6 +53,17 @@ mod tests {
         let est = rigid_align(&src, &dst).unwrap();
         assert!((est.translation.vector - t.translation.vector).norm() < 1e-9);
         assert!(est.rotation.angle_to(&t.rotation) < 1e-9);
+    }
+
+    #[test]
+    fn coplanar_points_align_without_reflection() {
+        let t = Isometry3::new(Vector3::new(0.2, 0.1, 0.0), Vector3::new(0.0, 0.0, 0.4));
+        let src: Vec<Point3<f64>> = (0..12).map(|i| Point3::new(i as f64 * 0.1, (i % 3) as f64 * 0.2, 0.0)).collect();
+        let dst: Vec<Point3<f64>> = src.iter().map(|p| t * p).collect();
+        let est = rigid_align(&src, &dst).unwrap();
+        for (s, d) in src.iter().zip(&dst) {
+            assert!((est * s - d).norm() < 1e-9);
+        }
     }
 
     #[test]

@@ -112,7 +112,8 @@ mod tests {
     #[test]
     fn rotation_histogram_drops_inconsistent_matches() {
         let kp = |angle: f32| KeyPoint { x: 0.0, y: 0.0, level: 0, angle, response: 0.0 };
-        let query: Vec<KeyPoint> = (0..40).map(|i| kp(if i < 35 { 0.5 } else { 2.5 + i as f32 * 0.3 })).collect();
+        let query: Vec<KeyPoint> =
+            (0..40).map(|i| kp(if i < 35 { 0.5 } else { 2.5 + (i - 35) as f32 * 0.4 })).collect();
         let train: Vec<KeyPoint> = (0..40).map(|_| kp(0.3)).collect();
         let mut pairs: Vec<(usize, usize)> = (0..40).map(|i| (i, i)).collect();
         rotation_consistent(&mut pairs, &query, &train);

@@ -4,10 +4,10 @@
 //! It is configured as ORB-SLAM2 configures its extractor (and as [`OrbConfig`] defaults to):
 //! `nfeatures` from the config, scale factor 1.2, 8 levels, FAST threshold 20, edge threshold 19
 //! (ORB-SLAM2's `EDGE_THRESHOLD`), patch size 31, Harris scoring and 2-point BRIEF tests. It
-//! differs from ours in ways that matter for matching but not for comparing cost: no per-cell
-//! FAST fallback and no quadtree spreading (OpenCV keeps the best Harris responses per level),
-//! and OpenCV's learned BRIEF pattern, so descriptors of the two backends are never comparable
-//! with each other, only within one backend.
+//! selects keypoints differently from ours: no per-cell fallback to a lower FAST threshold and
+//! no quadtree spreading (OpenCV keeps the best Harris responses per level). And it uses
+//! OpenCV's learned BRIEF pattern, so descriptors of the two backends are never comparable with
+//! each other, only within one backend.
 //!
 //! The default build does not need OpenCV; this module exists only with `--features opencv`
 //! (which needs `libopencv-dev`, `clang` and `libclang-dev` to generate and link the bindings).
@@ -34,9 +34,9 @@ fn cv_error(operation: &'static str) -> impl FnOnce(opencv::Error) -> Error {
 
 /// Makes OpenCV run its parallel loops on the calling thread only.
 ///
-/// `cv::ORB` parallelises its pyramid resizing and blurring through OpenCV's thread pool; the
-/// robot budget (and our extractor) is one core, so benchmarks and comparisons must pin OpenCV
-/// to one thread too. This is process-global OpenCV state, which is why [`OpenCvOrb::new`] does
+/// The image operations `cv::ORB` calls (resizing, blurring) may run as parallel loops on
+/// OpenCV's own thread pool; the robot budget (and our extractor) is one core, so benchmarks and
+/// comparisons must pin OpenCV to one thread too. This is process-global OpenCV state, which is why [`OpenCvOrb::new`] does
 /// not do it behind the caller's back.
 pub fn set_single_threaded() -> Result<(), Error> {
     cv::set_num_threads(1).map_err(cv_error("cv::setNumThreads(1)"))
@@ -123,9 +123,10 @@ impl OpenCvOrb {
             });
         }
         let bytes = d.data_bytes().map_err(cv_error("cv::Mat::data (descriptors)"))?;
+        let (rows, _) = bytes.as_chunks::<DESCRIPTOR_BYTES>();
         keypoints.reserve(n);
         descriptors.reserve(n);
-        for (kp, row) in self.cv_keypoints.iter().zip(bytes.chunks_exact(DESCRIPTOR_BYTES)) {
+        for (kp, row) in self.cv_keypoints.iter().zip(rows) {
             let pt = kp.pt();
             keypoints.push(KeyPoint {
                 x: pt.x,
@@ -141,12 +142,9 @@ impl OpenCvOrb {
 }
 
 /// Packs a 32-byte descriptor row into four little-endian words.
-fn descriptor_from_row(row: &[u8]) -> Descriptor {
-    std::array::from_fn(|i| {
-        let mut word = [0u8; 8];
-        word.copy_from_slice(&row[8 * i..8 * i + 8]);
-        u64::from_le_bytes(word)
-    })
+fn descriptor_from_row(row: &[u8; DESCRIPTOR_BYTES]) -> Descriptor {
+    let (words, _) = row.as_chunks::<8>();
+    std::array::from_fn(|i| u64::from_le_bytes(words[i]))
 }
 
 #[cfg(test)]
@@ -250,14 +248,14 @@ mod tests {
 
     #[test]
     fn descriptor_rows_pack_little_endian() {
-        let row: Vec<u8> = (0..32).collect();
+        let row: [u8; 32] = std::array::from_fn(|i| i as u8);
         let d = descriptor_from_row(&row);
         assert_eq!(d[0], 0x0706_0504_0302_0100);
         assert_eq!(d[3], 0x1F1E_1D1C_1B1A_1918);
     }
 
     #[test]
-    fn empty_and_flat_images_give_no_features() {
+    fn empty_flat_and_tiny_images_are_handled() {
         let mut orb = opencv(&OrbConfig::default());
         let (k, d) = run_opencv(&mut orb, &GrayImage::new(0, 0));
         assert!(k.is_empty() && d.is_empty());
@@ -265,6 +263,10 @@ mod tests {
         flat.data.fill(90);
         let (k, d) = run_opencv(&mut orb, &flat);
         assert!(k.is_empty() && d.is_empty());
+        // Smaller than one patch: no error, nothing outside the image.
+        let (k, d) = run_opencv(&mut orb, &textured(24, 20, 5));
+        assert_eq!(k.len(), d.len());
+        assert!(k.iter().all(|k| k.x >= 0.0 && k.y >= 0.0 && k.x < 24.0 && k.y < 20.0));
     }
 
     /// On the textured image both backends find about their budget, so the counts agree within
