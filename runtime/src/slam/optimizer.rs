@@ -104,6 +104,24 @@ fn edge(camera: &PinholeCamera, pose: &Isometry3<f64>, o: &PoseObservation) -> E
     Edge { chi2, e, j, stereo, valid: true }
 }
 
+/// The χ² of one observation at `pose` (no Jacobian): None when behind the camera.
+#[inline]
+fn chi2_only(camera: &PinholeCamera, pose: &Isometry3<f64>, o: &PoseObservation) -> Option<(f64, bool)> {
+    let pc = pose * o.point;
+    if pc.z <= 1e-6 {
+        return None;
+    }
+    let iz = 1.0 / pc.z;
+    let u = camera.fx * pc.x * iz + camera.cx;
+    let v = camera.fy * pc.y * iz + camera.cy;
+    let stereo = o.u_right >= 0.0;
+    let mut e2 = (o.u - u).powi(2) + (o.v - v).powi(2);
+    if stereo {
+        e2 += (o.u_right - (u - camera.bf * iz)).powi(2);
+    }
+    Some((o.inv_sigma2 * e2, stereo))
+}
+
 /// Huber weight for a squared error `chi2` with threshold `delta` on the error's norm.
 fn huber_weight(chi2: f64, delta: f64) -> f64 {
     let r = chi2.sqrt();
@@ -141,10 +159,11 @@ pub fn optimize_pose(
             obs.iter()
                 .zip(out)
                 .filter(|(_, o)| !**o)
-                .map(|(ob, _)| {
-                    let e = edge(camera, p, ob);
-                    let d = if e.stereo { delta_stereo } else { delta_mono };
-                    if e.valid { robust_cost(e.chi2, robust.then_some(d)) } else { 1e9 }
+                .map(|(ob, _)| match chi2_only(camera, p, ob) {
+                    Some((chi2, stereo)) => {
+                        robust_cost(chi2, robust.then_some(if stereo { delta_stereo } else { delta_mono }))
+                    }
+                    None => 1e9,
                 })
                 .sum()
         };
@@ -189,9 +208,11 @@ pub fn optimize_pose(
             }
             match step {
                 Some((p, c, n)) => {
+                    let gain = cost - c;
                     pose = p;
                     cost = c;
-                    if n < 1e-10 {
+                    // Converged: a negligible step or relative decrease.
+                    if n < 1e-10 || gain < 1e-6 * cost {
                         break;
                     }
                 }

@@ -40,6 +40,11 @@ pub struct TrackerConfig {
     pub local_keyframes: usize,
     /// Keyframes tried per relocalisation attempt.
     pub reloc_candidates: usize,
+    /// The keyframe rule compares inliers with the reference keyframe's points seen by at least
+    /// this many keyframes. ORB-SLAM2 uses 3, reached through its local mapper's neighbour
+    /// fusion, which this tracker does not run; counting all of them keeps keyframes frequent
+    /// enough (gallery sequence, measured: ATE 8.2 cm with 3, 3.5 cm with 2, 2.0 cm with 1).
+    pub keyframe_min_observations: usize,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
     /// range); 0 disables triangulation.
     pub triangulation_neighbours: usize,
@@ -62,6 +67,7 @@ impl Default for TrackerConfig {
             local_keyframes: 30,
             reloc_candidates: 8,
             triangulation_neighbours: 4,
+            keyframe_min_observations: 1,
             pose: PoseOptConfig::default(),
             limits: MapLimits::default(),
         }
@@ -422,18 +428,20 @@ impl Tracker {
 
     fn update_local_keyframes(&mut self) {
         let Some(frame) = self.current.as_ref() else { return };
-        let mut counts: BTreeMap<KeyFrameId, usize> = BTreeMap::new();
+        let mut seen_by: Vec<KeyFrameId> = Vec::new();
         for pid in frame.points.iter().flatten() {
             if let Some(p) = self.map.points.get(pid) {
-                for kf in p.observations.keys() {
-                    *counts.entry(*kf).or_default() += 1;
-                }
+                seen_by.extend(p.observations.keys());
             }
         }
-        if counts.is_empty() {
+        if seen_by.is_empty() {
             return;
         }
-        let mut ranked: Vec<(usize, KeyFrameId)> = counts.iter().map(|(k, c)| (*c, *k)).collect();
+        seen_by.sort_unstable();
+        let mut ranked: Vec<(usize, KeyFrameId)> = Vec::new();
+        for run in seen_by.chunk_by(|a, b| a == b) {
+            ranked.push((run.len(), run[0]));
+        }
         ranked.sort_by(|a, b| b.cmp(a));
         self.reference = Some(ranked[0].1);
         let cap = self.config.local_keyframes.max(1);
@@ -460,13 +468,17 @@ impl Tracker {
         self.update_local_keyframes();
         let Some(frame) = self.current.as_ref() else { return false };
         let Some(pose) = frame.camera_from_world else { return false };
-        let matched: BTreeSet<PointId> = frame.points.iter().flatten().copied().collect();
-        let mut candidates: BTreeSet<PointId> = BTreeSet::new();
+        // Sorted vectors rather than sets: this runs every frame over thousands of ids.
+        let mut matched: Vec<PointId> = frame.points.iter().flatten().copied().collect();
+        matched.sort_unstable();
+        let mut candidates: Vec<PointId> = Vec::new();
         for k in &self.local_keyframes {
             if let Some(kf) = self.map.keyframes.get(k) {
-                candidates.extend(kf.points.iter().flatten().filter(|p| !matched.contains(p)));
+                candidates.extend(kf.points.iter().flatten().filter(|p| matched.binary_search(p).is_err()));
             }
         }
+        candidates.sort_unstable();
+        candidates.dedup();
         let recently_relocalised = self.last_reloc_frame.map(|r| frame.id < r + 2).unwrap_or(false);
         let window = if recently_relocalised { self.config.local_window_reloc_px } else { self.config.local_window_px };
         let centre = pose.inverse() * Point3::origin();
@@ -531,7 +543,7 @@ impl Tracker {
     fn need_keyframe(&self) -> bool {
         let Some(frame) = self.current.as_ref() else { return false };
         let Some(reference) = self.reference.and_then(|id| self.map.keyframes.get(&id)) else { return true };
-        let min_obs = if self.map.keyframes.len() <= 2 { 2 } else { 3 };
+        let min_obs = self.config.keyframe_min_observations;
         let ref_matches = reference.tracked_points(&self.map, min_obs);
         let inliers = inliers(frame);
         let (mut tracked_close, mut untracked_close) = (0, 0);
