@@ -44,6 +44,41 @@ impl Default for PoseOptConfig {
 pub struct PoseEstimate {
     pub camera_from_world: Isometry3<f64>,
     pub inliers: usize,
+    /// Standard deviation of the camera position along its worst-determined axis, metres, from
+    /// the inverse information matrix of the inlier observations (pixel noise σ = scale of the
+    /// keypoint's level). Infinite when the pose is not determined at all.
+    pub position_sigma_m: f64,
+}
+
+/// Worst-axis position σ from the information matrix of the (υ, ω) parametrisation: to first
+/// order the camera centre moves by −Rᵀυ, so its covariance is the υ block of H⁻¹ rotated.
+fn position_sigma(h: &Matrix6<f64>) -> f64 {
+    let Some(cov) = h.try_inverse() else { return f64::INFINITY };
+    let block = cov.fixed_view::<3, 3>(0, 0).into_owned();
+    let eig = nalgebra::SymmetricEigen::new((block + block.transpose()) * 0.5);
+    let max = eig.eigenvalues.iter().cloned().fold(0.0f64, f64::max);
+    if max.is_finite() { max.max(0.0).sqrt() } else { f64::INFINITY }
+}
+
+fn information(
+    camera: &PinholeCamera,
+    pose: &Isometry3<f64>,
+    obs: &[PoseObservation],
+    outlier: &[bool],
+) -> Matrix6<f64> {
+    let mut h = Matrix6::<f64>::zeros();
+    for (ob, _) in obs.iter().zip(outlier).filter(|(_, o)| !**o) {
+        let e = edge(camera, pose, ob);
+        if !e.valid {
+            continue;
+        }
+        let rows = if e.stereo { 3 } else { 2 };
+        for r in 0..rows {
+            let jr = Vector6::from_row_slice(&e.j[r]);
+            h += ob.inv_sigma2 * jr * jr.transpose();
+        }
+    }
+    h
 }
 
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -149,7 +184,7 @@ pub fn optimize_pose(
     let mut pose = *initial;
     outlier.iter_mut().for_each(|o| *o = false);
     if obs.len() < config.min_edges.max(3) {
-        return PoseEstimate { camera_from_world: pose, inliers: 0 };
+        return PoseEstimate { camera_from_world: pose, inliers: 0, position_sigma_m: f64::INFINITY };
     }
     let delta_stereo = config.chi2_stereo.sqrt();
     let delta_mono = config.chi2_mono.sqrt();
@@ -232,7 +267,8 @@ pub fn optimize_pose(
         }
     }
     let inliers = outlier.iter().filter(|o| !**o).count();
-    PoseEstimate { camera_from_world: pose, inliers }
+    let position_sigma_m = position_sigma(&information(camera, &pose, obs, outlier));
+    PoseEstimate { camera_from_world: pose, inliers, position_sigma_m }
 }
 
 #[cfg(test)]

@@ -76,9 +76,18 @@ impl Default for TrackerConfig {
 
 impl TrackerConfig {
     /// Defaults sized for an image: 1000 features at 640 × 480, 500 at 320 × 240 and below.
+    /// Below 640 pixels across, each inlier's pixel noise is a larger angle, so loss is declared
+    /// at 50 inliers instead of 30 (measured on env1: with 30, poses up to 12 cm off were
+    /// still reported Ok at 31–42 inliers while turning onto a plain corridor).
     pub fn for_image(width: u32) -> Self {
         let features = if width >= 640 { 1000 } else { 500 };
-        Self { orb: OrbConfig { features, ..OrbConfig::default() }, min_init_features: features / 2, ..Self::default() }
+        let min_tracked_inliers = if width >= 640 { 30 } else { 50 };
+        Self {
+            orb: OrbConfig { features, ..OrbConfig::default() },
+            min_init_features: features / 2,
+            min_tracked_inliers,
+            ..Self::default()
+        }
     }
 }
 
@@ -106,6 +115,8 @@ pub struct TrackingResult {
     pub world_from_camera: Option<Isometry3<f64>>,
     /// Inlier map points matched in this frame (the paper's T).
     pub tracked: usize,
+    /// Worst-axis position σ of the final pose optimisation, metres (see `max_position_sigma_m`).
+    pub position_sigma_m: f64,
     pub keypoints: usize,
     pub relocalised: bool,
     pub keyframe_inserted: bool,
@@ -135,6 +146,7 @@ pub struct Tracker {
     kps: Vec<KeyPoint>,
     descs: Vec<Descriptor>,
     scratch: Vec<u32>,
+    last_sigma: f64,
 }
 
 impl Tracker {
@@ -164,6 +176,7 @@ impl Tracker {
             kps: Vec::new(),
             descs: Vec::new(),
             scratch: Vec::new(),
+            last_sigma: f64::INFINITY,
         }
     }
 
@@ -299,6 +312,7 @@ impl Tracker {
             state: self.state,
             world_from_camera: if ok { pose.map(|p| p.inverse()) } else { None },
             tracked,
+            position_sigma_m: self.last_sigma,
             keypoints,
             relocalised,
             keyframe_inserted,
@@ -346,6 +360,7 @@ impl Tracker {
         let (obs, idx) = self.observations(frame);
         let mut outlier = vec![false; obs.len()];
         let est = optimize_pose(&self.camera, &initial, &obs, &mut outlier, &self.config.pose);
+        self.last_sigma = est.position_sigma_m;
         let Some(frame) = self.current.as_mut() else { return 0 };
         frame.camera_from_world = Some(est.camera_from_world);
         frame.outlier.iter_mut().for_each(|o| *o = false);
@@ -629,8 +644,8 @@ impl Tracker {
         self.recent_points.extend(new_points.iter().map(|(_, p)| *p));
         self.reference = Some(id);
         self.last_keyframe_frame = self.current.as_ref().map(|f| f.id).unwrap_or(0);
-        let mut keep = self.local_keyframes.clone();
-        keep.push(id);
+        // Only the new keyframe is protected: far local keyframes may go when the cap bites.
+        let keep = [id];
         let centre = pose.inverse() * Point3::origin();
         self.map.enforce_limits(&self.config.limits, &centre, &keep);
         if let Some(frame) = self.current.as_mut() {

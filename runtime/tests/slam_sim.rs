@@ -1,0 +1,200 @@
+//! The tracker on rendered worlds: accuracy, loss on textureless walls, relocalisation,
+//! determinism, bounded maps and bad input.
+#![cfg(feature = "sim")]
+
+use nalgebra::{Isometry2, Isometry3, Vector2};
+use slamnav_runtime::slam::image::GrayImage;
+use slamnav_runtime::slam::map::MapLimits;
+use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingResult, TrackingState};
+use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World, load_world};
+
+const DT: f64 = 1.0 / 30.0;
+
+struct Rig {
+    world: World,
+    renderer: Renderer,
+    robot: DiffDrive,
+    camera: PinholeCamera,
+    frame: u64,
+}
+
+impl Rig {
+    fn new(world: &str, x: f64, y: f64, yaw: f64) -> Self {
+        let world = load_world(world).expect("shipped world");
+        let cfg = CameraConfig::xtion(320, 240);
+        let k = cfg.intrinsics;
+        let camera = PinholeCamera {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            distortion: [0.0; 5],
+            bf: cfg.depth.baseline_m * k.fx,
+        };
+        let robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(x, y), yaw));
+        Self { world, renderer: Renderer::new(cfg), robot, camera, frame: 0 }
+    }
+
+    /// Renders the current view: grey image, depth in metres and the true camera pose.
+    fn view(&mut self) -> (GrayImage, Vec<f32>, Isometry3<f64>) {
+        let pose = self.robot.world_from_camera(&self.world);
+        let mut img = self.renderer.new_image();
+        self.renderer.render(&self.world, &pose, self.frame, &mut img);
+        self.frame += 1;
+        let depth = img.depth_mm.iter().map(|&d| d as f32 / 1000.0).collect();
+        (GrayImage::from_vec(320, 240, img.gray).expect("size"), depth, pose)
+    }
+
+    fn track(&mut self, tracker: &mut Tracker) -> (TrackingResult, Isometry3<f64>) {
+        let (gray, depth, pose) = self.view();
+        if tracker.state() == TrackingState::NotInitialised {
+            tracker.set_initial_pose(pose);
+        }
+        let r = tracker.track(&gray, &depth, self.frame as f64 * DT).expect("valid frame");
+        (r, pose)
+    }
+
+    fn drive(&mut self, v: f64, w: f64) {
+        assert!(!self.robot.step(&self.world, v, w, DT).collided, "test path collides");
+    }
+}
+
+fn error_m(r: &TrackingResult, truth: &Isometry3<f64>) -> Option<f64> {
+    r.world_from_camera.map(|p| (p.translation.vector - truth.translation.vector).norm())
+}
+
+/// A lap of the gallery: never lost, centimetre accuracy.
+#[test]
+fn gallery_lap_is_tracked_accurately() {
+    let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+    let mut sq = 0.0;
+    for i in 0..240 {
+        if i > 0 {
+            // forward along the south wall, then a gentle left arc
+            if i < 150 { rig.drive(0.3, 0.0) } else { rig.drive(0.2, 0.4) }
+        }
+        let (r, truth) = rig.track(&mut tracker);
+        assert_eq!(r.state, TrackingState::Ok, "frame {i}: tracking lost in the gallery");
+        let e = error_m(&r, &truth).expect("pose when Ok");
+        sq += e * e;
+    }
+    let ate = (sq / 240.0).sqrt();
+    assert!(ate < 0.02, "ATE RMSE {ate:.4} m");
+    assert!(tracker.map().keyframes.len() > 3);
+}
+
+/// Turning from a poster wall to a plain corridor (in place at 0.3 rad/s, three times the
+/// paper's limit, then driving on): the tracker goes Lost rather than reporting a wrong pose,
+/// and whenever it says Ok the pose is within 10 cm.
+#[test]
+fn plain_corridor_loses_tracking_instead_of_lying() {
+    // env1 living room, facing the poster wall to the south.
+    let mut rig = Rig::new("env1", 1.8, 2.9, -std::f64::consts::FRAC_PI_2);
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+    let mut states = Vec::new();
+    for i in 0..460 {
+        if i > 0 {
+            if i <= 330 { rig.drive(0.0, 0.3) } else { rig.drive(0.15, 0.0) }
+        }
+        let (r, truth) = rig.track(&mut tracker);
+        if let Some(e) = error_m(&r, &truth) {
+            assert!(e <= 0.10, "frame {i}: Ok with {e:.3} m error");
+        }
+        states.push(r.state);
+    }
+    assert_eq!(states[0], TrackingState::Ok, "initialises on the posters");
+    assert!(states.contains(&TrackingState::Lost), "a plain corridor wall must lose tracking");
+}
+
+/// Blind frames make it Lost; back at a mapped place it relocalises to the right pose.
+#[test]
+fn relocalises_on_a_revisited_place() {
+    let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+    for i in 0..60 {
+        if i > 0 {
+            rig.drive(0.3, 0.0);
+        }
+        assert_eq!(rig.track(&mut tracker).0.state, TrackingState::Ok);
+    }
+    let blind = GrayImage::new(320, 240);
+    let no_depth = vec![0.0f32; 320 * 240];
+    for _ in 0..5 {
+        let r = tracker.track(&blind, &no_depth, 0.0).expect("valid sizes");
+        assert_eq!(r.state, TrackingState::Lost);
+        assert!(r.world_from_camera.is_none());
+    }
+    // Back near the start: a place that is in the map.
+    rig.robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(1.4, 1.05), 0.05));
+    let mut relocalised = None;
+    for i in 0..10 {
+        let (r, truth) = rig.track(&mut tracker);
+        if r.relocalised {
+            let e = error_m(&r, &truth).expect("pose after relocalisation");
+            assert!(e < 0.05, "relocalised {e:.3} m off");
+            relocalised = Some(i);
+            break;
+        }
+    }
+    assert!(relocalised.is_some(), "no relocalisation at a mapped place");
+}
+
+#[test]
+fn same_input_same_trajectory() {
+    let run = || {
+        let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+        let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+        (0..40)
+            .map(|i| {
+                if i > 0 {
+                    rig.drive(0.3, 0.1);
+                }
+                rig.track(&mut tracker).0.world_from_camera.map(|p| p.to_homogeneous())
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn map_stays_within_its_limits() {
+    let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+    let limits = MapLimits { max_keyframes: 8, max_points: 1500 };
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig { limits, ..TrackerConfig::for_image(320) });
+    for i in 0..200 {
+        if i > 0 {
+            rig.drive(0.2, 0.5);
+        }
+        rig.track(&mut tracker);
+        assert!(tracker.map().keyframes.len() <= 8, "frame {i}: {} keyframes", tracker.map().keyframes.len());
+        // a keyframe insertion may add its points before the next culling
+        assert!(tracker.map().points.len() <= 1500 + 500, "frame {i}: {} points", tracker.map().points.len());
+    }
+    assert!(tracker.map_points().count() > 100);
+}
+
+#[test]
+fn bad_frames_are_errors_or_lost_never_panics() {
+    let rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+    // size mismatch: an error naming both sizes
+    let err = tracker.track(&GrayImage::new(100, 100), &vec![0.0; 10_000], 0.0).unwrap_err().to_string();
+    assert!(err.contains("100x100") && err.contains("320x240"), "{err}");
+    let err = tracker.track(&GrayImage::new(320, 240), &[1.0; 5], 0.0).unwrap_err().to_string();
+    assert!(err.contains("depth"), "{err}");
+    // all-zero and NaN depth: no map can start
+    let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+    let (gray, _, _) = rig.view();
+    let r = tracker.track(&gray, &vec![0.0; 320 * 240], 0.0).unwrap();
+    assert_eq!(r.state, TrackingState::NotInitialised);
+    let r = tracker.track(&gray, &vec![f32::NAN; 320 * 240], 0.0).unwrap();
+    assert_eq!(r.state, TrackingState::NotInitialised);
+    let r = tracker.track(&gray, &vec![f32::INFINITY; 320 * 240], 0.0).unwrap();
+    assert_eq!(r.state, TrackingState::NotInitialised);
+    // then real frames initialise
+    let (gray, depth, _) = rig.view();
+    assert_eq!(tracker.track(&gray, &depth, 0.1).unwrap().state, TrackingState::Ok);
+}
