@@ -325,3 +325,73 @@ impl TumSequence {
             .map(|j| gt[j].1)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn write_seq(dir: &Path, n: usize, w: u32, h: u32) {
+        let mut wr = TumWriter::create(dir, "test").unwrap();
+        let rgb = vec![100u8; (w * h * 3) as usize];
+        let depth = vec![1500u16; (w * h) as usize];
+        for i in 0..n {
+            let pose = Isometry3::new(Vector3::new(i as f64 * 0.1, 0.0, 0.45), Vector3::new(0.0, 0.0, 0.1 * i as f64));
+            wr.push(i as f64 / 30.0, w, h, &rgb, &depth, &pose).unwrap();
+        }
+        wr.finish().unwrap();
+    }
+
+    #[test]
+    fn write_then_read_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 5, 32, 24);
+        let seq = TumSequence::open(dir.path(), None).unwrap();
+        assert_eq!(seq.frames.len(), 5);
+        let (gray, depth) = seq.load(3, 32, 24).unwrap();
+        assert_eq!(gray.data[0], 100);
+        assert!((depth[0] - 1.5).abs() < 1e-6, "mm → TUM 5000/m → metres");
+        let gt = seq.groundtruth_at(3.0 / 30.0).unwrap();
+        assert!((gt.translation.vector.x - 0.3).abs() < 1e-6);
+        assert!(seq.groundtruth_at(10.0).is_none());
+    }
+
+    #[test]
+    fn errors_name_the_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 3, 16, 12);
+        // non-monotonic timestamps
+        let rgb = dir.path().join("rgb.txt");
+        let text = std::fs::read_to_string(&rgb).unwrap();
+        let mut lines: Vec<&str> = text.lines().collect();
+        let n = lines.len();
+        lines.swap(n - 1, n - 2);
+        std::fs::write(&rgb, lines.join("\n")).unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("rgb.txt") && e.contains("does not increase") && e.contains("line"), "{e}");
+        std::fs::write(&rgb, text.replace("0.033333", "zero.1")).unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("rgb.txt") && e.contains("not a number"), "{e}");
+        std::fs::write(&rgb, &text).unwrap();
+        // missing image file, wrong size
+        let seq = TumSequence::open(dir.path(), None).unwrap();
+        let e = seq.load(0, 32, 24).unwrap_err().to_string();
+        assert!(e.contains(".png") && e.contains("16x12") && e.contains("32x24"), "{e}");
+        std::fs::remove_file(&seq.frames[1].depth).unwrap();
+        let e = seq.load(1, 16, 12).unwrap_err().to_string();
+        assert!(e.contains("depth") && e.contains(".png"), "{e}");
+        // missing list
+        std::fs::remove_file(dir.path().join("depth.txt")).unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("depth.txt"), "{e}");
+    }
+
+    #[test]
+    fn bad_groundtruth_is_rejected() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 2, 16, 12);
+        std::fs::write(dir.path().join("groundtruth.txt"), "0.0 1 2 3 0 0 0 2\n").unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("groundtruth.txt") && e.contains("quaternion"), "{e}");
+    }
+}

@@ -1,0 +1,75 @@
+//! Full RGB-D tracking per frame (extract, match, optimise, map) on a gallery tour:
+//! `cargo bench -p slamnav-runtime --bench tracking`. One thread. Frames are rendered before
+//! timing starts; the tracker runs the sequence in order, restarting at its end.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Isometry2, Isometry3, Vector2};
+use slamnav_runtime::slam::image::GrayImage;
+use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig};
+use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, load_world};
+use std::hint::black_box;
+
+const FRAMES: usize = 300;
+const DT: f64 = 1.0 / 30.0;
+
+struct Sequence {
+    camera: PinholeCamera,
+    frames: Vec<(GrayImage, Vec<f32>, Isometry3<f64>)>,
+}
+
+fn sequence(w: u32, h: u32) -> Sequence {
+    let world = load_world("gallery").expect("shipped world");
+    let cfg = CameraConfig::xtion(w, h);
+    let k = cfg.intrinsics;
+    let camera = PinholeCamera {
+        width: w,
+        height: h,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        distortion: [0.0; 5],
+        bf: cfg.depth.baseline_m * k.fx,
+    };
+    let mut r = Renderer::new(cfg);
+    let mut img = r.new_image();
+    let mut robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(1.2, 1.0), 0.0));
+    let frames = (0..FRAMES)
+        .map(|i| {
+            if i > 0 {
+                let w_turn = if i < 150 { 0.0 } else { 0.4 };
+                robot.step(&world, if i < 150 { 0.3 } else { 0.2 }, w_turn, DT);
+            }
+            let pose = robot.world_from_camera(&world);
+            r.render(&world, &pose, i as u64, &mut img);
+            let depth = img.depth_mm.iter().map(|&d| d as f32 / 1000.0).collect();
+            (GrayImage::from_vec(w as usize, h as usize, img.gray.clone()).expect("size"), depth, pose)
+        })
+        .collect();
+    Sequence { camera, frames }
+}
+
+fn bench_tracking(c: &mut Criterion) {
+    let mut group = c.benchmark_group("tracking");
+    for (w, h) in [(640u32, 480u32), (320, 240)] {
+        let seq = sequence(w, h);
+        let mut tracker = Tracker::new(seq.camera, TrackerConfig::for_image(w));
+        let mut k = 0usize;
+        group.bench_function(format!("gallery/{w}x{h}"), |b| {
+            b.iter(|| {
+                if k == 0 {
+                    tracker.reset();
+                    tracker.set_initial_pose(seq.frames[0].2);
+                }
+                let (gray, depth, _) = &seq.frames[k];
+                let r = tracker.track(gray, depth, k as f64 * DT).expect("valid frame");
+                k = (k + 1) % seq.frames.len();
+                black_box(r.tracked)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_tracking);
+criterion_main!(benches);
