@@ -29,6 +29,9 @@ const TOP_SHADE: f64 = 1.0;
 const MIN_INCIDENCE_COS: f64 = 0.1;
 /// Number of entries in the Gaussian lookup table (a power of two).
 const GAUSS_BITS: u32 = 10;
+/// Length of the per-camera sequence of depth-noise values (a power of two).
+const NOISE_LEN: usize = 1 << 16;
+const NOISE_MASK: usize = NOISE_LEN - 1;
 
 /// Row codes of the per-column span buffer.
 const CODE_CEILING: u8 = 0xFF;
@@ -93,13 +96,16 @@ pub struct Renderer {
     codes: Vec<u8>,
     /// Row codes of an empty column (ceiling above the horizon, floor below).
     background: Vec<u8>,
-    gauss: Vec<f32>,
     /// Depth in mm for each quantised disparity (0 where outside the valid range).
     disparity_mm: Vec<u16>,
     /// Baseline × focal × subpixel steps: disparity (in steps) = bf_steps / z.
     bf_steps: f32,
-    /// Disparity noise standard deviation in quantisation steps.
-    sigma_steps: f32,
+    /// A fixed sequence of independent N(0, σ²) disparity noise values (in quantisation steps).
+    /// Each frame reads it from a fresh random offset per row, so pixels get independent
+    /// noise for one add and one load instead of a per-pixel hash.
+    noise: Vec<f32>,
+    /// This frame's offset into `noise` for each row.
+    row_noise: Vec<u32>,
     /// Index of the last disparity table entry, as a float.
     q_last: f32,
     /// Per-frame, per-row plane tables (floor, ceiling): depth and disparity.
@@ -115,6 +121,9 @@ struct ColumnImage {
     height: usize,
     texel: Vec<u32>,
     depth: Vec<u16>,
+    /// Row code of every pixel (column-major); floor and ceiling pixels are shaded in the
+    /// row-major pass, where their texture coordinates step linearly along the row.
+    code: Vec<u8>,
 }
 
 impl ColumnImage {
@@ -175,10 +184,10 @@ impl Renderer {
                     }
                 })
                 .collect(),
-            gauss: gaussian_table(),
             disparity_mm,
             bf_steps: bf_steps as f32,
-            sigma_steps: (d.disparity_sigma_px * steps) as f32,
+            noise: noise_sequence((d.disparity_sigma_px * steps) as f32),
+            row_noise: vec![0; k.height as usize],
             q_last: q_max as f32,
             floor_rows: vec![PlaneRow::default(); k.height as usize],
             ceiling_rows: vec![PlaneRow::default(); k.height as usize],
@@ -186,6 +195,7 @@ impl Renderer {
                 height: k.height as usize,
                 texel: vec![0; k.pixel_count()],
                 depth: vec![0; k.pixel_count()],
+                code: vec![0; k.pixel_count()],
             },
         }
     }
@@ -221,28 +231,86 @@ impl Renderer {
         self.collect_boxes(world, &cam);
 
         let noise_key = (mix64(self.camera.noise_seed ^ mix64(frame_index)) & 0xFFFF_FFFF) as u32;
+        for (v, off) in self.row_noise.iter_mut().enumerate() {
+            *off = hash32(noise_key ^ (v as u32).wrapping_mul(0x9E37_79B1));
+        }
         let mut scratch = std::mem::take(&mut self.scratch);
         for u in 0..k.width as usize {
-            self.shade_column(world, &cam, u, noise_key, &mut scratch);
+            self.shade_column(world, &cam, u, &mut scratch);
         }
-        let h = k.height as usize;
+        self.row_pass(world, &cam, &scratch, out);
+        self.scratch = scratch;
+    }
+
+    /// Row-major pass: shades floor and ceiling pixels (depth and mip level are constant along
+    /// a row, texture coordinates step linearly: one fixed-point add per pixel), copies the
+    /// column pass's wall and box pixels, and writes RGB, grey and depth sequentially.
+    fn row_pass(&self, world: &World, cam: &Frame2, scratch: &ColumnImage, out: &mut RgbdImage) {
+        let k = self.camera.intrinsics;
+        let (w, h) = (k.width as usize, k.height as usize);
+        // Widest column ray, for a conservative (anti-aliasing) row footprint.
+        let xn_max = self.col_xn.iter().fold(0.0f32, |a, x| a.max(x.abs()));
+        let dlen_max = (1.0 + xn_max * xn_max).sqrt();
+        let floor_mult = shade_mult(world.light * FLOOR_SHADE);
+        let ceiling_mult = shade_mult(world.light * CEILING_SHADE);
+        let ideal = self.camera.depth.disparity_sigma_px == 0.0 && self.camera.depth.subpixel == 0;
+        // Per row and plane: texture, level, 24.24 fixed-point start and step along the row.
+        let setup = |row: &PlaneRow, surface: usize| -> Option<PlaneStepper> {
+            if row.z <= 0.0 {
+                return None;
+            }
+            let tex = &world.surfaces[surface].texture;
+            let level = tex.level_for(row.footprint * dlen_max);
+            let scale = tex.fixed_scale(level) as f64;
+            let z = row.z as f64;
+            let xn0 = self.col_xn[0] as f64;
+            let x0 = cam.ox + z * (cam.fwd[0] + xn0 * cam.right[0]);
+            let y0 = cam.oy + z * (cam.fwd[1] + xn0 * cam.right[1]);
+            let step = z / k.fx;
+            const FRAC: f64 = 65536.0;
+            Some(PlaneStepper {
+                level,
+                x: ((x0 * scale - 128.0) * FRAC) as i64,
+                y: ((y0 * scale - 128.0) * FRAC) as i64,
+                dx: (step * cam.right[0] * scale * FRAC) as i64,
+                dy: (step * cam.right[1] * scale * FRAC) as i64,
+                disparity: row.disparity,
+                exact_mm: if ideal { exact_depth_mm(row.z, &self.camera.depth) } else { 0 },
+            })
+        };
+        let floor_tex = &world.surfaces[world.floor].texture;
+        let ceiling_tex = &world.surfaces[world.ceiling].texture;
         for v in 0..h {
-            let row = v * k.width as usize..(v + 1) * k.width as usize;
+            let mut floor = setup(&self.floor_rows[v], world.floor);
+            let mut ceiling = setup(&self.ceiling_rows[v], world.ceiling);
+            let row = v * w..(v + 1) * w;
             let rgb = out.rgb[3 * row.start..3 * row.end].chunks_exact_mut(3);
             let gray = &mut out.gray[row.clone()];
             let depth = &mut out.depth_mm[row];
             for (u, ((px, g), d)) in rgb.zip(gray.iter_mut()).zip(depth.iter_mut()).enumerate() {
-                let t = scratch.texel[u * h + v];
+                let ci = u * h + v;
+                let (t, dm) = match scratch.code[ci] {
+                    CODE_FLOOR => plane_pixel(self, floor_tex, floor.as_ref(), floor_mult, u, v),
+                    CODE_CEILING => plane_pixel(self, ceiling_tex, ceiling.as_ref(), ceiling_mult, u, v),
+                    _ => (scratch.texel[ci], scratch.depth[ci]),
+                };
+                if let Some(f) = floor.as_mut() {
+                    f.x += f.dx;
+                    f.y += f.dy;
+                }
+                if let Some(c) = ceiling.as_mut() {
+                    c.x += c.dx;
+                    c.y += c.dy;
+                }
                 let (r, gr, b) = (t & 0xFF, (t >> 8) & 0xFF, (t >> 16) & 0xFF);
                 px[0] = r as u8;
                 px[1] = gr as u8;
                 px[2] = b as u8;
                 // ITU-R BT.601 luma in 8.8 fixed point, as OpenCV's RGB→GRAY.
                 *g = ((77 * r + 150 * gr + 29 * b + 128) >> 8) as u8;
-                *d = scratch.depth[u * h + v];
+                *d = dm;
             }
         }
-        self.scratch = scratch;
     }
 
     /// Row tables of a horizontal plane `dh` metres below the camera (negative: above).
@@ -393,9 +461,9 @@ impl Renderer {
         }
     }
 
-    fn shade_column(&mut self, world: &World, cam: &Frame2, u: usize, noise_key: u32, out: &mut ColumnImage) {
+    fn shade_column(&mut self, world: &World, cam: &Frame2, u: usize, out: &mut ColumnImage) {
         let k = self.camera.intrinsics;
-        let (w, h) = (k.width as usize, k.height as usize);
+        let h = k.height as usize;
         let (cy, fy) = (k.cy, k.fy);
         let hcam = cam.h;
         let base = u * MAX_HITS;
@@ -436,7 +504,9 @@ impl Renderer {
             }
         }
 
-        // Shade runs of equal codes.
+        let h_ = h;
+        out.code[u * h_..(u + 1) * h_].copy_from_slice(&self.codes);
+        // Shade runs of equal codes (floor and ceiling wait for the row pass).
         let col = ColumnRay {
             ox: cam.ox as f32,
             oy: cam.oy as f32,
@@ -451,40 +521,9 @@ impl Renderer {
             while end < h && self.codes[end] == code {
                 end += 1;
             }
-            let ctx = PixelCtx { w, u, noise_key };
+            let ctx = PixelCtx { u };
             match code {
-                CODE_CEILING => {
-                    let mult = shade_mult(world.light * CEILING_SHADE);
-                    self.shade_plane(
-                        world,
-                        world.ceiling,
-                        Plane::Ceiling,
-                        mult,
-                        &col,
-                        dlen,
-                        hcam as f32,
-                        v,
-                        end,
-                        &ctx,
-                        out,
-                    );
-                }
-                CODE_FLOOR => {
-                    let mult = shade_mult(world.light * FLOOR_SHADE);
-                    self.shade_plane(
-                        world,
-                        world.floor,
-                        Plane::Floor,
-                        mult,
-                        &col,
-                        dlen,
-                        hcam as f32,
-                        v,
-                        end,
-                        &ctx,
-                        out,
-                    );
-                }
+                CODE_CEILING | CODE_FLOOR => {}
                 CODE_VOID => {
                     let (t, d) = out.run(u, v, end);
                     t.fill(0);
@@ -497,19 +536,7 @@ impl Renderer {
                         _ => hit.surface as usize,
                     };
                     let mult = shade_mult(world.light * TOP_SHADE);
-                    self.shade_plane(
-                        world,
-                        surface,
-                        Plane::Top(hit.top),
-                        mult,
-                        &col,
-                        dlen,
-                        hcam as f32,
-                        v,
-                        end,
-                        &ctx,
-                        out,
-                    );
+                    self.shade_plane(world, surface, hit.top, mult, &col, dlen, hcam as f32, v, end, &ctx, out);
                 }
                 c => {
                     let hit = hits[c as usize];
@@ -543,17 +570,17 @@ impl Renderer {
         for (v, ((t, d), &yn)) in (v0..v1).zip(rows) {
             let height = hcam - yn * hit.z;
             *t = scale_packed(column.sample(fixed(height, scale)), hit.mult as u32);
-            *d = self.depth_sample(disparity, exact_mm, (v * ctx.w + ctx.u) as u32, ctx.noise_key);
+            *d = self.depth_sample(disparity, exact_mm, ctx.u, v);
         }
     }
 
-    /// A run of rows on a horizontal plane (floor, ceiling, box top) at height `plane`.
+    /// A run of rows on a box top at height `plane_h`.
     #[allow(clippy::too_many_arguments)]
     fn shade_plane(
         &self,
         world: &World,
         surface: usize,
-        plane: Plane,
+        plane_h: f32,
         mult: u32,
         col: &ColumnRay,
         dlen: f32,
@@ -564,25 +591,16 @@ impl Renderer {
         out: &mut ColumnImage,
     ) {
         let tex = &world.surfaces[surface].texture;
-        let (table, dh) = match plane {
-            Plane::Floor => (Some(&self.floor_rows), hcam),
-            Plane::Ceiling => (Some(&self.ceiling_rows), hcam - world.ceiling_height_m as f32),
-            Plane::Top(h) => (None, hcam - h),
-        };
+        let dh = hcam - plane_h;
         let (fx, fy) = (self.camera.intrinsics.fx as f32, self.camera.intrinsics.fy as f32);
         let ideal = self.camera.depth.disparity_sigma_px == 0.0 && self.camera.depth.subpixel == 0;
         let (texels, depths) = out.run(ctx.u, v0, v1);
         for (v, (t, d)) in (v0..v1).zip(texels.iter_mut().zip(depths.iter_mut())) {
-            let row = match table {
-                Some(t) => t[v],
-                None => {
-                    let z = dh / self.row_yn[v];
-                    if z > 0.0 && z.is_finite() {
-                        PlaneRow { z, disparity: self.bf_steps / z, footprint: (z / fx).max(z * z / (dh.abs() * fy)) }
-                    } else {
-                        PlaneRow::default()
-                    }
-                }
+            let z = dh / self.row_yn[v];
+            let row = if z > 0.0 && z.is_finite() {
+                PlaneRow { z, disparity: self.bf_steps / z, footprint: (z / fx).max(z * z / (dh.abs() * fy)) }
+            } else {
+                PlaneRow::default()
             };
             if row.z <= 0.0 {
                 (*t, *d) = (0, 0);
@@ -591,19 +609,18 @@ impl Renderer {
             let (x, y) = (col.ox + row.z * col.dx, col.oy + row.z * col.dy);
             *t = scale_packed(tex.sample(tex.level_for(row.footprint * dlen), x, y), mult);
             let exact_mm = if ideal { exact_depth_mm(row.z, &self.camera.depth) } else { 0 };
-            *d = self.depth_sample(row.disparity, exact_mm, (v * ctx.w + ctx.u) as u32, ctx.noise_key);
+            *d = self.depth_sample(row.disparity, exact_mm, ctx.u, v);
         }
     }
 
     /// One depth measurement: disparity noise, quantisation, range check.
     #[inline(always)]
-    fn depth_sample(&self, disparity: f32, exact_mm: u16, pixel: u32, key: u32) -> u16 {
+    fn depth_sample(&self, disparity: f32, exact_mm: u16, u: usize, v: usize) -> u16 {
         let d = &self.camera.depth;
         if d.subpixel == 0 && d.disparity_sigma_px == 0.0 {
             return exact_mm;
         }
-        let g = self.gauss[(hash32(key ^ pixel.wrapping_mul(0x9E37_79B1)) >> (32 - GAUSS_BITS)) as usize];
-        let noisy = disparity + g * self.sigma_steps;
+        let noisy = disparity + self.noise[(self.row_noise[v] as usize + u) & NOISE_MASK];
         if d.subpixel == 0 {
             let z = self.bf_steps / noisy;
             return range_mm(z, d);
@@ -615,13 +632,34 @@ impl Renderer {
     }
 }
 
-/// Which horizontal plane a run of rows shows.
-#[derive(Debug, Clone, Copy)]
-enum Plane {
-    Floor,
-    Ceiling,
-    /// A box top at this height, metres.
-    Top(f32),
+/// Texture walk along one image row of a horizontal plane.
+struct PlaneStepper {
+    level: usize,
+    /// 24.8 texel coordinates with 16 more fraction bits.
+    x: i64,
+    y: i64,
+    dx: i64,
+    dy: i64,
+    disparity: f32,
+    exact_mm: u16,
+}
+
+#[inline(always)]
+fn plane_pixel(
+    r: &Renderer,
+    tex: &crate::texture::Texture,
+    s: Option<&PlaneStepper>,
+    mult: u32,
+    u: usize,
+    v: usize,
+) -> (u32, u16) {
+    match s {
+        Some(s) => {
+            let t = scale_packed(tex.sample_fixed(s.level, (s.x >> 16) as i32, (s.y >> 16) as i32), mult);
+            (t, r.depth_sample(s.disparity, s.exact_mm, u, v))
+        }
+        None => (0, 0),
+    }
 }
 
 struct Frame2 {
@@ -640,9 +678,7 @@ struct ColumnRay {
 }
 
 struct PixelCtx {
-    w: usize,
     u: usize,
-    noise_key: u32,
 }
 
 fn exact_depth_mm(z: f32, d: &DepthModel) -> u16 {
@@ -666,6 +702,14 @@ fn face_mult(world: &World, a: [f64; 2], b: [f64; 2]) -> u16 {
     let l = (LIGHT_DIR[0] * LIGHT_DIR[0] + LIGHT_DIR[1] * LIGHT_DIR[1]).sqrt();
     let lambert = ((nx * LIGHT_DIR[0] + ny * LIGHT_DIR[1]) / l).abs();
     shade_mult(world.light * (AMBIENT + (1.0 - AMBIENT) * lambert)) as u16
+}
+
+/// `NOISE_LEN` independent N(0, σ²) values: uniform bits from a fixed SplitMix64 stream mapped
+/// through the Gaussian quantile table.
+fn noise_sequence(sigma: f32) -> Vec<f32> {
+    let table = gaussian_table();
+    let mut rng = crate::rng::SplitMix64::new(0xD15_9A21);
+    (0..NOISE_LEN).map(|_| table[(rng.next_u64() >> (64 - GAUSS_BITS)) as usize] * sigma).collect()
 }
 
 /// Standard-normal quantiles at the midpoints of 2^GAUSS_BITS equal-probability bins: indexing

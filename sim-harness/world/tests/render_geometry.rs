@@ -103,7 +103,7 @@ fn rendered_pixels_back_project_onto_the_world() {
     let mut r = Renderer::new(camera);
     let mut img = r.new_image();
     let robot = RobotConfig::default();
-    let poses = [(1.5, 1.3, 0.3), (5.5, 3.8, 2.5), (2.0, 3.0, -1.2), (4.5, 1.5, 1.9)];
+    let poses = [(1.2, 1.0, 0.3), (3.8, 3.0, 2.5), (1.5, 2.8, -1.2), (3.9, 1.3, 1.9)];
     for &(x, y, yaw) in &poses {
         let drive = DiffDrive::new(robot, Isometry2::new(Vector2::new(x, y), yaw));
         let pose = drive.world_from_camera(&world);
