@@ -17,8 +17,10 @@ pub struct PoseObservation {
     pub v: f64,
     /// Virtual right coordinate; negative when the keypoint has no depth (monocular edge).
     pub u_right: f64,
-    /// 1/σ² of the keypoint's pyramid level.
+    /// 1/σ² of the keypoint's pyramid level (for u and v).
     pub inv_sigma2: f64,
+    /// 1/σ² of the disparity residual (u − u_R against bf/z).
+    pub inv_sigma2_disparity: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -74,8 +76,9 @@ fn information(
         }
         let rows = if e.stereo { 3 } else { 2 };
         for r in 0..rows {
+            let info = if r == 2 { ob.inv_sigma2_disparity } else { ob.inv_sigma2 };
             let jr = Vector6::from_row_slice(&e.j[r]);
-            h += ob.inv_sigma2 * jr * jr.transpose();
+            h += info * jr * jr.transpose();
         }
     }
     h
@@ -112,12 +115,14 @@ fn edge(camera: &PinholeCamera, pose: &Isometry3<f64>, o: &PoseObservation) -> E
     let iz2 = iz * iz;
     let u = camera.fx * x * iz + camera.cx;
     let v = camera.fy * y * iz + camera.cy;
-    let ur = u - camera.bf * iz;
-    let e = [o.u - u, o.v - v, if stereo { o.u_right - ur } else { 0.0 }];
+    // Depth enters as disparity bf/z, whose noise (the sensor's) is far below a keypoint's
+    // pixel noise: it gets its own information rather than sharing the level's.
+    let disparity = camera.bf * iz;
+    let e = [o.u - u, o.v - v, if stereo { (o.u - o.u_right) - disparity } else { 0.0 }];
     // d(proj)/d(pc)
     let du = [camera.fx * iz, 0.0, -camera.fx * x * iz2];
     let dv = [0.0, camera.fy * iz, -camera.fy * y * iz2];
-    let dur = [du[0], 0.0, du[2] + camera.bf * iz2];
+    let dur = [0.0, 0.0, -camera.bf * iz2];
     // d(pc)/d(δ) = [I | −[pc]×]; residual Jacobian = −d(proj)/d(δ)
     let s = skew(&pc.coords);
     let row = |d: [f64; 3]| -> [f64; 6] {
@@ -135,7 +140,8 @@ fn edge(camera: &PinholeCamera, pose: &Isometry3<f64>, o: &PoseObservation) -> E
         r
     };
     let j = [row(du), row(dv), row(dur)];
-    let chi2 = o.inv_sigma2 * (e[0] * e[0] + e[1] * e[1] + if stereo { e[2] * e[2] } else { 0.0 });
+    let chi2 =
+        o.inv_sigma2 * (e[0] * e[0] + e[1] * e[1]) + if stereo { o.inv_sigma2_disparity * e[2] * e[2] } else { 0.0 };
     Edge { chi2, e, j, stereo, valid: true }
 }
 
@@ -150,11 +156,11 @@ fn chi2_only(camera: &PinholeCamera, pose: &Isometry3<f64>, o: &PoseObservation)
     let u = camera.fx * pc.x * iz + camera.cx;
     let v = camera.fy * pc.y * iz + camera.cy;
     let stereo = o.u_right >= 0.0;
-    let mut e2 = (o.u - u).powi(2) + (o.v - v).powi(2);
+    let mut chi2 = o.inv_sigma2 * ((o.u - u).powi(2) + (o.v - v).powi(2));
     if stereo {
-        e2 += (o.u_right - (u - camera.bf * iz)).powi(2);
+        chi2 += o.inv_sigma2_disparity * ((o.u - o.u_right) - camera.bf * iz).powi(2);
     }
-    Some((o.inv_sigma2 * e2, stereo))
+    Some((chi2, stereo))
 }
 
 /// Huber weight for a squared error `chi2` with threshold `delta` on the error's norm.
@@ -213,9 +219,11 @@ pub fn optimize_pose(
                     continue;
                 }
                 let delta = if e.stereo { delta_stereo } else { delta_mono };
-                let w = ob.inv_sigma2 * if robust { huber_weight(e.chi2, delta) } else { 1.0 };
+                let robust_w = if robust { huber_weight(e.chi2, delta) } else { 1.0 };
                 let rows = if e.stereo { 3 } else { 2 };
                 for r in 0..rows {
+                    let info = if r == 2 { ob.inv_sigma2_disparity } else { ob.inv_sigma2 };
+                    let w = info * robust_w;
                     let jr = Vector6::from_row_slice(&e.j[r]);
                     h += w * jr * jr.transpose();
                     b -= w * jr * e.e[r];
@@ -292,6 +300,7 @@ mod tests {
                     v: v + noise(rng),
                     u_right: u - cam.bf / z + noise(rng),
                     inv_sigma2: 1.0,
+                    inv_sigma2_disparity: 1.0,
                 }
             })
             .collect()

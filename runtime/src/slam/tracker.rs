@@ -45,6 +45,20 @@ pub struct TrackerConfig {
     /// fusion, which this tracker does not run; counting all of them keeps keyframes frequent
     /// enough (gallery sequence, measured: ATE 8.2 cm with 3, 3.5 cm with 2, 2.0 cm with 1).
     pub keyframe_min_observations: usize,
+    /// Standard deviation of the disparity residual (observed u − u_R against bf/z), pixels of
+    /// this camera. Structured-light depth has constant noise in disparity (Xtion/Kinect:
+    /// ≈ 0.1 px at 640 px with quantisation, and a map point's own depth as much again), far
+    /// below a keypoint's pixel noise; ORB-SLAM2 nevertheless weights it like a pixel
+    /// coordinate, which leaves translation poorly determined when the textured points are
+    /// far. 0.5 px at 640 (scaled with the width) was measured best among 0.13 / 0.25 / 0.5 /
+    /// 1 (ORB-SLAM2's): turning onto env1's plain corridor, the worst Ok error fell from 12 to
+    /// 7.6 cm, and gallery ATE stayed ≤ 0.7 cm at 640 × 480 and fell to 1.9 cm at 320 × 240.
+    pub disparity_sigma_px: f64,
+    /// Fastest plausible camera motion, m/s: a relocalisation farther from the last good pose
+    /// than this speed allows in the time lost (plus `reloc_slack_m`) is rejected as aliasing
+    /// (a robot cannot teleport; repeated texture can fool descriptor matching).
+    pub max_speed_mps: f64,
+    pub reloc_slack_m: f64,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
     /// range); 0 disables triangulation.
     pub triangulation_neighbours: usize,
@@ -68,6 +82,9 @@ impl Default for TrackerConfig {
             reloc_candidates: 8,
             triangulation_neighbours: 4,
             keyframe_min_observations: 1,
+            disparity_sigma_px: 0.5,
+            max_speed_mps: 1.0,
+            reloc_slack_m: 0.3,
             pose: PoseOptConfig::default(),
             limits: MapLimits::default(),
         }
@@ -86,6 +103,7 @@ impl TrackerConfig {
             orb: OrbConfig { features, ..OrbConfig::default() },
             min_init_features: features / 2,
             min_tracked_inliers,
+            disparity_sigma_px: 0.5 * width as f64 / 640.0,
             ..Self::default()
         }
     }
@@ -147,6 +165,7 @@ pub struct Tracker {
     descs: Vec<Descriptor>,
     scratch: Vec<u32>,
     last_sigma: f64,
+    last_good_time: Option<f64>,
 }
 
 impl Tracker {
@@ -177,6 +196,7 @@ impl Tracker {
             descs: Vec::new(),
             scratch: Vec::new(),
             last_sigma: f64::INFINITY,
+            last_good_time: None,
         }
     }
 
@@ -298,6 +318,7 @@ impl Tracker {
         };
         if ok && let Some(p) = pose {
             self.last_good_centre = Some(p.inverse() * Point3::origin());
+            self.last_good_time = Some(timestamp);
         }
         let tracked = self.current.as_ref().map(inliers).unwrap_or(0);
         let keypoints = self.current.as_ref().map(|f| f.len()).unwrap_or(0);
@@ -345,6 +366,7 @@ impl Tracker {
                     v: k.y as f64,
                     u_right: frame.u_right[i] as f64,
                     inv_sigma2: self.inv_sigma2[k.level as usize],
+                    inv_sigma2_disparity: 1.0 / (self.config.disparity_sigma_px * self.config.disparity_sigma_px),
                 });
                 idx.push(i);
             }
@@ -833,8 +855,17 @@ impl Tracker {
             frame.camera_from_world = Some(camera_from_world);
             times.match_ms += ms(t);
             let inliers = self.optimise_current(times);
-            if inliers >= 10 {
-                times.map_ms += 0.0;
+            let plausible = match (self.last_good_centre, self.last_good_time, self.current.as_ref()) {
+                (Some(c), Some(t0), Some(f)) => match f.centre() {
+                    Some(now) => {
+                        let reach = self.config.max_speed_mps * (f.timestamp - t0).abs() + self.config.reloc_slack_m;
+                        (now - c).norm() <= reach
+                    }
+                    None => false,
+                },
+                _ => true,
+            };
+            if inliers >= 10 && plausible {
                 return true;
             }
         }

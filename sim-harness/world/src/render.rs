@@ -429,13 +429,14 @@ impl Renderer {
     }
 
     fn collect_walls(&mut self, world: &World, cam: &Frame2) {
-        for w in &world.walls {
+        for (i, w) in world.walls.iter().enumerate() {
             let (a, b) = ([w.start.x, w.start.y], [w.end.x, w.end.y]);
             let side = (b[0] - a[0]) * (cam.oy - a[1]) - (b[1] - a[1]) * (cam.ox - a[0]);
             // The visible side's surface; its texture runs left to right as seen.
             let (surface, p, q) = if side >= 0.0 { (w.left, b, a) } else { (w.right, a, b) };
             let mult = face_mult(world, p, q);
-            self.cast_face(cam, p, q, 0.0, w.height_m, surface, mult, HitKind::Wall, world);
+            let s0 = texture_offset_m(i as u64, side >= 0.0);
+            self.cast_face(cam, p, q, s0, w.height_m, surface, mult, HitKind::Wall, world);
         }
     }
 
@@ -443,7 +444,7 @@ impl Renderer {
         for (i, f) in world.furniture.iter().enumerate() {
             let n = f.footprint.len();
             let top_visible = cam.h > f.height_m;
-            let mut s0 = 0.0;
+            let mut s0 = texture_offset_m(0x_B0C5 + i as u64, true);
             for e in 0..n {
                 let (pa, pb) = (f.footprint[e], f.footprint[(e + 1) % n]);
                 let (a, b) = ([pa.x, pa.y], [pb.x, pb.y]);
@@ -688,6 +689,13 @@ fn exact_depth_mm(z: f32, d: &DepthModel) -> u16 {
 fn range_mm(z: f32, d: &DepthModel) -> u16 {
     let z = z as f64;
     if z >= d.min_m && z <= d.max_m { (z * 1000.0).round() as u16 } else { 0 }
+}
+
+/// A per-face offset into the texture tile, so that faces sharing a surface show different
+/// parts of it: identical patterns on every wall would be perfect false matches for SLAM.
+fn texture_offset_m(face: u64, side: bool) -> f64 {
+    const SPAN_M: f64 = 97.0; // far beyond any tile period
+    (mix64(face.wrapping_mul(2) + side as u64) >> 11) as f64 / (1u64 << 53) as f64 * SPAN_M
 }
 
 fn shade_mult(factor: f64) -> u32 {
