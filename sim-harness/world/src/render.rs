@@ -9,7 +9,7 @@
 
 use crate::camera::{CameraConfig, DepthModel, Intrinsics};
 use crate::rng::{hash32, mix64};
-use crate::texture::{fixed, scale_packed};
+use crate::texture::{Texture, fixed_small, scale_packed};
 use crate::world::World;
 use nalgebra::{Isometry3, Vector3};
 
@@ -111,6 +111,9 @@ pub struct Renderer {
     /// Per-frame, per-row plane tables (floor, ceiling): depth and disparity.
     floor_rows: Vec<PlaneRow>,
     ceiling_rows: Vec<PlaneRow>,
+    /// Floor and ceiling textures with their (constant) lighting applied, keyed by texture
+    /// parameters and multiplier: saves a per-pixel multiply on half the image.
+    shaded_planes: Vec<(crate::texture::TextureParams, u32, Texture)>,
     /// Column-major shading results, converted to the row-major image at the end of a frame:
     /// shading walks columns, and contiguous stores there beat strided stores into three planes.
     scratch: ColumnImage,
@@ -191,6 +194,7 @@ impl Renderer {
             q_last: q_max as f32,
             floor_rows: vec![PlaneRow::default(); k.height as usize],
             ceiling_rows: vec![PlaneRow::default(); k.height as usize],
+            shaded_planes: Vec::new(),
             scratch: ColumnImage {
                 height: k.height as usize,
                 texel: vec![0; k.pixel_count()],
@@ -238,21 +242,37 @@ impl Renderer {
         for u in 0..k.width as usize {
             self.shade_column(world, &cam, u, &mut scratch);
         }
-        self.row_pass(world, &cam, &scratch, out);
+        let floor_mult = shade_mult(world.light * FLOOR_SHADE);
+        let ceiling_mult = shade_mult(world.light * CEILING_SHADE);
+        let fi = self.shaded_plane(&world.surfaces[world.floor].texture, floor_mult);
+        let ci = self.shaded_plane(&world.surfaces[world.ceiling].texture, ceiling_mult);
+        self.row_pass(world, &cam, &scratch, out, fi, ci);
         self.scratch = scratch;
     }
 
     /// Row-major pass: shades floor and ceiling pixels (depth and mip level are constant along
     /// a row, texture coordinates step linearly: one fixed-point add per pixel), copies the
     /// column pass's wall and box pixels, and writes RGB, grey and depth sequentially.
-    fn row_pass(&self, world: &World, cam: &Frame2, scratch: &ColumnImage, out: &mut RgbdImage) {
+    /// Index of the pre-shaded copy of `tex` under `mult` in the cache, making it if needed.
+    fn shaded_plane(&mut self, tex: &Texture, mult: u32) -> usize {
+        if let Some(i) = self.shaded_planes.iter().position(|(p, m, _)| p == tex.params() && *m == mult) {
+            return i;
+        }
+        // A renderer sees few worlds; keep the cache small.
+        const MAX_SHADED: usize = 8;
+        if self.shaded_planes.len() >= MAX_SHADED {
+            self.shaded_planes.remove(0);
+        }
+        self.shaded_planes.push((*tex.params(), mult, tex.shaded(mult)));
+        self.shaded_planes.len() - 1
+    }
+
+    fn row_pass(&self, world: &World, cam: &Frame2, scratch: &ColumnImage, out: &mut RgbdImage, fi: usize, ci: usize) {
         let k = self.camera.intrinsics;
         let (w, h) = (k.width as usize, k.height as usize);
         // Widest column ray, for a conservative (anti-aliasing) row footprint.
         let xn_max = self.col_xn.iter().fold(0.0f32, |a, x| a.max(x.abs()));
         let dlen_max = (1.0 + xn_max * xn_max).sqrt();
-        let floor_mult = shade_mult(world.light * FLOOR_SHADE);
-        let ceiling_mult = shade_mult(world.light * CEILING_SHADE);
         let ideal = self.camera.depth.disparity_sigma_px == 0.0 && self.camera.depth.subpixel == 0;
         // Per row and plane: texture, level, 24.24 fixed-point start and step along the row.
         let setup = |row: &PlaneRow, surface: usize| -> Option<PlaneStepper> {
@@ -278,8 +298,8 @@ impl Renderer {
                 exact_mm: if ideal { exact_depth_mm(row.z, &self.camera.depth) } else { 0 },
             })
         };
-        let floor_tex = &world.surfaces[world.floor].texture;
-        let ceiling_tex = &world.surfaces[world.ceiling].texture;
+        let floor_tex = &self.shaded_planes[fi].2;
+        let ceiling_tex = &self.shaded_planes[ci].2;
         for v in 0..h {
             let mut floor = setup(&self.floor_rows[v], world.floor);
             let mut ceiling = setup(&self.ceiling_rows[v], world.ceiling);
@@ -290,8 +310,8 @@ impl Renderer {
             for (u, ((px, g), d)) in rgb.zip(gray.iter_mut()).zip(depth.iter_mut()).enumerate() {
                 let ci = u * h + v;
                 let (t, dm) = match scratch.code[ci] {
-                    CODE_FLOOR => plane_pixel(self, floor_tex, floor.as_ref(), floor_mult, u, v),
-                    CODE_CEILING => plane_pixel(self, ceiling_tex, ceiling.as_ref(), ceiling_mult, u, v),
+                    CODE_FLOOR => plane_pixel(self, floor_tex, floor.as_ref(), u, v),
+                    CODE_CEILING => plane_pixel(self, ceiling_tex, ceiling.as_ref(), u, v),
                     _ => (scratch.texel[ci], scratch.depth[ci]),
                 };
                 if let Some(f) = floor.as_mut() {
@@ -565,12 +585,14 @@ impl Renderer {
         let scale = tex.fixed_scale(level);
         let disparity = self.bf_steps / hit.z;
         let exact_mm = exact_depth_mm(hit.z, &self.camera.depth);
-        let mut column = tex.column(level, fixed(hit.s, scale));
+        // Wrapped into the tile once per run, so the per-pixel conversions stay small.
+        let s = hit.s.rem_euclid(tex.params().scale_m as f32);
+        let mut column = tex.column(level, fixed_small(s, scale));
         let (texels, depths) = out.run(ctx.u, v0, v1);
         let rows = texels.iter_mut().zip(depths.iter_mut()).zip(&self.row_yn[v0..v1]);
         for (v, ((t, d), &yn)) in (v0..v1).zip(rows) {
             let height = hcam - yn * hit.z;
-            *t = scale_packed(column.sample(fixed(height, scale)), hit.mult as u32);
+            *t = scale_packed(column.sample(fixed_small(height, scale)), hit.mult as u32);
             *d = self.depth_sample(disparity, exact_mm, ctx.u, v);
         }
     }
@@ -626,9 +648,12 @@ impl Renderer {
             let z = self.bf_steps / noisy;
             return range_mm(z, d);
         }
-        // Clamping in float first keeps the conversion a single instruction; the last table
-        // entry is beyond the near limit and reads 0 (invalid), as a too-near return should.
-        let q = (noisy + 0.5).clamp(0.0, self.q_last) as usize;
+        // Round to the nearest step by the float-mantissa trick: adding 2²³ to a value in
+        // [0, 2²²) leaves its rounded integer in the low mantissa bits. Much cheaper than a
+        // saturating float → integer conversion, and exact here because the value is clamped
+        // to the table first; the last entry is beyond the near limit and reads 0 (invalid).
+        const MAGIC: f32 = 8_388_608.0; // 2^23
+        let q = ((noisy.clamp(0.0, self.q_last) + MAGIC).to_bits() & 0x007F_FFFF) as usize;
         self.disparity_mm.get(q).copied().unwrap_or(0)
     }
 }
@@ -646,17 +671,10 @@ struct PlaneStepper {
 }
 
 #[inline(always)]
-fn plane_pixel(
-    r: &Renderer,
-    tex: &crate::texture::Texture,
-    s: Option<&PlaneStepper>,
-    mult: u32,
-    u: usize,
-    v: usize,
-) -> (u32, u16) {
+fn plane_pixel(r: &Renderer, tex: &Texture, s: Option<&PlaneStepper>, u: usize, v: usize) -> (u32, u16) {
     match s {
         Some(s) => {
-            let t = scale_packed(tex.sample_fixed(s.level, (s.x >> 16) as i32, (s.y >> 16) as i32), mult);
+            let t = tex.sample_fixed(s.level, (s.x >> 16) as i32, (s.y >> 16) as i32);
             (t, r.depth_sample(s.disparity, s.exact_mm, u, v))
         }
         None => (0, 0),

@@ -237,6 +237,15 @@ impl Texture {
         }
     }
 
+    /// This texture with every texel scaled by `mult / 256` (a surface under fixed lighting).
+    pub fn shaded(&self, mult: u32) -> Texture {
+        let mut t = self.clone();
+        for level in &mut t.levels {
+            level.texels.iter_mut().for_each(|p| *p = scale_packed(*p, mult));
+        }
+        t
+    }
+
     /// Mean colour of the whole texture (its 1×1 mip), as 8-bit RGB.
     pub fn mean_colour(&self) -> [u8; 3] {
         let p = self.levels[self.levels.len() - 1].texels[0];
@@ -306,6 +315,17 @@ impl ColumnSampler<'_> {
 #[inline(always)]
 pub fn fixed(coord_m: f32, fixed_scale: f32) -> i32 {
     (coord_m * fixed_scale - 128.0) as i32
+}
+
+/// [`fixed`] for coordinates within ±16 000 texels (e.g. already wrapped into the tile), by
+/// the float-mantissa trick — adding 1.5·2²³ leaves the rounded integer in the low mantissa
+/// bits — instead of a saturating float → integer conversion. Rounds to nearest.
+#[inline(always)]
+pub fn fixed_small(coord_m: f32, fixed_scale: f32) -> i32 {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 · 2^23
+    let x = coord_m * fixed_scale - 128.0;
+    debug_assert!(x.abs() < 4_194_304.0, "fixed_small out of range: {x}");
+    ((x + MAGIC).to_bits() as i32) - 0x4B40_0000
 }
 
 /// Linear interpolation of two packed RGB texels with an 8-bit weight (0 = a, 255 ≈ b), two
@@ -757,6 +777,15 @@ mod tests {
         let (a, b) = (10 | (200 << 8) | (30 << 16), 250 | (130 << 16));
         assert_eq!(lerp_packed(a, b, 0), a);
         assert_eq!(scale_packed(b, 256), b);
+    }
+
+    #[test]
+    fn fixed_small_rounds_like_fixed() {
+        for &(c, k) in &[(0.0f32, 65536.0f32), (1.234, 65536.0), (-0.77, 32768.0), (2.9, 131072.0), (0.001, 256.0)] {
+            let a = fixed(c, k);
+            let b = fixed_small(c, k);
+            assert!((a - b).abs() <= 1, "{c} {k}: {a} vs {b}");
+        }
     }
 
     #[test]
