@@ -4,6 +4,7 @@
 //! policy is trained on are the very code that runs on the TurtleBot.
 
 pub mod dataset;
+pub mod encode;
 pub mod slam;
 
 /// Errors of the runtime library.

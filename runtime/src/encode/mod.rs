@@ -1,0 +1,383 @@
+//! The policy's observation (paper §3.3, eq. 6): O = O_dis ‖ O_tgt ‖ O_dep ‖ O_vel.
+//!
+//! Pure and allocation-free per call after construction: the robot runs it every control
+//! period, training runs it every step, and both run this same code.
+//!
+//! * **O_dis** — the spatial distribution of SLAM map points around the robot: a polar grid of
+//!   S sectors × 2 rings; per region η(p) = [N, σ²x, σ²y, σ²z] of the points' robot-frame
+//!   coordinates. η(T) (points tracked in this frame) only over the regions the camera's field
+//!   of view overlaps, η(M) (all stored points) over every region.
+//! * **O_tgt** — goal distance and bearing in the robot frame, from whatever pose the caller
+//!   gives (SLAM for the method, ground truth for the NP-GT baseline).
+//! * **O_dep** — eq. 5's pseudo laser scan: block minima of the depth image's rows m/2 … 3m/4.
+//! * **O_vel** — the last command.
+//!
+//! Region numbering (DESIGN.md): region 1 is the inner-ring sector just left of straight ahead,
+//! numbers run counter-clockwise round the ring, the outer ring continues (13–24 for 24 regions).
+//!
+//! Normalisation (every feature roughly in [−1, 1]):
+//! * N → ln(1 + N) / ln(1 + `count_ref`) (1 at `count_ref` points; log because counts span
+//!   three orders of magnitude between plain and textured views);
+//! * σ² → σ² / `variance_ref_m2`, clipped at `variance_clip`;
+//! * d → d / `goal_range_ref_m` clipped at 1, θ → θ / π;
+//! * depth → z / `depth_max_m` (invalid depth counts as `depth_max_m`, i.e. 1);
+//! * v → v / v_max, ω → ω / ω_max.
+
+use nalgebra::{Isometry3, Point3};
+use serde::{Deserialize, Serialize};
+
+/// Version of the encoding itself; bump on any change of meaning or order.
+pub const ENCODER_VERSION: u32 = 1;
+/// Rings of the polar grid (the paper's layouts all have two).
+pub const RINGS: usize = 2;
+/// Features per region: [N, σ²x, σ²y, σ²z].
+pub const ETA: usize = 4;
+
+/// Errors from building an encoder or encoding.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EncodeError {
+    #[error("observation spec: {field}: {reason}")]
+    Spec { field: &'static str, reason: String },
+    #[error("output buffer holds {got} values, the spec needs {need}")]
+    Output { got: usize, need: usize },
+    #[error("depth image has {got} values, expected {width}x{height} = {need}")]
+    Depth { got: usize, need: usize, width: usize, height: usize },
+}
+
+/// Which parts the observation contains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// The method: O_dis ‖ O_tgt ‖ O_dep ‖ O_vel.
+    Full,
+    /// The naive-policy baselines: O_tgt ‖ O_dep ‖ O_vel.
+    NoPointDistribution,
+}
+
+/// Everything that fixes the meaning of each observation value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObservationSpec {
+    pub variant: Variant,
+    /// Angular sectors per ring: 8, 12 or 18 for the paper's 16 / 24 / 36 regions.
+    pub sectors: usize,
+    /// Boundary between the inner and outer ring, metres.
+    pub ring_radius_m: f64,
+    /// Points farther than this from the robot are ignored, metres.
+    pub max_range_m: f64,
+    /// The camera's horizontal field of view, degrees (selects the T regions).
+    pub camera_hfov_deg: f64,
+    /// Pseudo-scan bins across the image width (eq. 5's n/p).
+    pub depth_bins: usize,
+    pub depth_max_m: f64,
+    pub count_ref: f64,
+    pub variance_ref_m2: f64,
+    pub variance_clip: f64,
+    pub goal_range_ref_m: f64,
+    pub max_linear_mps: f64,
+    pub max_angular_radps: f64,
+}
+
+impl ObservationSpec {
+    /// The paper's layout with `sectors` × 2 regions and our normalisation defaults.
+    pub fn paper(sectors: usize) -> Self {
+        Self {
+            variant: Variant::Full,
+            sectors,
+            ring_radius_m: 1.5,
+            max_range_m: 8.0,
+            camera_hfov_deg: 58.0,
+            depth_bins: 20,
+            depth_max_m: 4.0,
+            count_ref: 200.0,
+            variance_ref_m2: 1.0,
+            variance_clip: 4.0,
+            goal_range_ref_m: 5.0,
+            max_linear_mps: 0.06,
+            max_angular_radps: 0.1,
+        }
+    }
+
+    /// The naive-policy observation (no map-point distribution).
+    pub fn naive() -> Self {
+        Self { variant: Variant::NoPointDistribution, ..Self::paper(12) }
+    }
+
+    pub fn regions(&self) -> usize {
+        self.sectors * RINGS
+    }
+
+    /// 0-based sector indices the camera's field of view overlaps (in each ring).
+    pub fn t_sectors(&self) -> Vec<usize> {
+        let w = 360.0 / self.sectors as f64;
+        let half = self.camera_hfov_deg / 2.0;
+        (0..self.sectors)
+            .filter(|&k| {
+                // sector k spans [k·w, (k+1)·w) counter-clockwise from straight ahead; as a
+                // signed interval around 0 it is [lo, hi) with lo in (−180, 180].
+                let lo = k as f64 * w;
+                let hi = lo + w;
+                let (lo, hi) = if lo >= 180.0 { (lo - 360.0, hi - 360.0) } else { (lo, hi) };
+                lo < half && hi > -half
+            })
+            .collect()
+    }
+
+    /// 0-based region indices of T (inner-ring sectors, then the same in the outer ring).
+    pub fn t_regions(&self) -> Vec<usize> {
+        let s = self.t_sectors();
+        s.iter().copied().chain(s.iter().map(|k| k + self.sectors)).collect()
+    }
+
+    /// Length of the observation vector.
+    pub fn dims(&self) -> usize {
+        let dis = match self.variant {
+            Variant::Full => ETA * (self.t_regions().len() + self.regions()),
+            Variant::NoPointDistribution => 0,
+        };
+        dis + 2 + self.depth_bins + 2
+    }
+
+    pub fn validate(&self) -> Result<(), EncodeError> {
+        let bad = |field, reason: String| Err(EncodeError::Spec { field, reason });
+        if !(4..=72).contains(&self.sectors) {
+            return bad("sectors", format!("must be in 4..=72, got {}", self.sectors));
+        }
+        if !(1..=1024).contains(&self.depth_bins) {
+            return bad("depth_bins", format!("must be in 1..=1024, got {}", self.depth_bins));
+        }
+        for (field, v) in [
+            ("ring_radius_m", self.ring_radius_m),
+            ("max_range_m", self.max_range_m),
+            ("camera_hfov_deg", self.camera_hfov_deg),
+            ("depth_max_m", self.depth_max_m),
+            ("count_ref", self.count_ref),
+            ("variance_ref_m2", self.variance_ref_m2),
+            ("variance_clip", self.variance_clip),
+            ("goal_range_ref_m", self.goal_range_ref_m),
+            ("max_linear_mps", self.max_linear_mps),
+            ("max_angular_radps", self.max_angular_radps),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, format!("must be > 0, got {v}"));
+            }
+        }
+        if self.ring_radius_m >= self.max_range_m {
+            return bad("ring_radius_m", format!("must be below max_range_m ({})", self.max_range_m));
+        }
+        if self.camera_hfov_deg >= 360.0 {
+            return bad("camera_hfov_deg", "must be below 360".into());
+        }
+        Ok(())
+    }
+
+    /// A canonical text of every field, in a fixed order and format.
+    pub fn canonical(&self) -> String {
+        format!(
+            "slamnav-observation v{ENCODER_VERSION}; variant={:?}; sectors={}; rings={RINGS}; ring_radius_m={:.6}; \
+             max_range_m={:.6}; camera_hfov_deg={:.6}; depth_bins={}; depth_max_m={:.6}; count_ref={:.6}; \
+             variance_ref_m2={:.6}; variance_clip={:.6}; goal_range_ref_m={:.6}; max_linear_mps={:.6}; \
+             max_angular_radps={:.6}",
+            self.variant,
+            self.sectors,
+            self.ring_radius_m,
+            self.max_range_m,
+            self.camera_hfov_deg,
+            self.depth_bins,
+            self.depth_max_m,
+            self.count_ref,
+            self.variance_ref_m2,
+            self.variance_clip,
+            self.goal_range_ref_m,
+            self.max_linear_mps,
+            self.max_angular_radps
+        )
+    }
+
+    /// Stable 64-bit hash (FNV-1a of [`Self::canonical`]): a policy file records it, and the
+    /// runtime refuses a policy trained for another encoding.
+    pub fn hash(&self) -> u64 {
+        let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+        for b in self.canonical().bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01B3);
+        }
+        h
+    }
+}
+
+/// One region's running sums.
+#[derive(Debug, Clone, Copy, Default)]
+struct Acc {
+    n: f64,
+    sum: [f64; 3],
+    sq: [f64; 3],
+}
+
+impl Acc {
+    fn add(&mut self, p: &Point3<f64>) {
+        self.n += 1.0;
+        for k in 0..3 {
+            self.sum[k] += p[k];
+            self.sq[k] += p[k] * p[k];
+        }
+    }
+}
+
+/// What one encoding needs; points are in the map (world) frame.
+pub struct EncoderInput<'a, T, M>
+where
+    T: Iterator<Item = &'a Point3<f64>>,
+    M: Iterator<Item = &'a Point3<f64>>,
+{
+    /// Robot pose in the map frame (SLAM's, or ground truth for NP-GT).
+    pub world_from_robot: Isometry3<f64>,
+    /// Goal position in the map frame, metres (z ignored).
+    pub goal: Point3<f64>,
+    pub tracked: T,
+    pub map: M,
+    /// Depth image in metres, row-major (≤ 0, NaN: invalid).
+    pub depth_m: &'a [f32],
+    pub depth_width: usize,
+    pub depth_height: usize,
+    /// Last command sent (v m/s, ω rad/s).
+    pub last_command: (f64, f64),
+}
+
+/// A reusable encoder for one spec.
+pub struct Encoder {
+    spec: ObservationSpec,
+    t_of_region: Vec<Option<usize>>,
+    acc_t: Vec<Acc>,
+    acc_m: Vec<Acc>,
+    dims: usize,
+}
+
+impl Encoder {
+    pub fn new(spec: ObservationSpec) -> Result<Self, EncodeError> {
+        spec.validate()?;
+        let regions = spec.regions();
+        let t = spec.t_regions();
+        let mut t_of_region = vec![None; regions];
+        for (slot, &r) in t.iter().enumerate() {
+            t_of_region[r] = Some(slot);
+        }
+        Ok(Self {
+            spec,
+            t_of_region,
+            acc_t: vec![Acc::default(); t.len()],
+            acc_m: vec![Acc::default(); regions],
+            dims: spec.dims(),
+        })
+    }
+
+    pub fn spec(&self) -> &ObservationSpec {
+        &self.spec
+    }
+
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
+    /// 0-based region of a robot-frame point, None beyond `max_range_m` or at the origin.
+    pub fn region_of(&self, p: &Point3<f64>) -> Option<usize> {
+        let r = (p.x * p.x + p.y * p.y).sqrt();
+        if r > self.spec.max_range_m || r == 0.0 {
+            return None;
+        }
+        let a = p.y.atan2(p.x).rem_euclid(std::f64::consts::TAU);
+        let w = std::f64::consts::TAU / self.spec.sectors as f64;
+        let sector = ((a / w) as usize).min(self.spec.sectors - 1);
+        let ring = usize::from(r >= self.spec.ring_radius_m);
+        Some(ring * self.spec.sectors + sector)
+    }
+
+    /// Writes the observation into `out` (length [`Self::dims`]).
+    pub fn encode<'a, T, M>(&mut self, input: EncoderInput<'a, T, M>, out: &mut [f32]) -> Result<(), EncodeError>
+    where
+        T: Iterator<Item = &'a Point3<f64>>,
+        M: Iterator<Item = &'a Point3<f64>>,
+    {
+        let s = self.spec;
+        if out.len() != self.dims {
+            return Err(EncodeError::Output { got: out.len(), need: self.dims });
+        }
+        let need = input.depth_width * input.depth_height;
+        if input.depth_m.len() != need || input.depth_width < s.depth_bins || input.depth_height < 4 {
+            return Err(EncodeError::Depth {
+                got: input.depth_m.len(),
+                need,
+                width: input.depth_width,
+                height: input.depth_height,
+            });
+        }
+        let robot_from_world = input.world_from_robot.inverse();
+        let mut k = 0;
+        if s.variant == Variant::Full {
+            self.acc_t.iter_mut().for_each(|a| *a = Acc::default());
+            self.acc_m.iter_mut().for_each(|a| *a = Acc::default());
+            for p in input.tracked {
+                let q = robot_from_world * p;
+                if let Some(slot) = self.region_of(&q).and_then(|r| self.t_of_region[r]) {
+                    self.acc_t[slot].add(&q);
+                }
+            }
+            for p in input.map {
+                let q = robot_from_world * p;
+                if let Some(r) = self.region_of(&q) {
+                    self.acc_m[r].add(&q);
+                }
+            }
+            for acc in self.acc_t.iter().chain(self.acc_m.iter()) {
+                let eta = eta(acc, &s);
+                out[k..k + ETA].copy_from_slice(&eta);
+                k += ETA;
+            }
+        }
+        // O_tgt
+        let g = robot_from_world * input.goal;
+        let d = (g.x * g.x + g.y * g.y).sqrt();
+        out[k] = (d / s.goal_range_ref_m).min(1.0) as f32;
+        out[k + 1] = (g.y.atan2(g.x) / std::f64::consts::PI) as f32;
+        k += 2;
+        // O_dep (eq. 5): rows m/2 .. 3m/4, column blocks of width n/bins, block minima.
+        let (w, h) = (input.depth_width, input.depth_height);
+        let (a, b) = (h / 2, (3 * h) / 4);
+        for bin in 0..s.depth_bins {
+            let (c0, c1) = (bin * w / s.depth_bins, (bin + 1) * w / s.depth_bins);
+            let mut m = s.depth_max_m as f32;
+            for row in a..b {
+                for &z in &input.depth_m[row * w + c0..row * w + c1] {
+                    if z.is_finite() && z > 0.0 && z < m {
+                        m = z;
+                    }
+                }
+            }
+            out[k + bin] = m / s.depth_max_m as f32;
+        }
+        k += s.depth_bins;
+        // O_vel
+        let (v, om) = input.last_command;
+        out[k] = (v / s.max_linear_mps).clamp(-1.0, 1.0) as f32;
+        out[k + 1] = (om / s.max_angular_radps).clamp(-1.0, 1.0) as f32;
+        debug_assert_eq!(k + 2, self.dims);
+        Ok(())
+    }
+}
+
+/// η of one region, normalised.
+fn eta(acc: &Acc, s: &ObservationSpec) -> [f32; ETA] {
+    if acc.n == 0.0 {
+        return [0.0; ETA];
+    }
+    let n = (acc.n.ln_1p() / s.count_ref.ln_1p()) as f32;
+    let var = |k: usize| {
+        let mean = acc.sum[k] / acc.n;
+        let v = (acc.sq[k] / acc.n - mean * mean).max(0.0);
+        ((v / s.variance_ref_m2).min(s.variance_clip)) as f32
+    };
+    [n, var(0), var(1), var(2)]
+}
+
+#[cfg(test)]
+mod tests;
