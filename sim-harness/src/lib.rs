@@ -4,6 +4,7 @@
 
 pub mod commands;
 pub mod mapview;
+pub mod mdp;
 pub mod tour;
 
 /// Errors of the simulation harness library.

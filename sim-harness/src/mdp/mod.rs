@@ -1,0 +1,3 @@
+//! The paper's MDP pieces that live in the harness (the encoder is runtime code).
+
+pub mod reward;
