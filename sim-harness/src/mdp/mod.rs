@@ -1,3 +1,4 @@
 //! The paper's MDP pieces that live in the harness (the encoder is runtime code).
 
+pub mod env;
 pub mod reward;

@@ -1,0 +1,329 @@
+//! The navigation episode as a Gymnasium-style environment (paper §4.1): `reset` places the
+//! robot and goal, `step` applies an action for one control period, renders the camera, runs
+//! the runtime's SLAM tracker and encoder, and applies the paper's termination rules.
+
+use crate::mdp::reward::{Reward, RewardCase, RewardConfig, RewardKind, StepFacts, rpe};
+use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
+use serde::{Deserialize, Serialize};
+use slamnav_runtime::encode::{Encoder, EncoderInput, ObservationSpec};
+use slamnav_runtime::slam::image::GrayImage;
+use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
+use slamnav_world::robot::{se2_to_se3, se3_to_se2};
+use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, Renderer, RgbdImage, RobotConfig, World};
+
+/// Where the policy's pose (target and point frame) comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PoseSource {
+    Slam,
+    GroundTruth,
+}
+
+/// Episode rules; defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    /// Control period, seconds (the paper does not state it; DESIGN.md proposes 0.1 s).
+    pub control_period_s: f64,
+    pub max_steps: u32,
+    /// Action scaling: a ∈ [−1, 1]² → v ∈ [0, v_max], ω ∈ [−ω_max, ω_max].
+    pub max_linear_mps: f64,
+    pub max_angular_radps: f64,
+    /// Termination when the SLAM pose diverges from the truth (either axis / heading).
+    pub max_position_error_m: f64,
+    pub max_heading_error_rad: f64,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            control_period_s: 0.1,
+            max_steps: 3000,
+            max_linear_mps: 0.06,
+            max_angular_radps: 0.1,
+            max_position_error_m: 0.15,
+            max_heading_error_rad: 0.5,
+        }
+    }
+}
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Success,
+    Collision,
+    SlamLost,
+    PoseDiverged,
+    Timeout,
+}
+
+/// Per-step diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepInfo {
+    pub outcome: Option<Outcome>,
+    pub reward_case: RewardCase,
+    pub rpe_m: Option<f64>,
+    /// Position error of the SLAM pose, metres (None when lost).
+    pub ate_m: Option<f64>,
+    pub tracked_points: usize,
+    pub map_points: usize,
+    pub step: u32,
+}
+
+/// What `step` returns (Gymnasium's (obs, reward, terminated, truncated, info); the
+/// observation is read with [`NavEnv::observation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepResult {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub info: StepInfo,
+}
+
+/// One navigation environment.
+pub struct NavEnv {
+    world: World,
+    episode: EpisodeConfig,
+    pose_source: PoseSource,
+    renderer: Renderer,
+    image: RgbdImage,
+    depth_m: Vec<f32>,
+    gray: GrayImage,
+    camera: PinholeCamera,
+    tracker_config: TrackerConfig,
+    tracker: Tracker,
+    encoder: Encoder,
+    reward_kind: RewardKind,
+    reward_config: RewardConfig,
+    reward: Reward,
+    robot: DiffDrive,
+    goal: Point3<f64>,
+    steps: u32,
+    frame: u64,
+    last_command: (f64, f64),
+    /// Last true and estimated robot poses (RPE), last SLAM goal distance and ATE.
+    prev_truth: Isometry3<f64>,
+    prev_est: Option<Isometry3<f64>>,
+    prev_d_slam: f64,
+    prev_ate: f64,
+    obs: Vec<f32>,
+}
+
+impl NavEnv {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        world: World,
+        camera: CameraConfig,
+        robot: RobotConfig,
+        episode: EpisodeConfig,
+        spec: ObservationSpec,
+        pose_source: PoseSource,
+        reward_kind: RewardKind,
+        reward_config: RewardConfig,
+    ) -> Result<Self, crate::SimError> {
+        let k = camera.intrinsics;
+        let slam_camera = PinholeCamera {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            distortion: [0.0; 5],
+            bf: camera.depth.baseline_m * k.fx,
+        };
+        let tracker_config = TrackerConfig::for_image(k.width);
+        let encoder = Encoder::new(spec).map_err(|e| crate::SimError::Invalid(e.to_string()))?;
+        let dims = encoder.dims();
+        let renderer = Renderer::new(camera);
+        let image = renderer.new_image();
+        Ok(Self {
+            robot: DiffDrive::new(robot, Isometry2::identity()),
+            world,
+            episode,
+            pose_source,
+            image,
+            depth_m: vec![0.0; k.pixel_count()],
+            gray: GrayImage::new(k.width as usize, k.height as usize),
+            renderer,
+            camera: slam_camera,
+            tracker: Tracker::new(slam_camera, tracker_config),
+            tracker_config,
+            encoder,
+            reward_kind,
+            reward_config,
+            reward: Reward::new(reward_kind, reward_config),
+            goal: Point3::origin(),
+            steps: 0,
+            frame: 0,
+            last_command: (0.0, 0.0),
+            prev_truth: Isometry3::identity(),
+            prev_est: None,
+            prev_d_slam: 0.0,
+            prev_ate: 0.0,
+            obs: vec![0.0; dims],
+        })
+    }
+
+    pub fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+
+    pub fn dims(&self) -> usize {
+        self.obs.len()
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn robot(&self) -> &DiffDrive {
+        &self.robot
+    }
+
+    /// Starts an episode; the SLAM map frame is anchored at the true start pose.
+    pub fn reset(&mut self, episode: &EpisodeSpec) -> &[f32] {
+        let [x, y, yaw] = episode.start;
+        self.robot = DiffDrive::new(self.robot.config, Isometry2::new(Vector2::new(x, y), yaw));
+        self.goal = Point3::new(episode.goal[0], episode.goal[1], 0.0);
+        self.steps = 0;
+        self.frame = episode.seed.wrapping_mul(1_000_003);
+        self.last_command = (0.0, 0.0);
+        self.tracker = Tracker::new(self.camera, self.tracker_config);
+        self.reward = Reward::new(self.reward_kind, self.reward_config);
+        let truth = se2_to_se3(&self.robot.world_from_robot);
+        self.tracker.set_initial_pose(self.robot.world_from_camera(&self.world));
+        let est = self.sense();
+        self.prev_truth = truth;
+        self.prev_est = est;
+        self.prev_d_slam = self.goal_distance(&est.unwrap_or(truth));
+        self.prev_ate = 0.0;
+        self.encode(est, truth);
+        &self.obs
+    }
+
+    fn goal_distance(&self, world_from_robot: &Isometry3<f64>) -> f64 {
+        let p = world_from_robot.translation.vector;
+        ((self.goal.x - p.x).powi(2) + (self.goal.y - p.y).powi(2)).sqrt()
+    }
+
+    /// Renders, tracks, and returns the estimated robot pose (None when SLAM has none).
+    fn sense(&mut self) -> Option<Isometry3<f64>> {
+        let world_from_camera = self.robot.world_from_camera(&self.world);
+        self.renderer.render(&self.world, &world_from_camera, self.frame, &mut self.image);
+        self.frame += 1;
+        for (d, &mm) in self.depth_m.iter_mut().zip(&self.image.depth_mm) {
+            *d = mm as f32 / 1000.0;
+        }
+        self.gray.data.copy_from_slice(&self.image.gray);
+        let t = self.steps as f64 * self.episode.control_period_s;
+        let r = self.tracker.track(&self.gray, &self.depth_m, t).ok()?;
+        let camera_from_robot = self.robot.config.robot_from_camera(self.world.camera_height_m).inverse();
+        r.world_from_camera.filter(|_| r.state == TrackingState::Ok).map(|w| w * camera_from_robot)
+    }
+
+    fn encode(&mut self, est: Option<Isometry3<f64>>, truth: Isometry3<f64>) {
+        let pose = match (self.pose_source, est) {
+            (PoseSource::Slam, Some(p)) => p,
+            _ => truth,
+        };
+        let (w, h) = (self.image.width as usize, self.image.height as usize);
+        let input = EncoderInput {
+            world_from_robot: pose,
+            goal: self.goal,
+            tracked: self.tracker.tracked_points(),
+            map: self.tracker.map_points(),
+            depth_m: &self.depth_m,
+            depth_width: w,
+            depth_height: h,
+            last_command: self.last_command,
+        };
+        // Sizes are fixed at construction, so encoding cannot fail here.
+        let _ = self.encoder.encode(input, &mut self.obs);
+    }
+
+    /// Applies `action` ∈ [−1, 1]² for one control period.
+    pub fn step(&mut self, action: [f32; 2]) -> StepResult {
+        let e = self.episode;
+        let a0 = (action[0].clamp(-1.0, 1.0) as f64 + 1.0) / 2.0;
+        let a1 = action[1].clamp(-1.0, 1.0) as f64;
+        let (v, w) = (a0 * e.max_linear_mps, a1 * e.max_angular_radps);
+        self.last_command = (v, w);
+        let moved = self.robot.step(&self.world, v, w, e.control_period_s);
+        self.steps += 1;
+        let truth = se2_to_se3(&self.robot.world_from_robot);
+        let est = self.sense();
+        let lost = est.is_none() && self.pose_source == PoseSource::Slam;
+        let slam_pose = est.unwrap_or(truth);
+        let d_slam = self.goal_distance(&slam_pose);
+        let d_gt = self.goal_distance(&truth);
+        let (ate, diverged) = match est {
+            Some(p) => {
+                let (pe, pt) = (se3_to_se2(&p), se3_to_se2(&truth));
+                let dx = (pe.translation.x - pt.translation.x).abs();
+                let dy = (pe.translation.y - pt.translation.y).abs();
+                let dpsi = (pe.rotation.angle() - pt.rotation.angle())
+                    .sin()
+                    .atan2((pe.rotation.angle() - pt.rotation.angle()).cos())
+                    .abs();
+                let ate = (dx * dx + dy * dy).sqrt();
+                (
+                    Some(ate),
+                    dx > e.max_position_error_m || dy > e.max_position_error_m || dpsi > e.max_heading_error_rad,
+                )
+            }
+            None => (None, false),
+        };
+        let step_rpe = match (self.prev_est, est) {
+            (Some(p0), Some(p1)) => Some(rpe(&self.prev_truth, &truth, &p0, &p1)),
+            _ => None,
+        };
+        let facts = StepFacts {
+            d_slam_prev: self.prev_d_slam,
+            d_slam,
+            d_gt,
+            collision: moved.collided,
+            slam_lost: lost,
+            rpe_m: step_rpe,
+            ate_prev_m: self.prev_ate,
+            ate_m: ate.unwrap_or(self.prev_ate),
+        };
+        let (reward, case) = self.reward.step(&facts);
+        let success = d_slam < self.reward_config.arrive_slam_m && d_gt < self.reward_config.arrive_gt_m;
+        let slam_rules = self.pose_source == PoseSource::Slam;
+        let outcome = if success {
+            Some(Outcome::Success)
+        } else if moved.collided {
+            Some(Outcome::Collision)
+        } else if slam_rules && lost {
+            Some(Outcome::SlamLost)
+        } else if slam_rules && diverged {
+            Some(Outcome::PoseDiverged)
+        } else if self.steps >= e.max_steps {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        };
+        self.prev_truth = truth;
+        self.prev_est = est;
+        self.prev_d_slam = d_slam;
+        self.prev_ate = ate.unwrap_or(self.prev_ate);
+        self.encode(est, truth);
+        let truncated = outcome == Some(Outcome::Timeout);
+        StepResult {
+            reward,
+            terminated: outcome.is_some() && !truncated,
+            truncated,
+            info: StepInfo {
+                outcome,
+                reward_case: case,
+                rpe_m: step_rpe,
+                ate_m: ate,
+                tracked_points: self.tracker.tracked_points().count(),
+                map_points: self.tracker.map().points.len(),
+                step: self.steps,
+            },
+        }
+    }
+}

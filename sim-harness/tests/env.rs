@@ -1,0 +1,100 @@
+//! The navigation environment end to end: render → SLAM → encode → reward → termination.
+
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_sim::mdp::env::{EpisodeConfig, NavEnv, Outcome, PoseSource};
+use slamnav_sim::mdp::reward::{RewardConfig, RewardKind};
+use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, load_world};
+
+fn env(world: &str, source: PoseSource, episode: EpisodeConfig) -> NavEnv {
+    NavEnv::new(
+        load_world(world).unwrap(),
+        CameraConfig::xtion(320, 240),
+        RobotConfig::default(),
+        episode,
+        ObservationSpec::paper(12),
+        source,
+        RewardKind::DynamicRpe,
+        RewardConfig::default(),
+    )
+    .unwrap()
+}
+
+/// Turn towards the goal (true pose), drive when roughly facing it.
+fn greedy(env: &NavEnv, goal: [f64; 2]) -> [f32; 2] {
+    let p = env.robot().position();
+    let err = (goal[1] - p.y).atan2(goal[0] - p.x) - env.robot().yaw();
+    let err = err.sin().atan2(err.cos());
+    let turn = (2.0 * err).clamp(-1.0, 1.0) as f32;
+    let drive = if err.abs() < 0.3 { 1.0 } else { -1.0 };
+    [drive, turn]
+}
+
+#[test]
+fn greedy_episode_in_the_gallery_succeeds_with_slam() {
+    let mut e = env("gallery", PoseSource::Slam, EpisodeConfig::default());
+    let ep = EpisodeSpec { seed: 1, start: [1.2, 1.0, 0.0], goal: [2.4, 1.0] };
+    let obs = e.reset(&ep).to_vec();
+    assert_eq!(obs.len(), ObservationSpec::paper(12).dims());
+    assert!(obs.iter().all(|v| v.is_finite()));
+    // η(T): counts of the four T regions (1, 12 inner; 13, 24 outer) are at 0, 4, 8, 12
+    assert!(obs[0] + obs[4] + obs[8] + obs[12] > 0.0, "points are tracked in front at the start");
+    let mut total = 0.0;
+    let mut last = None;
+    for _ in 0..400 {
+        let r = e.step(greedy(&e, ep.goal));
+        total += r.reward;
+        assert!(e.observation().iter().all(|v| v.is_finite()));
+        if r.terminated || r.truncated {
+            last = r.info.outcome;
+            assert_eq!(r.reward, RewardConfig::default().arrive, "the last step earns the arrival reward");
+            break;
+        }
+        assert!(r.info.ate_m.unwrap_or(0.0) < 0.15);
+    }
+    assert_eq!(last, Some(Outcome::Success), "the goal 1.2 m ahead is reached");
+    // 0.7 m of approach at c_r = 100 plus the arrival; occasional RPE penalties (−5) cost some.
+    assert!(total > 40.0 && total <= 90.0 + 1.0, "approach rewards plus arrival: {total}");
+}
+
+#[test]
+fn driving_into_a_wall_ends_in_collision() {
+    let mut e = env("gallery", PoseSource::GroundTruth, EpisodeConfig::default());
+    // facing the west wall, 0.5 m away; the goal is behind the robot
+    let ep = EpisodeSpec { seed: 2, start: [0.7, 2.0, std::f64::consts::PI], goal: [2.5, 2.8] };
+    e.reset(&ep);
+    let mut outcome = None;
+    for _ in 0..200 {
+        let r = e.step([1.0, 0.0]);
+        if r.terminated {
+            outcome = r.info.outcome;
+            assert_eq!(r.reward, RewardConfig::default().collision);
+            break;
+        }
+    }
+    assert_eq!(outcome, Some(Outcome::Collision));
+}
+
+#[test]
+fn timeout_truncates_and_episodes_are_deterministic() {
+    let short = EpisodeConfig { max_steps: 15, ..EpisodeConfig::default() };
+    let ep = EpisodeSpec { seed: 3, start: [1.5, 2.8, 0.3], goal: [3.5, 1.2] };
+    let run = || {
+        let mut e = env("gallery", PoseSource::Slam, short);
+        let mut trace = vec![e.reset(&ep).to_vec()];
+        let mut end = None;
+        for i in 0..20 {
+            let r = e.step([0.2, if i % 2 == 0 { 0.5 } else { -0.5 }]);
+            trace.push(e.observation().to_vec());
+            trace.push(vec![r.reward as f32]);
+            if r.terminated || r.truncated {
+                end = Some((r.truncated, r.info.outcome, r.info.step));
+                break;
+            }
+        }
+        (trace, end)
+    };
+    let (a, end) = run();
+    assert_eq!(end, Some((true, Some(Outcome::Timeout), 15)));
+    let (b, _) = run();
+    assert_eq!(a, b, "same episode and actions give identical observations and rewards");
+}
