@@ -20,17 +20,7 @@ struct Sequence {
 fn sequence(w: u32, h: u32) -> Sequence {
     let world = load_world("gallery").expect("shipped world");
     let cfg = CameraConfig::xtion(w, h);
-    let k = cfg.intrinsics;
-    let camera = PinholeCamera {
-        width: w,
-        height: h,
-        fx: k.fx,
-        fy: k.fy,
-        cx: k.cx,
-        cy: k.cy,
-        distortion: [0.0; 5],
-        bf: cfg.depth.baseline_m * k.fx,
-    };
+    let camera = PinholeCamera::from_sim(&cfg);
     let mut r = Renderer::new(cfg);
     let mut img = r.new_image();
     let mut robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(1.2, 1.0), 0.0));

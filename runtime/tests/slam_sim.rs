@@ -30,17 +30,7 @@ impl Rig {
     fn with_seed(world: &str, x: f64, y: f64, yaw: f64, width: u32, noise_seed: u64) -> Self {
         let world = load_world(world).expect("shipped world");
         let cfg = CameraConfig { noise_seed, ..CameraConfig::xtion(width, width * 3 / 4) };
-        let k = cfg.intrinsics;
-        let camera = PinholeCamera {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            distortion: [0.0; 5],
-            bf: cfg.depth.baseline_m * k.fx,
-        };
+        let camera = PinholeCamera::from_sim(&cfg);
         let robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(x, y), yaw));
         Self { world, renderer: Renderer::new(cfg), robot, camera, frame: 0 }
     }

@@ -123,16 +123,7 @@ impl NavEnv {
         reward_config: RewardConfig,
     ) -> Result<Self, crate::SimError> {
         let k = camera.intrinsics;
-        let slam_camera = PinholeCamera {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            distortion: [0.0; 5],
-            bf: camera.depth.baseline_m * k.fx,
-        };
+        let slam_camera = PinholeCamera::from_sim(&camera);
         let tracker_config = TrackerConfig::for_image(k.width);
         let encoder = Encoder::new(spec).map_err(|e| crate::SimError::Invalid(e.to_string()))?;
         let dims = encoder.dims();
