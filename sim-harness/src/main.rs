@@ -73,6 +73,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Environment steps per second on one thread (render + SLAM + encode + reward).
+    BenchEnv {
+        #[arg(long, default_value = "env1")]
+        world: String,
+        #[arg(long, default_value_t = 1000)]
+        steps: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 320)]
+        width: u32,
+        #[arg(long, default_value_t = 240)]
+        height: u32,
+        #[arg(long)]
+        json: bool,
+    },
     /// List the shipped worlds with size, free area and plain-surface share.
     Worlds {
         #[arg(long)]
@@ -125,6 +140,19 @@ fn main() -> Result<()> {
                 println!(
                     "recorded {} frames ({:.1} s, {:.2} m) of '{}' -> {}",
                     report.frames, report.duration_s, report.path_length_m, report.world, report.out
+                );
+            }
+        }
+        Command::BenchEnv { world, steps, seed, width, height, json } => {
+            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+            let camera = CameraArgs { width, height }.camera()?;
+            let r = commands::bench_env::run(load_world(&world)?, camera, steps, seed)?;
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "{} steps ({} episodes) in '{}' at {}x{}: {:.0} steps/s, {:.2} ms median per step",
+                    r.steps, r.episodes, r.world, r.width, r.height, r.steps_per_s, r.median_step_ms
                 );
             }
         }

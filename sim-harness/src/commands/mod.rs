@@ -1,5 +1,6 @@
 //! The `slamnav-sim` subcommands, as library functions so that tests can run them in-process.
 
+pub mod bench_env;
 pub mod record;
 pub mod render;
 pub mod worlds;
