@@ -73,6 +73,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's pre-set RPE threshold: the 90th percentile of RPEs under random actions.
+    CalibrateThreshold {
+        #[arg(long)]
+        world: String,
+        #[arg(long, default_value_t = 10_000)]
+        steps: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 320)]
+        width: u32,
+        #[arg(long, default_value_t = 240)]
+        height: u32,
+        #[arg(long)]
+        json: bool,
+    },
     /// Environment steps per second on one thread (render + SLAM + encode + reward).
     BenchEnv {
         #[arg(long, default_value = "env1")]
@@ -140,6 +155,19 @@ fn main() -> Result<()> {
                 println!(
                     "recorded {} frames ({:.1} s, {:.2} m) of '{}' -> {}",
                     report.frames, report.duration_s, report.path_length_m, report.world, report.out
+                );
+            }
+        }
+        Command::CalibrateThreshold { world, steps, seed, width, height, json } => {
+            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+            let camera = CameraArgs { width, height }.camera()?;
+            let r = commands::calibrate::run(load_world(&world)?, camera, steps, seed)?;
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "'{}': {} RPE samples over {} steps ({} episodes): threshold (90th percentile) {:.5} m; mean {:.5}, median {:.5}, p99 {:.5} m",
+                    r.world, r.samples, r.steps, r.episodes, r.threshold_m, r.mean_m, r.median_m, r.p99_m
                 );
             }
         }

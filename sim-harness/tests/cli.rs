@@ -122,3 +122,24 @@ fn worlds_lists_every_shipped_world() {
     let gallery = worlds.iter().find(|w| w["name"] == "gallery").unwrap();
     assert_eq!(gallery["plain_fraction"].as_f64(), Some(0.0), "the gallery is textured everywhere");
 }
+
+#[test]
+fn calibrate_threshold_reports_the_90th_percentile() {
+    let r = last_json(&sim(&[
+        "calibrate-threshold",
+        "--world",
+        "gallery",
+        "--steps",
+        "150",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--json",
+    ]));
+    let (t, med, p99) =
+        (r["threshold_m"].as_f64().unwrap(), r["median_m"].as_f64().unwrap(), r["p99_m"].as_f64().unwrap());
+    assert!(r["samples"].as_u64().unwrap() > 50, "{r}");
+    assert!(med <= t && t <= p99, "median {med} ≤ threshold {t} ≤ p99 {p99}");
+    assert!(t > 0.0 && t < 0.1);
+}

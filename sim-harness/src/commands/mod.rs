@@ -1,6 +1,7 @@
 //! The `slamnav-sim` subcommands, as library functions so that tests can run them in-process.
 
 pub mod bench_env;
+pub mod calibrate;
 pub mod record;
 pub mod render;
 pub mod worlds;

@@ -1,0 +1,62 @@
+//! The method presets under configs/train load, build environments and mean what they say.
+
+use slamnav_runtime::encode::Variant;
+use slamnav_sim::mdp::env::PoseSource;
+use slamnav_sim::mdp::method::MethodConfig;
+use slamnav_sim::mdp::reward::RewardKind;
+use std::path::PathBuf;
+
+fn preset(name: &str) -> MethodConfig {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train").join(format!("{name}.toml"));
+    MethodConfig::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+#[test]
+fn every_preset_loads_and_builds_an_environment() {
+    let expect = [
+        ("ours-24", Variant::Full, 24, PoseSource::Slam, 136),
+        ("ours-16", Variant::Full, 16, PoseSource::Slam, 104),
+        ("ours-36", Variant::Full, 36, PoseSource::Slam, 200),
+        ("np-gt", Variant::NoPointDistribution, 24, PoseSource::GroundTruth, 24),
+        ("np-slam", Variant::NoPointDistribution, 24, PoseSource::Slam, 24),
+        ("p-ate", Variant::Full, 24, PoseSource::Slam, 136),
+        ("fixed-threshold", Variant::Full, 24, PoseSource::Slam, 136),
+    ];
+    for (name, variant, regions, pose, dims) in expect {
+        let m = preset(name);
+        assert_eq!(m.method, name);
+        assert_eq!(m.observation.variant, variant, "{name}");
+        assert_eq!(m.observation.regions, regions, "{name}");
+        assert_eq!(m.pose_source, pose, "{name}");
+        assert_eq!(m.observation_spec().dims(), dims, "{name}");
+        let env = m.environment().unwrap();
+        assert_eq!(env.dims(), dims);
+    }
+    assert_eq!(preset("np-slam").reward, RewardKind::Naive);
+    assert_eq!(preset("ours-24").reward, RewardKind::DynamicRpe);
+    assert_eq!(preset("p-ate").reward, RewardKind::Ate);
+    assert!(matches!(preset("fixed-threshold").reward, RewardKind::FixedRpe { threshold_m } if threshold_m > 0.0));
+    // the policy's encoder identity differs between layouts and variants
+    assert_ne!(preset("ours-24").observation_spec().hash(), preset("ours-16").observation_spec().hash());
+    assert_ne!(preset("np-gt").observation_spec().hash(), preset("ours-24").observation_spec().hash());
+}
+
+#[test]
+fn bad_presets_name_the_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train/ours-24.toml"))
+        .unwrap();
+    let cases = [
+        (good.replace("regions = 24", "regions = 20"), "observation.regions"),
+        (good.replace("pose_source = \"slam\"", "pose_source = \"gps\""), "pose_source"),
+        (good.replace("kind = \"dynamic-rpe\"", "kind = \"magic\""), "reward"),
+        (good.replace("max_steps = 3000", "max_steps = \"many\""), "episode.max_steps"),
+        (good.replace("alpha = 3.0", "alpah = 3.0"), "alpah"),
+    ];
+    for (i, (text, field)) in cases.iter().enumerate() {
+        let p = dir.path().join(format!("bad{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let e = MethodConfig::load(&p).unwrap_err().to_string();
+        assert!(e.contains(&format!("bad{i}.toml")) && e.contains(field), "case {i}: {e}");
+    }
+}
