@@ -92,6 +92,9 @@ enum Command {
     BenchEnv {
         #[arg(long, default_value = "env1")]
         world: String,
+        /// Environments stepped in parallel (one thread each); 1 steps on this thread.
+        #[arg(long, default_value_t = 1)]
+        envs: usize,
         #[arg(long, default_value_t = 1000)]
         steps: usize,
         #[arg(long, default_value_t = 0)]
@@ -171,16 +174,21 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::BenchEnv { world, steps, seed, width, height, json } => {
-            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+        Command::BenchEnv { world, envs, steps, seed, width, height, json } => {
+            anyhow::ensure!(steps > 0 && envs > 0, "--steps and --envs must be at least 1");
             let camera = CameraArgs { width, height }.camera()?;
-            let r = commands::bench_env::run(load_world(&world)?, camera, steps, seed)?;
+            let w = load_world(&world)?;
+            let r = if envs == 1 {
+                commands::bench_env::run(w, camera, steps, seed)?
+            } else {
+                commands::bench_env::run_parallel(w, camera, steps, seed, envs)?
+            };
             if json {
                 print_json(&r)?;
             } else {
                 println!(
-                    "{} steps ({} episodes) in '{}' at {}x{}: {:.0} steps/s, {:.2} ms median per step",
-                    r.steps, r.episodes, r.world, r.width, r.height, r.steps_per_s, r.median_step_ms
+                    "{} steps ({} episodes, {} env(s)) in '{}' at {}x{}: {:.0} steps/s, {:.2} ms median per step",
+                    r.steps, r.episodes, r.envs, r.world, r.width, r.height, r.steps_per_s, r.median_step_ms
                 );
             }
         }

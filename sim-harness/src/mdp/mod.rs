@@ -3,3 +3,4 @@
 pub mod env;
 pub mod method;
 pub mod reward;
+pub mod vec_env;

@@ -1,0 +1,125 @@
+//! N environments stepped in parallel on worker threads, so training uses every core.
+//!
+//! Results are deterministic whatever the thread timing: each environment's episodes and
+//! actions are its own, and episode seeds come from a fixed per-environment sequence
+//! (`base + index + k·N` for its k-th episode).
+
+use crate::SimError;
+use crate::mdp::env::{NavEnv, StepResult};
+use slamnav_world::{EpisodeSampler, EpisodeSpec, RobotConfig, SamplerConfig};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::thread::JoinHandle;
+
+enum Request {
+    Step([f32; 2]),
+    Shutdown,
+}
+
+/// One worker's answer: the step, the observation after it (the next episode's first
+/// observation when the episode ended), and the episode seed that is now running.
+pub struct Transition {
+    pub result: StepResult,
+    pub observation: Vec<f32>,
+    pub episode_seed: u64,
+}
+
+struct Worker {
+    tx: Sender<Request>,
+    rx: Receiver<Result<Transition, String>>,
+    handle: Option<JoinHandle<()>>,
+    first_obs: Vec<f32>,
+}
+
+pub struct VecEnv {
+    workers: Vec<Worker>,
+}
+
+impl VecEnv {
+    /// `make(i)` builds environment i (on the calling thread); episodes are drawn from each
+    /// environment's own world with `SamplerConfig::default()`.
+    pub fn new(n: usize, base_seed: u64, make: impl Fn(usize) -> Result<NavEnv, SimError>) -> Result<Self, SimError> {
+        let n = n.max(1);
+        let mut workers = Vec::with_capacity(n);
+        for i in 0..n {
+            let mut env = make(i)?;
+            let (tx, worker_rx) = channel::<Request>();
+            let (worker_tx, rx) = channel::<Result<Transition, String>>();
+            let sampler_world = env.world().clone();
+            let radius = RobotConfig::default().radius_m;
+            let seed_of = move |k: u64| base_seed.wrapping_add(i as u64).wrapping_add(k.wrapping_mul(n as u64));
+            let first: EpisodeSpec =
+                EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default()).sample(seed_of(0))?;
+            let first_obs = env.reset(&first).to_vec();
+            let handle = std::thread::Builder::new()
+                .name(format!("env-{i}"))
+                .spawn(move || {
+                    let sampler = EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default());
+                    let mut episode = 0u64;
+                    let mut seed = seed_of(0);
+                    while let Ok(Request::Step(action)) = worker_rx.recv() {
+                        let result = env.step(action);
+                        let answer = if result.terminated || result.truncated {
+                            episode += 1;
+                            seed = seed_of(episode);
+                            sampler.sample(seed).map(|spec| env.reset(&spec).to_vec()).map_err(|e| e.to_string())
+                        } else {
+                            Ok(env.observation().to_vec())
+                        };
+                        let msg = answer.map(|observation| Transition { result, observation, episode_seed: seed });
+                        if worker_tx.send(msg).is_err() {
+                            break;
+                        }
+                    }
+                })
+                .map_err(|e| SimError::Invalid(format!("cannot start environment thread: {e}")))?;
+            workers.push(Worker { tx, rx, handle: Some(handle), first_obs });
+        }
+        Ok(Self { workers })
+    }
+
+    pub fn len(&self) -> usize {
+        self.workers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.workers.is_empty()
+    }
+
+    /// The first observation of every environment.
+    pub fn initial_observations(&self) -> Vec<Vec<f32>> {
+        self.workers.iter().map(|w| w.first_obs.clone()).collect()
+    }
+
+    /// Steps every environment with its action, in parallel; results in environment order.
+    pub fn step(&mut self, actions: &[[f32; 2]]) -> Result<Vec<Transition>, SimError> {
+        if actions.len() != self.workers.len() {
+            return Err(SimError::Invalid(format!(
+                "{} actions for {} environments",
+                actions.len(),
+                self.workers.len()
+            )));
+        }
+        for (w, a) in self.workers.iter().zip(actions) {
+            w.tx.send(Request::Step(*a)).map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?;
+        }
+        self.workers
+            .iter()
+            .map(|w| {
+                w.rx.recv()
+                    .map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?
+                    .map_err(SimError::Invalid)
+            })
+            .collect()
+    }
+}
+
+impl Drop for VecEnv {
+    fn drop(&mut self) {
+        for w in &mut self.workers {
+            let _ = w.tx.send(Request::Shutdown);
+            if let Some(h) = w.handle.take() {
+                let _ = h.join();
+            }
+        }
+    }
+}

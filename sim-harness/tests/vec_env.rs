@@ -1,0 +1,54 @@
+//! Parallel stepping gives exactly what stepping each environment alone gives.
+
+use slamnav_sim::mdp::env::{NavEnv, PoseSource};
+use slamnav_sim::mdp::method::MethodConfig;
+use slamnav_sim::mdp::vec_env::VecEnv;
+use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig};
+use std::path::PathBuf;
+
+fn make(_: usize) -> Result<NavEnv, slamnav_sim::SimError> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train/ours-24.toml");
+    let mut m = MethodConfig::load(&path)?;
+    m.world = "gallery".into();
+    m.camera_width = 160;
+    m.camera_height = 120;
+    m.pose_source = PoseSource::Slam;
+    m.episode.max_steps = 25; // short episodes: resets happen within the test
+    m.environment()
+}
+
+#[test]
+fn parallel_equals_sequential() {
+    let actions =
+        |t: usize, i: usize| [((t * 7 + i * 3) % 11) as f32 / 5.5 - 1.0, ((t * 5 + i) % 7) as f32 / 3.5 - 1.0];
+    let mut vec = VecEnv::new(2, 100, make).unwrap();
+    let mut par = vec![vec.initial_observations()];
+    let mut par_rewards = Vec::new();
+    for t in 0..60 {
+        let tr = vec.step(&[actions(t, 0), actions(t, 1)]).unwrap();
+        par.push(tr.iter().map(|x| x.observation.clone()).collect());
+        par_rewards.push(tr.iter().map(|x| (x.result.reward, x.episode_seed)).collect::<Vec<_>>());
+    }
+    // the same by hand, one environment after the other
+    for i in 0..2usize {
+        let mut env = make(i).unwrap();
+        let world = env.world().clone();
+        let sampler = EpisodeSampler::new(&world, RobotConfig::default().radius_m, SamplerConfig::default());
+        let seed = |k: u64| 100 + i as u64 + 2 * k;
+        let mut episode = 0;
+        let obs0 = env.reset(&sampler.sample(seed(0)).unwrap()).to_vec();
+        assert_eq!(obs0, par[0][i]);
+        for t in 0..60 {
+            let r = env.step(actions(t, i));
+            let obs = if r.terminated || r.truncated {
+                episode += 1;
+                env.reset(&sampler.sample(seed(episode)).unwrap()).to_vec()
+            } else {
+                env.observation().to_vec()
+            };
+            assert_eq!(obs, par[t + 1][i], "env {i} step {t}");
+            assert_eq!((r.reward, seed(episode)), par_rewards[t][i], "env {i} step {t}");
+        }
+        assert!(episode >= 2, "episodes were reset during the test");
+    }
+}
