@@ -36,6 +36,9 @@ enum Command {
         /// Stop after this many frames.
         #[arg(long)]
         max_frames: Option<usize>,
+        /// Print one line per frame on stderr: state, inliers, keypoints, position error.
+        #[arg(long)]
+        verbose: bool,
         #[arg(long)]
         json: bool,
     },
@@ -107,6 +110,7 @@ fn run_slam(
     depth_factor: Option<f64>,
     camera: Option<PathBuf>,
     max_frames: Option<usize>,
+    verbose: bool,
 ) -> Result<SlamReport> {
     let seq = TumSequence::open(&dataset, depth_factor)?;
     let camera = camera_for(&seq, camera)?;
@@ -133,13 +137,13 @@ fn run_slam(
             v.push(x);
         }
         relocs += r.relocalised as usize;
-        if std::env::var_os("SLAMNAV_TRACE").is_some() {
+        if verbose {
             let err = match (r.world_from_camera, seq.groundtruth_at(t_frame)) {
                 (Some(p), Some(g)) => (p.translation.vector - g.translation.vector).norm(),
                 _ => f64::NAN,
             };
             eprintln!(
-                "frame {i}: {:?} tracked {} kps {} reloc {} kf {} err {err:.4}",
+                "frame {i}: {:?} tracked {} keypoints {} relocalised {} keyframe {} error {err:.4} m",
                 r.state, r.tracked, r.keypoints, r.relocalised, r.keyframe_inserted
             );
         }
@@ -188,8 +192,8 @@ fn run_slam(
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Some(Command::Slam { dataset, trajectory_out, depth_factor, camera, max_frames, json }) => {
-            let r = run_slam(dataset, trajectory_out, depth_factor, camera, max_frames)?;
+        Some(Command::Slam { dataset, trajectory_out, depth_factor, camera, max_frames, verbose, json }) => {
+            let r = run_slam(dataset, trajectory_out, depth_factor, camera, max_frames, verbose)?;
             if json {
                 println!("{}", serde_json::to_string(&r)?);
             } else {
