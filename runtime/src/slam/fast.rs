@@ -123,27 +123,37 @@ pub fn detect(img: &GrayImage, window: [usize; 4], threshold: u8, out: &mut Vec<
         let mut x = x0;
         while x < x1 {
             let n = LANES.min(x1 - x);
+            // A short tail is handled by one more full block ending at x1, with the lanes
+            // already processed masked off, so narrow windows (30-px cells) stay in SIMD.
+            let (bx, skip) = if n == LANES {
+                (x, 0)
+            } else if x1 >= LANES + 3 {
+                (x1 - LANES, LANES - n)
+            } else {
+                (x, usize::MAX)
+            };
             // Compass test on 16 pixels at once: a 9-arc always covers two neighbouring
             // compass points (0/4/8/12), so both must be brighter, or both darker. Survivors
             // get the full 16-point arc test, still 16 pixels at a time.
-            if n == LANES && x + 3 + LANES <= w {
-                let c = load(mid, x);
+            if skip != usize::MAX && bx + 3 + LANES <= w {
+                let c = load(mid, bx);
                 let hi = c.saturating_add(t);
                 let lo = c.saturating_sub(t);
                 let brighter = |p: u8x16| !p.saturating_sub(hi).cmp_eq(zero);
                 let darker = |p: u8x16| !lo.saturating_sub(p).cmp_eq(zero);
-                let pts = [load(up, x), load(mid, x + 3), load(down, x), load(mid, x - 3)];
+                let pts = [load(up, bx), load(mid, bx + 3), load(down, bx), load(mid, bx - 3)];
                 let pair = |m: [u8x16; 4]| (m[0] & m[1]) | (m[1] & m[2]) | (m[2] & m[3]) | (m[3] & m[0]);
                 let quick = pair(pts.map(brighter)) | pair(pts.map(darker));
-                if quick.move_mask() != 0 {
+                let lanes = (0xFFFF_u32 << skip) & 0xFFFF;
+                if quick.move_mask() as u32 & lanes != 0 {
                     let ring: [u8x16; 16] = std::array::from_fn(|i| {
                         let (dx, dy) = CIRCLE[i];
-                        load(img.row((y as i32 + dy) as usize), (x as i32 + dx) as usize)
+                        load(img.row((y as i32 + dy) as usize), (bx as i32 + dx) as usize)
                     });
                     let full = (arc9(&ring.map(brighter)) | arc9(&ring.map(darker))) & quick;
-                    let mut bits = full.move_mask() as u32;
+                    let mut bits = full.move_mask() as u32 & lanes;
                     while bits != 0 {
-                        let xx = x + bits.trailing_zeros() as usize;
+                        let xx = bx + bits.trailing_zeros() as usize;
                         bits &= bits - 1;
                         out.push(Corner { x: xx as u16, y: y as u16, score: strength(img, xx, y) });
                     }
@@ -166,31 +176,35 @@ pub fn detect(img: &GrayImage, window: [usize; 4], threshold: u8, out: &mut Vec<
 /// (ties broken in raster order, so exactly one of two equal neighbours survives).
 /// `scores` is a scratch map of the image size, all zero on entry and on exit.
 pub fn nonmax_suppress(corners: &mut Vec<Corner>, width: usize, scores: &mut [u16]) {
+    let mut keep = Vec::new();
+    nonmax_suppress_with(corners, width, scores, &mut keep);
+}
+
+/// [`nonmax_suppress`] with a caller-owned flag buffer (no allocation once it has grown).
+pub fn nonmax_suppress_with(corners: &mut Vec<Corner>, width: usize, scores: &mut [u16], keep: &mut Vec<bool>) {
     // Score + 1 so that 0 means "no corner".
     for c in corners.iter() {
         scores[c.y as usize * width + c.x as usize] = c.score as u16 + 1;
     }
-    let keep: Vec<bool> = corners
-        .iter()
-        .map(|c| {
-            let (x, y) = (c.x as usize, c.y as usize);
-            let s = c.score as u16 + 1;
-            for dy in 0..3 {
-                for dx in 0..3 {
-                    if dx == 1 && dy == 1 {
-                        continue;
-                    }
-                    let n = scores[(y + dy - 1) * width + x + dx - 1];
-                    // earlier neighbours (raster order) win ties
-                    let earlier = dy == 0 || (dy == 1 && dx == 0);
-                    if n > s || (n == s && earlier) {
-                        return false;
-                    }
+    keep.clear();
+    keep.extend(corners.iter().map(|c| {
+        let (x, y) = (c.x as usize, c.y as usize);
+        let s = c.score as u16 + 1;
+        for dy in 0..3 {
+            for dx in 0..3 {
+                if dx == 1 && dy == 1 {
+                    continue;
+                }
+                let n = scores[(y + dy - 1) * width + x + dx - 1];
+                // earlier neighbours (raster order) win ties
+                let earlier = dy == 0 || (dy == 1 && dx == 0);
+                if n > s || (n == s && earlier) {
+                    return false;
                 }
             }
-            true
-        })
-        .collect();
+        }
+        true
+    }));
     for c in corners.iter() {
         scores[c.y as usize * width + c.x as usize] = 0;
     }
@@ -251,6 +265,13 @@ mod tests {
         for t in [7u8, 20, 50] {
             let mut out = Vec::new();
             detect(&img, [0, 97, 0, 61], t, &mut out);
+            // narrow windows with short tails must find exactly the same corners
+            for (x0, x1) in [(3usize, 33usize), (30, 60), (5, 20), (60, 94), (16, 47)] {
+                let mut win = Vec::new();
+                detect(&img, [x0, x1, 0, 61], t, &mut win);
+                let want: Vec<_> = out.iter().filter(|c| (x0..x1).contains(&(c.x as usize))).copied().collect();
+                assert_eq!(win, want, "window {x0}..{x1} at threshold {t}");
+            }
             let mut want = Vec::new();
             for y in 3..58 {
                 for x in 3..94 {

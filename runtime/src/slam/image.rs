@@ -69,9 +69,17 @@ impl GrayImage {
     /// 7×7 Gaussian blur with σ = 2 (ORB's descriptor smoothing), separable, borders replicated.
     /// `tmp` is scratch of the same size, kept by the caller to avoid allocation.
     pub fn gaussian_blur_into(&self, tmp: &mut Vec<u16>, out: &mut GrayImage) {
+        self.gaussian_blur_rows_into(0, self.height, tmp, out)
+    }
+
+    /// As [`Self::gaussian_blur_into`], but only output rows `y0..y1` are computed (the rest
+    /// of `out` is left as it was): descriptors only read rows near their keypoints.
+    pub fn gaussian_blur_rows_into(&self, y0: usize, y1: usize, tmp: &mut Vec<u16>, out: &mut GrayImage) {
         // exp(−x²/8) for x = −3..3 in 8-bit fixed point, summing to 256.
         const K: [u16; 7] = [18, 34, 49, 54, 49, 34, 18];
         let (w, h) = (self.width, self.height);
+        let y1 = y1.min(h);
+        let y0 = y0.min(y1);
         out.width = w;
         out.height = h;
         out.data.resize(w * h, 0);
@@ -81,7 +89,7 @@ impl GrayImage {
             return;
         }
         // Horizontal pass, rounded back to 8 bits; the interior vectorises.
-        for y in 0..h {
+        for y in y0.saturating_sub(3)..(y1 + 3).min(h) {
             let src = self.row(y);
             let dst = &mut tmp[y * w..(y + 1) * w];
             for x in 0..3 {
@@ -101,7 +109,7 @@ impl GrayImage {
             }
         }
         // Vertical pass: seven rows combined element-wise in 16-bit lanes (≤ 256 · 255).
-        for y in 0..h {
+        for y in y0..y1 {
             let rows: [&[u16]; 7] = std::array::from_fn(|k| {
                 let yy = (y as isize + k as isize - 3).clamp(0, h as isize - 1) as usize;
                 &tmp[yy * w..(yy + 1) * w]

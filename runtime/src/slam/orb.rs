@@ -77,6 +77,7 @@ pub struct OrbExtractor {
     blur_tmp: Vec<u16>,
     scores: Vec<u16>,
     corners: Vec<Corner>,
+    nms_keep: Vec<bool>,
     /// Half-widths of the circular orientation patch per row offset.
     umax: Vec<i32>,
     /// The pattern rotated to the centre of each orientation bin, as (dx, dy) offsets.
@@ -113,6 +114,7 @@ impl OrbExtractor {
             blur_tmp: Vec::new(),
             scores: Vec::new(),
             corners: Vec::new(),
+            nms_keep: Vec::new(),
             umax,
             rotated: rotate_pattern(&brief_pattern()),
             offsets: Vec::new(),
@@ -176,7 +178,16 @@ impl OrbExtractor {
             let img = &self.pyramid[level];
             let selected = distribute_quadtree(&level_kps, self.budgets[level], img.width, img.height);
             self.blurred.width = 0;
-            img.gaussian_blur_into(&mut self.blur_tmp, &mut self.blurred);
+            // Only the rows the descriptors will read (keypoint rows ± the pattern radius).
+            let (ymin, ymax) =
+                selected.iter().fold((usize::MAX, 0), |(a, b), c| (a.min(c.y as usize), b.max(c.y as usize)));
+            let margin = PATTERN_RADIUS as usize + 1;
+            img.gaussian_blur_rows_into(
+                ymin.saturating_sub(margin),
+                ymax + margin + 1,
+                &mut self.blur_tmp,
+                &mut self.blurred,
+            );
             self.prepare_offsets(self.blurred.width);
             let img = &self.pyramid[level];
             let scale = self.scales[level];
@@ -218,7 +229,7 @@ impl OrbExtractor {
         out.clear();
         let (x0, x1, y0, y1) = (BORDER, w - BORDER, BORDER, h - BORDER);
         fast::detect(img, [x0, x1, y0, y1], self.config.fast_threshold, out);
-        fast::nonmax_suppress(out, w, &mut self.scores);
+        fast::nonmax_suppress_with(out, w, &mut self.scores, &mut self.nms_keep);
         let cols = ((x1 - x0) / CELL).max(1);
         let rows = ((y1 - y0) / CELL).max(1);
         let (cw, ch) = ((x1 - x0).div_ceil(cols), (y1 - y0).div_ceil(rows));
@@ -239,7 +250,7 @@ impl OrbExtractor {
                 let wy1 = (wy0 + ch).min(y1);
                 self.corners.clear();
                 fast::detect(img, [wx0, wx1, wy0, wy1], self.config.fast_min_threshold, &mut self.corners);
-                fast::nonmax_suppress(&mut self.corners, w, &mut self.scores);
+                fast::nonmax_suppress_with(&mut self.corners, w, &mut self.scores, &mut self.nms_keep);
                 out.extend_from_slice(&self.corners);
             }
         }
