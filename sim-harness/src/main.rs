@@ -88,6 +88,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write a fixed evaluation set: N (start, goal) pairs from the seeded sampler (JSON).
+    Episodes {
+        #[arg(long)]
+        world: String,
+        #[arg(long, default_value_t = 100)]
+        count: usize,
+        #[arg(long, default_value_t = 1_000_000)]
+        seed_base: u64,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Environment steps per second on one thread (render + SLAM + encode + reward).
     BenchEnv {
         #[arg(long, default_value = "env1")]
@@ -160,6 +171,12 @@ fn main() -> Result<()> {
                     report.frames, report.duration_s, report.path_length_m, report.world, report.out
                 );
             }
+        }
+        Command::Episodes { world, count, seed_base, out } => {
+            anyhow::ensure!(count > 0, "--count must be at least 1");
+            let set = commands::episodes::generate(&load_world(&world)?, count, seed_base)?;
+            commands::episodes::save(&set, &out)?;
+            println!("{} episodes of '{}' -> {}", set.episodes.len(), set.world, out.display());
         }
         Command::CalibrateThreshold { world, steps, seed, width, height, json } => {
             anyhow::ensure!(steps > 0, "--steps must be at least 1");

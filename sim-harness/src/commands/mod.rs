@@ -2,6 +2,7 @@
 
 pub mod bench_env;
 pub mod calibrate;
+pub mod episodes;
 pub mod record;
 pub mod render;
 pub mod worlds;

@@ -1,0 +1,33 @@
+//! `slamnav-sim episodes`: a fixed evaluation set — N (start, goal) pairs from the seeded
+//! sampler — so that every method is evaluated on the same episodes.
+
+use crate::SimError;
+use serde::{Deserialize, Serialize};
+use slamnav_world::{EpisodeSampler, EpisodeSpec, RobotConfig, SamplerConfig, World};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluationSet {
+    pub world: String,
+    pub seed_base: u64,
+    pub episodes: Vec<EpisodeSpec>,
+}
+
+/// Episodes `seed_base .. seed_base + count` of the world's sampler.
+pub fn generate(world: &World, count: usize, seed_base: u64) -> Result<EvaluationSet, SimError> {
+    let sampler = EpisodeSampler::new(world, RobotConfig::default().radius_m, SamplerConfig::default());
+    let episodes = (0..count as u64).map(|k| sampler.sample(seed_base + k)).collect::<Result<_, _>>()?;
+    Ok(EvaluationSet { world: world.name.clone(), seed_base, episodes })
+}
+
+pub fn load(path: &Path) -> Result<EvaluationSet, SimError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.display().to_string(), source })?;
+    serde_json::from_str(&text).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
+}
+
+pub fn save(set: &EvaluationSet, path: &Path) -> Result<(), SimError> {
+    let text = serde_json::to_string_pretty(set).map_err(|e| SimError::Invalid(e.to_string()))?;
+    std::fs::write(path, text + "\n").map_err(|source| SimError::Io { path: path.display().to_string(), source })
+}
