@@ -2,12 +2,10 @@
 //! encode + reward), with random actions, episodes drawn by the seeded sampler.
 
 use crate::SimError;
-use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource};
-use crate::mdp::reward::{RewardConfig, RewardKind};
+use crate::commands::rollout::{random_rollout, slam_env};
 use serde::Serialize;
-use slamnav_runtime::encode::ObservationSpec;
 use slamnav_world::rng::SplitMix64;
-use slamnav_world::{CameraConfig, EpisodeSampler, RobotConfig, SamplerConfig, World};
+use slamnav_world::{CameraConfig, World};
 use std::time::Instant;
 
 #[derive(Debug, Clone, Serialize)]
@@ -31,18 +29,7 @@ pub fn run_parallel(
     envs: usize,
 ) -> Result<BenchEnvReport, SimError> {
     let name = world.name.clone();
-    let make = |_: usize| {
-        NavEnv::new(
-            world.clone(),
-            camera,
-            RobotConfig::default(),
-            EpisodeConfig::default(),
-            ObservationSpec::paper(12),
-            PoseSource::Slam,
-            RewardKind::DynamicRpe,
-            RewardConfig::default(),
-        )
-    };
+    let make = |_: usize| slam_env(world.clone(), camera);
     let mut vec = crate::mdp::vec_env::VecEnv::new(envs, seed, make)?;
     let mut rng = SplitMix64::new(seed);
     let rounds = steps.div_ceil(envs);
@@ -71,37 +58,13 @@ pub fn run_parallel(
 }
 
 pub fn run(world: World, camera: CameraConfig, steps: usize, seed: u64) -> Result<BenchEnvReport, SimError> {
-    let robot = RobotConfig::default();
-    let sampler_world = world.clone();
-    let sampler = EpisodeSampler::new(&sampler_world, robot.radius_m, SamplerConfig::default());
-    let mut env = NavEnv::new(
-        world,
-        camera,
-        robot,
-        EpisodeConfig::default(),
-        ObservationSpec::paper(12),
-        PoseSource::Slam,
-        RewardKind::DynamicRpe,
-        RewardConfig::default(),
-    )?;
-    let mut rng = SplitMix64::new(seed);
-    let mut episodes = 1;
-    env.reset(&sampler.sample(seed)?);
+    let name = world.name.clone();
     let mut times = Vec::with_capacity(steps);
     let start = Instant::now();
-    for _ in 0..steps {
-        let action = [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32];
-        let t = Instant::now();
-        let r = env.step(action);
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-        if r.terminated || r.truncated {
-            episodes += 1;
-            env.reset(&sampler.sample(seed.wrapping_add(episodes as u64))?);
-        }
-    }
+    let episodes = random_rollout(world, camera, steps, seed, |_, ms| times.push(ms))?;
     let total = start.elapsed().as_secs_f64();
     Ok(BenchEnvReport {
-        world: sampler_world.name.clone(),
+        world: name,
         envs: 1,
         width: camera.intrinsics.width,
         height: camera.intrinsics.height,

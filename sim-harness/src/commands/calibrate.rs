@@ -3,12 +3,9 @@
 //! 10 % (the 90th percentile).
 
 use crate::SimError;
-use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource};
-use crate::mdp::reward::{RewardConfig, RewardKind};
+use crate::commands::rollout::random_rollout;
 use serde::Serialize;
-use slamnav_runtime::encode::ObservationSpec;
-use slamnav_world::rng::SplitMix64;
-use slamnav_world::{CameraConfig, EpisodeSampler, RobotConfig, SamplerConfig, World};
+use slamnav_world::{CameraConfig, World};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrationReport {
@@ -25,35 +22,9 @@ pub struct CalibrationReport {
 }
 
 pub fn run(world: World, camera: CameraConfig, steps: usize, seed: u64) -> Result<CalibrationReport, SimError> {
-    let robot = RobotConfig::default();
     let name = world.name.clone();
-    let sampler_world = world.clone();
-    let sampler = EpisodeSampler::new(&sampler_world, robot.radius_m, SamplerConfig::default());
-    let mut env = NavEnv::new(
-        world,
-        camera,
-        robot,
-        EpisodeConfig::default(),
-        ObservationSpec::paper(12),
-        PoseSource::Slam,
-        RewardKind::DynamicRpe,
-        RewardConfig::default(),
-    )?;
-    let mut rng = SplitMix64::new(seed);
-    let mut episodes = 1;
-    env.reset(&sampler.sample(seed)?);
     let mut rpes = Vec::with_capacity(steps);
-    for _ in 0..steps {
-        let action = [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32];
-        let r = env.step(action);
-        if let Some(e) = r.info.rpe_m {
-            rpes.push(e);
-        }
-        if r.terminated || r.truncated {
-            episodes += 1;
-            env.reset(&sampler.sample(seed.wrapping_add(episodes as u64))?);
-        }
-    }
+    let episodes = random_rollout(world, camera, steps, seed, |r, _| rpes.extend(r.info.rpe_m))?;
     if rpes.is_empty() {
         return Err(SimError::Invalid(format!("no RPE samples in {steps} steps in '{name}': SLAM never tracked")));
     }

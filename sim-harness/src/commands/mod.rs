@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod episodes;
 pub mod record;
 pub mod render;
+pub mod rollout;
 pub mod worlds;
 
 use crate::SimError;

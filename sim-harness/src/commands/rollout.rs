@@ -1,0 +1,51 @@
+//! Random-action rollouts shared by the measuring tools (`bench-env`, `calibrate-threshold`).
+
+use crate::SimError;
+use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource, StepResult};
+use crate::mdp::reward::{RewardConfig, RewardKind};
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_world::rng::SplitMix64;
+use slamnav_world::{CameraConfig, EpisodeSampler, RobotConfig, SamplerConfig, World};
+use std::time::Instant;
+
+/// The method's environment (24 regions, SLAM pose, dynamic RPE reward, paper's episodes).
+pub fn slam_env(world: World, camera: CameraConfig) -> Result<NavEnv, SimError> {
+    NavEnv::new(
+        world,
+        camera,
+        RobotConfig::default(),
+        EpisodeConfig::default(),
+        ObservationSpec::paper(12),
+        PoseSource::Slam,
+        RewardKind::DynamicRpe,
+        RewardConfig::default(),
+    )
+}
+
+/// Drives `steps` uniformly random actions, starting a new seeded episode whenever one ends,
+/// and hands every step and its duration (ms) to `each`. Returns the number of episodes.
+pub fn random_rollout(
+    world: World,
+    camera: CameraConfig,
+    steps: usize,
+    seed: u64,
+    mut each: impl FnMut(&StepResult, f64),
+) -> Result<usize, SimError> {
+    let sampler_world = world.clone();
+    let sampler = EpisodeSampler::new(&sampler_world, RobotConfig::default().radius_m, SamplerConfig::default());
+    let mut env = slam_env(world, camera)?;
+    let mut rng = SplitMix64::new(seed);
+    let mut episodes = 1;
+    env.reset(&sampler.sample(seed)?);
+    for _ in 0..steps {
+        let action = [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32];
+        let t = Instant::now();
+        let r = env.step(action);
+        each(&r, t.elapsed().as_secs_f64() * 1e3);
+        if r.terminated || r.truncated {
+            episodes += 1;
+            env.reset(&sampler.sample(seed.wrapping_add(episodes as u64))?);
+        }
+    }
+    Ok(episodes)
+}
