@@ -1,11 +1,11 @@
 //! `slamnav-runtime`: the on-robot navigation runtime, and its offline tools.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 use nalgebra::Isometry3;
 use serde::Serialize;
 use slamnav_runtime::dataset::metrics::{ate_rmse, ate_rmse_aligned, rpe_trans_rmse};
-use slamnav_runtime::dataset::tum::{TumSequence, write_trajectory};
+use slamnav_runtime::dataset::tum::{DatasetCamera, TumSequence, write_trajectory};
 use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -81,27 +81,11 @@ fn percentile(xs: &[f64], q: f64) -> f64 {
 }
 
 fn camera_for(seq: &TumSequence, camera: Option<PathBuf>) -> Result<PinholeCamera> {
-    let cam = match (&seq.camera, camera) {
-        (_, Some(path)) => {
-            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<slamnav_runtime::dataset::tum::DatasetCamera>(&text)
-                .with_context(|| format!("{}", path.display()))?
-        }
-        (Some(c), None) => c.clone(),
+    match (&seq.camera, camera) {
+        (_, Some(path)) => Ok(DatasetCamera::load(&path)?.pinhole()),
+        (Some(c), None) => Ok(c.pinhole()),
         (None, None) => bail!("{}: no camera.toml; pass --camera FILE with [intrinsics]", seq.dir.display()),
-    };
-    let k = &cam.intrinsics;
-    let baseline = cam.depth.as_ref().and_then(|d| d.baseline_m).unwrap_or(0.075);
-    Ok(PinholeCamera {
-        width: k.width,
-        height: k.height,
-        fx: k.fx,
-        fy: k.fy,
-        cx: k.cx,
-        cy: k.cy,
-        distortion: k.distortion.unwrap_or([0.0; 5]),
-        bf: baseline * k.fx,
-    })
+    }
 }
 
 fn run_slam(

@@ -136,6 +136,33 @@ pub struct DatasetCamera {
     pub depth: Option<DatasetDepth>,
 }
 
+/// Projector–sensor baseline assumed when `camera.toml` gives none (Xtion / Kinect v1), metres.
+pub const DEFAULT_BASELINE_M: f64 = 0.075;
+
+impl DatasetCamera {
+    /// Reads a `camera.toml`; errors name the file.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        toml::from_str(&text).map_err(|e| dataset_err(path, e.to_string()))
+    }
+
+    /// The camera as SLAM uses it: intrinsics, distortion and the virtual stereo `bf`.
+    pub fn pinhole(&self) -> crate::slam::PinholeCamera {
+        let k = &self.intrinsics;
+        let baseline = self.depth.as_ref().and_then(|d| d.baseline_m).unwrap_or(DEFAULT_BASELINE_M);
+        crate::slam::PinholeCamera {
+            width: k.width,
+            height: k.height,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            distortion: k.distortion.unwrap_or([0.0; 5]),
+            bf: baseline * k.fx,
+        }
+    }
+}
+
 #[derive(Debug, Clone, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DatasetIntrinsics {
@@ -265,12 +292,7 @@ impl TumSequence {
         let gt_path = dir.join("groundtruth.txt");
         let groundtruth = if gt_path.exists() { Some(read_trajectory(&gt_path)?) } else { None };
         let cam_path = dir.join("camera.toml");
-        let camera: Option<DatasetCamera> = if cam_path.exists() {
-            let text = std::fs::read_to_string(&cam_path).map_err(|e| Error::io(&cam_path, e))?;
-            Some(toml::from_str(&text).map_err(|e| dataset_err(&cam_path, e.to_string()))?)
-        } else {
-            None
-        };
+        let camera = if cam_path.exists() { Some(DatasetCamera::load(&cam_path)?) } else { None };
         let depth_factor = depth_factor.or(camera.as_ref().and_then(|c| c.depth_factor)).unwrap_or(TUM_DEPTH_FACTOR);
         if !(depth_factor.is_finite() && depth_factor > 0.0) {
             return Err(dataset_err(&cam_path, format!("depth_factor must be > 0, got {depth_factor}")));
