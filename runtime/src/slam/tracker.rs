@@ -258,6 +258,10 @@ impl Tracker {
         times.extract_ms = ms(t0);
         let id = self.frames;
         self.frames += 1;
+        // The previous frame becomes the motion model's last frame (moved, not copied).
+        if let Some(previous) = self.current.take() {
+            self.last = Some(previous);
+        }
         let frame = Frame::new(
             id,
             timestamp,
@@ -322,12 +326,9 @@ impl Tracker {
         }
         let tracked = self.current.as_ref().map(inliers).unwrap_or(0);
         let keypoints = self.current.as_ref().map(|f| f.len()).unwrap_or(0);
-        // Keep this frame for the next motion model (clearing outliers' matches).
-        if let Some(mut f) = self.current.clone() {
-            if !ok {
-                f.camera_from_world = None;
-            }
-            self.last = Some(f);
+        // A frame that was not tracked must not seed the next motion model.
+        if !ok && let Some(f) = self.current.as_mut() {
+            f.camera_from_world = None;
         }
         Ok(TrackingResult {
             state: self.state,
