@@ -31,3 +31,36 @@ pub fn save(set: &EvaluationSet, path: &Path) -> Result<(), SimError> {
     let text = serde_json::to_string_pretty(set).map_err(|e| SimError::Invalid(e.to_string()))?;
     std::fs::write(path, text + "\n").map_err(|source| SimError::Io { path: path.display().to_string(), source })
 }
+
+/// (world, set JSON) of the committed evaluation sets, embedded like the worlds so that
+/// `--world env1` finds its set without the source tree.
+pub const SHIPPED_EVAL_SETS: &[(&str, &str)] = &[
+    ("gallery", include_str!("../../../configs/eval/gallery.json")),
+    ("env1", include_str!("../../../configs/eval/env1.json")),
+    ("env2", include_str!("../../../configs/eval/env2.json")),
+    ("env3", include_str!("../../../configs/eval/env3.json")),
+];
+
+/// The evaluation set from `file` if given, else the committed set of the named world.
+pub fn resolve(world: &World, file: Option<&Path>) -> Result<EvaluationSet, SimError> {
+    let set = match file {
+        Some(path) => load(path)?,
+        None => {
+            let (_, text) = SHIPPED_EVAL_SETS.iter().find(|(n, _)| *n == world.name).ok_or_else(|| {
+                SimError::Invalid(format!(
+                    "world '{}' has no committed evaluation set: pass --set FILE (make one with `slamnav-sim episodes`)",
+                    world.name
+                ))
+            })?;
+            serde_json::from_str(text)
+                .map_err(|e| SimError::Invalid(format!("built-in set of '{}': {e}", world.name)))?
+        }
+    };
+    if set.world != world.name {
+        return Err(SimError::Invalid(format!(
+            "the evaluation set is for world '{}', not '{}'",
+            set.world, world.name
+        )));
+    }
+    Ok(set)
+}

@@ -1,5 +1,6 @@
 //! The `slamnav-sim` subcommands, as library functions so that tests can run them in-process.
 
+pub mod baseline;
 pub mod bench_env;
 pub mod calibrate;
 pub mod episodes;

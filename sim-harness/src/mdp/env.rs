@@ -173,6 +173,16 @@ impl NavEnv {
         &self.robot
     }
 
+    /// The goal of the running episode (world frame).
+    pub fn goal(&self) -> Point3<f64> {
+        self.goal
+    }
+
+    /// SLAM's estimate of `world_from_robot` after the last step (None while it has none).
+    pub fn estimated_pose(&self) -> Option<Isometry2<f64>> {
+        self.prev_est.as_ref().map(se3_to_se2)
+    }
+
     /// Starts an episode; the SLAM map frame is anchored at the true start pose.
     pub fn reset(&mut self, episode: &EpisodeSpec) -> &[f32] {
         let [x, y, yaw] = episode.start;

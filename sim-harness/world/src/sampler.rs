@@ -169,13 +169,24 @@ pub struct SamplerConfig {
     pub margin_m: f64,
     /// Occupancy-grid cell size, metres.
     pub resolution_m: f64,
+    /// Clearance of the start position from every obstacle, metres. At least the depth camera's
+    /// minimum range, so that whichever way the robot faces, the first frame has valid depth
+    /// to initialise SLAM from (a robot parked against a wall would otherwise start blind).
+    pub start_clearance_m: f64,
     /// Draws before giving up.
     pub max_tries: u32,
 }
 
 impl Default for SamplerConfig {
     fn default() -> Self {
-        Self { min_goal_m: 1.0, max_goal_m: 5.0, margin_m: 0.05, resolution_m: 0.05, max_tries: 100_000 }
+        Self {
+            min_goal_m: 1.0,
+            max_goal_m: 5.0,
+            margin_m: 0.05,
+            resolution_m: 0.05,
+            start_clearance_m: 0.6,
+            max_tries: 100_000,
+        }
     }
 }
 
@@ -238,7 +249,7 @@ impl<'w> EpisodeSampler<'w> {
         let c = &self.config;
         for _ in 0..c.max_tries {
             let start = self.draw_point(&mut rng);
-            if !self.point_ok(&start) {
+            if !self.point_ok(&start) || self.world.clearance(&start) < c.start_clearance_m {
                 continue;
             }
             let yaw = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
