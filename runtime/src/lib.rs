@@ -5,6 +5,7 @@
 
 pub mod dataset;
 pub mod encode;
+pub mod policy;
 pub mod slam;
 
 /// Errors of the runtime library.
@@ -20,6 +21,8 @@ pub enum Error {
     Png { path: String, message: String },
     #[error("{path}: {message}")]
     Dataset { path: String, message: String },
+    #[error(transparent)]
+    Policy(#[from] policy::PolicyError),
     #[error("SLAM: {0}")]
     Slam(String),
     /// A call into OpenCV failed (the optional `opencv` extractor backend). The operation is the

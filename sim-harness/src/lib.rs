@@ -2,7 +2,10 @@
 //! dataset recording, and — built on the runtime's SLAM and encoder — the paper's MDP, training,
 //! evaluation and the hardware-in-the-loop server.
 
+pub mod baseline;
 pub mod commands;
+pub mod eval;
+pub mod learn;
 pub mod mapview;
 pub mod mdp;
 pub mod tour;
@@ -14,6 +17,8 @@ pub enum SimError {
     World(#[from] slamnav_world::WorldError),
     #[error(transparent)]
     Runtime(#[from] slamnav_runtime::Error),
+    #[error(transparent)]
+    Policy(#[from] slamnav_runtime::policy::PolicyError),
     #[error("{0}")]
     Invalid(String),
     #[error("{path}: {source}")]

@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use serde::Serialize;
 use slamnav_sim::commands::{self, record, render, worlds};
+use slamnav_sim::mdp::env::PoseSource;
 use slamnav_world::{CameraConfig, RobotConfig, load_world};
 use std::path::PathBuf;
 
@@ -117,12 +118,109 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The greedy go-to-goal controller on a world's fixed evaluation set, on the true or the SLAM pose.
+    Baseline {
+        #[arg(long)]
+        world: String,
+        #[arg(long, value_enum)]
+        controller: BaselineController,
+        /// Episodes from the start of the set (at most its length).
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        /// Evaluation set file (default: the world's committed set).
+        #[arg(long)]
+        set: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long, default_value_t = 320)]
+        width: u32,
+        #[arg(long, default_value_t = 240)]
+        height: u32,
+        /// Also write every episode's record to this JSON file.
+        #[arg(long)]
+        detail_out: Option<PathBuf>,
+        /// Draw every unsuccessful episode's trajectories into this folder (PNG).
+        #[arg(long)]
+        plots: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Train a method preset with TD3 into a run folder (resumable).
+    Train {
+        /// Method preset (configs/train/*.toml); not needed with --resume.
+        #[arg(long, required_unless_present = "resume")]
+        config: Option<PathBuf>,
+        /// Run folder to create (default: runs/<method>).
+        #[arg(long, conflicts_with = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder from its last checkpoint.
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Stop this session after this many more environment steps (the run stays resumable).
+        #[arg(long)]
+        session_steps: Option<u64>,
+        /// Override training.total_steps.
+        #[arg(long)]
+        total_steps: Option<u64>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The learner on Gymnasium's Pendulum-v1 (rl-zoo TD3: −151.9 ± 90.2 after 20k steps).
+    LearnerCheck {
+        #[arg(long, default_value_t = 20_000)]
+        steps: u64,
+        #[arg(long, default_value_t = 10_000)]
+        warmup: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 10)]
+        eval_episodes: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Median time of one TD3 update at the paper's network sizes.
+    BenchTd3 {
+        #[arg(long, default_value_t = 256)]
+        batch: usize,
+        #[arg(long, default_value_t = 40)]
+        updates: usize,
+        /// Observation size (136 = ours-24).
+        #[arg(long, default_value_t = 136)]
+        obs_dims: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw the success rate of several runs on one plot.
+    Curves {
+        #[arg(long, num_args = 1.., required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "success rate during training")]
+        title: String,
+    },
     /// List the shipped worlds with size, free area and plain-surface share.
     Worlds {
         #[arg(long)]
         json: bool,
     },
 }
+
+#[derive(clap::ValueEnum, Clone, Copy)]
+enum BaselineController {
+    GreedyGt,
+    GreedySlam,
+}
+
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+mod progress;
 
 fn print_json<T: Serialize>(value: &T) -> Result<()> {
     println!("{}", serde_json::to_string(value)?);
@@ -190,6 +288,128 @@ fn main() -> Result<()> {
                     r.world, r.samples, r.steps, r.episodes, r.threshold_m, r.mean_m, r.median_m, r.p99_m
                 );
             }
+        }
+        Command::Baseline { world, controller, episodes, set, threads, width, height, detail_out, plots, json } => {
+            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
+            let camera = CameraArgs { width, height }.camera()?;
+            let w = load_world(&world)?;
+            let set = commands::episodes::resolve(&w, set.as_deref())?;
+            let n = episodes.min(set.episodes.len());
+            let source = match controller {
+                BaselineController::GreedyGt => PoseSource::GroundTruth,
+                BaselineController::GreedySlam => PoseSource::Slam,
+            };
+            let threads = threads.unwrap_or_else(default_threads).max(1);
+            let r = commands::baseline::run(w.clone(), camera, source, &set.episodes[..n], threads, plots.is_some())?;
+            if let Some(dir) = &plots {
+                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+                for rec in r.episodes_detail.iter().filter(|r| r.outcome != slamnav_sim::mdp::env::Outcome::Success) {
+                    let file = dir.join(format!("episode-{:03}-{:?}.png", rec.index, rec.outcome).to_lowercase());
+                    slamnav_sim::eval::plot_episode(&w, &set.episodes[rec.index], rec, &file)?;
+                }
+            }
+            if let Some(path) = detail_out {
+                std::fs::write(&path, serde_json::to_string_pretty(&r.episodes_detail)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            let s = &r.summary;
+            if json {
+                print_json(&serde_json::json!({
+                    "world": r.world, "controller": r.controller, "episodes": s.episodes,
+                    "success_rate": s.success_rate, "slam_lost_rate": s.slam_lost_rate,
+                    "collision_rate": s.collision_rate, "timeout_rate": s.timeout_rate,
+                    "pose_diverged_rate": s.pose_diverged_rate,
+                    "mean_final_loc_error_m": s.mean_final_loc_error_m,
+                    "mean_path_length_m": s.mean_path_length_m, "mean_time_s": s.mean_time_s, "wall_s": r.wall_s,
+                }))?;
+            } else {
+                println!(
+                    "{} on '{}', {} episodes: success {:.0}%, SLAM lost {:.0}%, collision {:.0}%, pose diverged {:.0}%, timeout {:.0}%; final localisation error {}; {:.0} s",
+                    r.controller,
+                    r.world,
+                    s.episodes,
+                    100.0 * s.success_rate,
+                    100.0 * s.slam_lost_rate,
+                    100.0 * s.collision_rate,
+                    100.0 * s.pose_diverged_rate,
+                    100.0 * s.timeout_rate,
+                    s.mean_final_loc_error_m.map_or("n/a".into(), |e| format!("{:.3} m", e)),
+                    r.wall_s
+                );
+            }
+        }
+        Command::Train { config, out, resume, session_steps, total_steps, quiet, json } => {
+            use slamnav_sim::learn::train::{Run, train};
+            let run = match (&resume, &config) {
+                (Some(dir), _) => Run::open(dir)?,
+                (None, Some(cfg)) => {
+                    let method = slamnav_sim::mdp::method::MethodConfig::load(cfg)?;
+                    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&method.method));
+                    Run::create(&dir, method)?
+                }
+                (None, None) => anyhow::bail!("give --config FILE or --resume DIR"),
+            };
+            let mut run = run;
+            if let Some(t) = total_steps {
+                run.method.training.total_steps = t;
+            }
+            let mut reporter = progress::Bar::new(run.method.training.total_steps, quiet || json);
+            let p = train(&run, session_steps, &mut reporter)?;
+            reporter.finish();
+            if json {
+                print_json(&p)?;
+            } else {
+                println!(
+                    "{}: {} steps, {} episodes, {} updates, {:.0} s over {} session(s){} -> {}",
+                    p.method,
+                    p.steps,
+                    p.episodes,
+                    p.updates,
+                    p.wall_s,
+                    p.sessions,
+                    if p.finished { ", finished" } else { ", resumable" },
+                    run.dir.display()
+                );
+            }
+        }
+        Command::LearnerCheck { steps, warmup, seed, eval_episodes, json } => {
+            let bar = progress::plain_bar(steps, json);
+            let r =
+                slamnav_sim::learn::check::pendulum(steps, warmup, seed, eval_episodes.max(1), |s| bar.set_position(s));
+            bar.finish_and_clear();
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "Pendulum-v1, TD3, {} steps ({} warm-up), seed {}: mean return {:.1} ± {:.1} over {} episodes; {:.0} s, update {:.1} ms (median)",
+                    r.steps,
+                    r.warmup_steps,
+                    r.seed,
+                    r.eval_mean_return,
+                    r.eval_std_return,
+                    r.eval_returns.len(),
+                    r.wall_s,
+                    r.median_update_ms
+                );
+            }
+        }
+        Command::BenchTd3 { batch, updates, obs_dims, json } => {
+            anyhow::ensure!(batch > 0 && updates > 0 && obs_dims > 0, "--batch, --updates and --obs-dims must be ≥ 1");
+            let config = slamnav_sim::learn::td3::Td3Config { batch_size: batch, ..Default::default() };
+            let r = slamnav_sim::learn::check::bench_update(config, obs_dims, updates);
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "TD3 update, batch {}, obs {}, actor {:?}, critic {:?}: median {:.2} ms, p90 {:.2} ms over {} updates",
+                    r.batch_size, r.observation_dims, r.actor_hidden, r.critic_hidden, r.median_ms, r.p90_ms, r.updates
+                );
+            }
+        }
+        Command::Curves { runs, out, title } => {
+            let dirs: Vec<&std::path::Path> = runs.iter().map(|p| p.as_path()).collect();
+            slamnav_sim::learn::curves::draw_runs(&dirs, &out, &title)?;
+            println!("{} runs -> {}", runs.len(), out.display());
         }
         Command::BenchEnv { world, envs, steps, seed, width, height, json } => {
             anyhow::ensure!(steps > 0 && envs > 0, "--steps and --envs must be at least 1");

@@ -143,3 +143,36 @@ fn calibrate_threshold_reports_the_90th_percentile() {
     assert!(med <= t && t <= p99, "median {med} ≤ threshold {t} ≤ p99 {p99}");
     assert!(t > 0.0 && t < 0.1);
 }
+
+#[test]
+fn baseline_reports_rates_that_add_up() {
+    let out = sim(&["baseline", "--world", "gallery", "--controller", "greedy-gt", "--episodes", "3", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = last_json(&out);
+    let rate = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"));
+    let sum: f64 = ["success_rate", "slam_lost_rate", "collision_rate", "timeout_rate", "pose_diverged_rate"]
+        .iter()
+        .map(|k| rate(k))
+        .sum();
+    assert!((sum - 1.0).abs() < 1e-9, "outcome rates sum to {sum}");
+    assert_eq!(rate("slam_lost_rate"), 0.0, "the ground-truth controller never ends on SLAM loss");
+    assert!(v["mean_final_loc_error_m"].is_number() || v["mean_final_loc_error_m"].is_null());
+    assert_eq!(v["episodes"], 3);
+
+    let bad = sim(&["baseline", "--world", "gallery", "--controller", "greedy-gt", "--set", "/nonexistent/set.json"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("/nonexistent/set.json"));
+}
+
+#[test]
+fn learner_commands_run() {
+    let out = sim(&["bench-td3", "--batch", "8", "--updates", "3", "--obs-dims", "10", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(last_json(&out)["median_ms"].as_f64().unwrap() > 0.0);
+    // A short Pendulum run: the command works end to end (the 20k-step result is a benchmark).
+    let out = sim(&["learner-check", "--steps", "600", "--warmup", "300", "--eval-episodes", "1", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v = last_json(&out);
+    let ret = v["eval_mean_return"].as_f64().unwrap();
+    assert!(ret <= 0.0 && ret > -3300.0, "Pendulum returns lie in [−16.3·200, 0]: {ret}");
+}

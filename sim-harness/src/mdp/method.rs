@@ -27,6 +27,9 @@ pub struct MethodConfig {
     pub reward_constants: RewardConfig,
     #[serde(default)]
     pub episode: EpisodeConfig,
+    /// Learner and run settings (defaults in `learn::train::TrainingConfig`).
+    #[serde(default)]
+    pub training: crate::learn::train::TrainingConfig,
 }
 
 fn default_width() -> u32 {
@@ -80,7 +83,7 @@ impl MethodConfig {
                 return Err(bad(field, format!("must be > 0, got {v}")));
             }
         }
-        Ok(())
+        self.training.validate(file)
     }
 
     /// The encoder spec this method trains with.

@@ -20,6 +20,8 @@ enum Request {
 pub struct Transition {
     pub result: StepResult,
     pub observation: Vec<f32>,
+    /// The last observation of the episode that just ended (bootstrapping on truncation needs it).
+    pub final_observation: Option<Vec<f32>>,
     pub episode_seed: u64,
 }
 
@@ -58,14 +60,21 @@ impl VecEnv {
                     let mut seed = seed_of(0);
                     while let Ok(Request::Step(action)) = worker_rx.recv() {
                         let result = env.step(action);
-                        let answer = if result.terminated || result.truncated {
+                        let ended = result.terminated || result.truncated;
+                        let final_observation = ended.then(|| env.observation().to_vec());
+                        let answer = if ended {
                             episode += 1;
                             seed = seed_of(episode);
                             sampler.sample(seed).map(|spec| env.reset(&spec).to_vec()).map_err(|e| e.to_string())
                         } else {
                             Ok(env.observation().to_vec())
                         };
-                        let msg = answer.map(|observation| Transition { result, observation, episode_seed: seed });
+                        let msg = answer.map(|observation| Transition {
+                            result,
+                            observation,
+                            final_observation,
+                            episode_seed: seed,
+                        });
                         if worker_tx.send(msg).is_err() {
                             break;
                         }

@@ -23,6 +23,11 @@ impl SplitMix64 {
         Self::new(mix64(seed ^ mix64(stream.wrapping_add(GOLDEN_GAMMA))))
     }
 
+    /// The whole state, so that a resumed run continues the same stream.
+    pub fn state(&self) -> u64 {
+        self.state
+    }
+
     pub fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(GOLDEN_GAMMA);
         mix64(self.state)

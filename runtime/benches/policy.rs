@@ -1,0 +1,50 @@
+//! The frozen actor at the paper's size (ours-24: 136 → 3 × 512 → 2), one observation per call,
+//! against the same forward pass written with nalgebra `DMatrix × DVector` as the baseline.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{DMatrix, DVector};
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::policy::{Activation, FrozenActor, synthetic_policy};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let spec = ObservationSpec::paper(12);
+    let body = synthetic_policy(spec, &[512, 512, 512], 1);
+    let mut actor = FrozenActor::new(&body, "bench").unwrap();
+    let obs: Vec<f32> = (0..spec.dims()).map(|i| ((i * 37 % 101) as f32 / 101.0) - 0.3).collect();
+    let mats: Vec<(DMatrix<f32>, DVector<f32>, Activation)> = body
+        .layers
+        .iter()
+        .map(|l| {
+            // weight is row-major [in, out]; y = Wᵀ x with W as an (in × out) matrix.
+            let w = DMatrix::from_row_slice(l.inputs as usize, l.outputs as usize, &l.weight).transpose();
+            (w, DVector::from_column_slice(&l.bias), l.activation)
+        })
+        .collect();
+    let x0 = DVector::from_column_slice(&obs);
+    let mut group = c.benchmark_group("actor 136-512x3-2");
+    group.bench_function("frozen actor", |b| b.iter(|| black_box(actor.act(black_box(&obs)))));
+    group.bench_function("nalgebra DMatrix baseline", |b| {
+        b.iter(|| {
+            let mut x = x0.clone();
+            for (w, bias, act) in &mats {
+                x = w * &x + bias;
+                match act {
+                    Activation::Relu => x.apply(|v| *v = v.max(0.0)),
+                    Activation::Tanh => x.apply(|v| *v = v.tanh()),
+                    Activation::Linear => {}
+                }
+            }
+            black_box(x)
+        })
+    });
+    group.finish();
+
+    // A quarter of the weights (fits in L2): separates compute from memory bandwidth.
+    let small = synthetic_policy(spec, &[256, 256, 256], 2);
+    let mut small_actor = FrozenActor::new(&small, "bench").unwrap();
+    c.bench_function("actor 136-256x3-2/frozen actor", |b| b.iter(|| black_box(small_actor.act(black_box(&obs)))));
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

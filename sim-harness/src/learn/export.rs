@@ -1,0 +1,133 @@
+//! From trained actor weights to the frozen `.policy` body the runtime loads.
+
+use crate::SimError;
+use crate::learn::nets::DenseWeights;
+use crate::mdp::method::MethodConfig;
+use slamnav_runtime::policy::{ActionSpec, Activation, Layer, PolicyBody, Provenance};
+
+/// The policy body for `weights` (hidden ReLU layers, tanh output) trained with `method`.
+pub fn policy_body(
+    method: &MethodConfig,
+    weights: &[DenseWeights],
+    training_steps: u64,
+    training_wall_s: f64,
+    config_hash: u64,
+    source: &str,
+) -> Result<PolicyBody, SimError> {
+    let spec = method.observation_spec();
+    let last = weights.len().checked_sub(1).ok_or_else(|| SimError::Invalid("actor has no layers".into()))?;
+    let layers = weights
+        .iter()
+        .enumerate()
+        .map(|(i, w)| Layer {
+            inputs: w.inputs as u32,
+            outputs: w.outputs as u32,
+            activation: if i == last { Activation::Tanh } else { Activation::Relu },
+            weight: w.weight.clone(),
+            bias: w.bias.clone(),
+        })
+        .collect();
+    Ok(PolicyBody {
+        observation: spec,
+        observation_hash: spec.hash(),
+        action: ActionSpec {
+            max_linear_mps: method.episode.max_linear_mps,
+            max_angular_radps: method.episode.max_angular_radps,
+            control_period_s: method.episode.control_period_s,
+        },
+        layers,
+        provenance: Provenance {
+            method: method.method.clone(),
+            training_steps,
+            training_wall_s,
+            config_hash,
+            source: source.into(),
+            exporter_version: env!("CARGO_PKG_VERSION").into(),
+        },
+    })
+}
+
+/// A checkpoint found from a path: the run's method, the actor and the training counters.
+pub struct CheckpointActor {
+    pub method: MethodConfig,
+    pub config_hash: u64,
+    pub weights: Vec<DenseWeights>,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub source: String,
+}
+
+/// Accepts a run folder (its latest checkpoint), its `checkpoint/`, or a `checkpoints/step-N/`
+/// snapshot; the run's `config.toml` is found in the folder or its parents.
+pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, SimError> {
+    use crate::learn::checkpoint::{NETWORKS_FILE, layers, read_safetensors};
+    let dir =
+        if path.join("checkpoint").join(NETWORKS_FILE).exists() { path.join("checkpoint") } else { path.to_path_buf() };
+    let networks = dir.join(NETWORKS_FILE);
+    if !networks.exists() {
+        return Err(SimError::Invalid(format!(
+            "{}: no {NETWORKS_FILE} (give a run folder, its checkpoint/ or a checkpoints/step-N/ folder)",
+            path.display()
+        )));
+    }
+    let run_dir = dir
+        .ancestors()
+        .find(|d| d.join("config.toml").exists())
+        .ok_or_else(|| SimError::Invalid(format!("{}: no config.toml in this folder or above", dir.display())))?;
+    let config_path = run_dir.join("config.toml");
+    let method = MethodConfig::load(&config_path)?;
+    let text = std::fs::read_to_string(&config_path)
+        .map_err(|source| SimError::Io { path: config_path.display().to_string(), source })?;
+    let weights = layers(&read_safetensors(&networks)?, "actor")?;
+    // Steps: the checkpoint's progress.json, else the snapshot folder's name.
+    let progress: Option<crate::learn::train::Progress> =
+        std::fs::read_to_string(dir.join("progress.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let (steps, wall_s) = match progress {
+        Some(p) => (p.steps, p.wall_s),
+        None => {
+            let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            (name.strip_prefix("step-").and_then(|s| s.parse().ok()).unwrap_or(0), 0.0)
+        }
+    };
+    let source = format!(
+        "{}{}",
+        run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        dir.strip_prefix(run_dir).map(|p| format!("/{}", p.display())).unwrap_or_default()
+    );
+    Ok(CheckpointActor {
+        method,
+        config_hash: crate::learn::train::fnv1a(text.as_bytes()),
+        weights,
+        steps,
+        wall_s,
+        source,
+    })
+}
+
+/// Max |Δ| between the checkpoint's actor run by the training framework and the frozen actor
+/// of `body`, over `samples` observations drawn uniformly from [−1, 1.5] per value (a superset
+/// of the encoder's ranges).
+pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u64) -> Result<f64, SimError> {
+    use burn::tensor::{Device, Tensor, TensorData};
+    let device = Device::flex();
+    let net = crate::learn::nets::Actor::from_weights(&ckpt.weights, &device, "actor");
+    let mut frozen = slamnav_runtime::policy::FrozenActor::new(body, "policy")?;
+    let dims = frozen.input_dims();
+    let mut rng = slamnav_world::rng::SplitMix64::new(seed);
+    let obs: Vec<f32> = (0..samples * dims).map(|_| rng.uniform(-1.0, 1.5) as f32).collect();
+    let reference = net
+        .forward(Tensor::<2>::from_data(TensorData::new(obs.clone(), [samples, dims]), &device))
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| SimError::Invalid(format!("reading the network output: {e:?}")))?;
+    let mut worst = 0.0f64;
+    for k in 0..samples {
+        let a = frozen
+            .act(&obs[k * dims..(k + 1) * dims])
+            .ok_or_else(|| SimError::Invalid("the frozen actor refused a sampled observation".into()))?;
+        for (i, v) in a.iter().enumerate() {
+            worst = worst.max((f64::from(*v) - f64::from(reference[k * 2 + i])).abs());
+        }
+    }
+    Ok(worst)
+}

@@ -1,0 +1,13 @@
+//! Learning: the paper's DDPG/TD3 agent (burn, CPU), its replay buffer and checkpoints, the
+//! training loop over the vectorised environments, policy export, learning curves, and checks
+//! of the learner on a known task.
+
+pub mod check;
+pub mod checkpoint;
+pub mod curves;
+pub mod export;
+pub mod nets;
+pub mod pendulum;
+pub mod replay;
+pub mod td3;
+pub mod train;

@@ -1,0 +1,480 @@
+//! `slamnav-sim train`: TD3 on the navigation MDP with N parallel environments, as a run
+//! folder that survives being killed.
+//!
+//! Run folder:
+//!
+//! ```text
+//! config.toml              the resolved method + training config (what --resume reads)
+//! progress.json            steps, episodes, updates, wall time (summed over sessions), at the last checkpoint
+//! checkpoint/              the latest state: networks.safetensors, optimizer states, learner.json, replay.bin
+//! checkpoints/step-N/      networks.safetensors at every checkpoint interval and at the end
+//! eval.csv                 one row per evaluation on the fixed evaluation set
+//! train.csv                losses and recent success per logging interval
+//! learning-curve.png       eval success rate (and collision / lost) against steps
+//! ```
+//!
+//! A resumed run continues from the last checkpoint: episodes that were running when the
+//! process died are restarted, everything else (replay, optimiser moments, counters, noise
+//! schedule) continues.
+
+use crate::SimError;
+use crate::eval::{self, Controller, Summary};
+use crate::learn::export::policy_body;
+use crate::learn::replay::{Batch, ReplayBuffer};
+use crate::learn::td3::{Td3, Td3Config};
+use crate::mdp::env::Outcome;
+use crate::mdp::method::MethodConfig;
+use crate::mdp::vec_env::VecEnv;
+use serde::{Deserialize, Serialize};
+use slamnav_runtime::policy::FrozenActor;
+use slamnav_world::rng::SplitMix64;
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Action dimensions of the navigation task (v, ω).
+const ACTION_DIMS: usize = 2;
+/// Episodes in the "recent success" statistic of the progress bar and train.csv.
+const RECENT_EPISODES: usize = 50;
+/// Learner updates between train.csv rows.
+const LOG_EVERY_UPDATES: u64 = 200;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Environment steps over all environments.
+    pub total_steps: u64,
+    /// Parallel environments (one thread each).
+    pub envs: usize,
+    pub seed: u64,
+    /// Uniformly random actions before the first update.
+    pub warmup_steps: u64,
+    pub buffer_capacity: usize,
+    /// Gradient updates per environment step (0.25: one update every four steps).
+    pub updates_per_step: f64,
+    /// Gaussian exploration σ, decayed linearly from start to end over `exploration_decay_steps`.
+    pub exploration_noise_start: f64,
+    pub exploration_noise_end: f64,
+    pub exploration_decay_steps: u64,
+    pub checkpoint_every_steps: u64,
+    pub eval_every_steps: u64,
+    /// Episodes of the world's fixed evaluation set used by evaluations during training.
+    pub eval_episodes: usize,
+    pub learner: Td3Config,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self {
+            total_steps: 300_000,
+            envs: 2,
+            seed: 0,
+            warmup_steps: 5_000,
+            buffer_capacity: 300_000,
+            updates_per_step: 0.25,
+            exploration_noise_start: 0.5,
+            exploration_noise_end: 0.1,
+            exploration_decay_steps: 150_000,
+            checkpoint_every_steps: 10_000,
+            eval_every_steps: 25_000,
+            eval_episodes: 20,
+            learner: Td3Config::default(),
+        }
+    }
+}
+
+impl TrainingConfig {
+    pub fn validate(&self, file: &str) -> Result<(), SimError> {
+        let bad = |field: &str, reason: String| SimError::Invalid(format!("{file}: training.{field}: {reason}"));
+        if self.envs == 0 || self.envs > 64 {
+            return Err(bad("envs", format!("must be 1–64, got {}", self.envs)));
+        }
+        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0 && self.updates_per_step <= 16.0) {
+            return Err(bad("updates_per_step", format!("must be in [0, 16], got {}", self.updates_per_step)));
+        }
+        if self.buffer_capacity < self.learner.batch_size {
+            return Err(bad("buffer_capacity", "must hold at least one batch".into()));
+        }
+        for (f, v) in [
+            ("exploration_noise_start", self.exploration_noise_start),
+            ("exploration_noise_end", self.exploration_noise_end),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(f, format!("must be ≥ 0, got {v}")));
+            }
+        }
+        if self.checkpoint_every_steps == 0 || self.eval_every_steps == 0 || self.eval_episodes == 0 {
+            return Err(bad("checkpoint_every_steps", "intervals and eval_episodes must be ≥ 1".into()));
+        }
+        self.learner.validate(file)
+    }
+
+    fn noise_at(&self, step: u64) -> f64 {
+        let f = (step as f64 / self.exploration_decay_steps.max(1) as f64).min(1.0);
+        self.exploration_noise_start + (self.exploration_noise_end - self.exploration_noise_start) * f
+    }
+}
+
+/// Counters saved with every checkpoint.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct Progress {
+    pub method: String,
+    pub steps: u64,
+    pub episodes: u64,
+    pub updates: u64,
+    pub wall_s: f64,
+    pub sessions: u32,
+    pub rng_state: u64,
+    pub finished: bool,
+    pub last_eval: Option<Summary>,
+}
+
+/// One evaluation row of eval.csv.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalRow {
+    pub step: u64,
+    pub wall_s: f64,
+    #[serde(flatten)]
+    pub summary: Summary,
+}
+
+/// How the run reports progress (the binary draws a progress bar; tests stay quiet).
+pub trait Reporter {
+    fn progress(&mut self, _p: &Progress, _recent_success: f64, _critic_loss: f32, _steps_per_s: f64) {}
+    fn evaluated(&mut self, _row: &EvalRow) {}
+}
+
+pub struct Quiet;
+impl Reporter for Quiet {}
+
+/// A frozen actor as an evaluation controller: the robot's own inference code.
+pub struct PolicyController(pub FrozenActor);
+
+impl Controller for PolicyController {
+    fn act(&mut self, observation: &[f32]) -> [f32; 2] {
+        // A refused observation (never expected from the encoder) stops the robot.
+        self.0.act(observation).unwrap_or([-1.0, 0.0])
+    }
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
+    move |source| SimError::Io { path: path.display().to_string(), source }
+}
+
+/// FNV-1a, for config provenance.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+pub struct Run {
+    pub dir: PathBuf,
+    pub method: MethodConfig,
+    pub config_text: String,
+}
+
+impl Run {
+    /// A new run folder (refuses to overwrite one that has a checkpoint).
+    pub fn create(dir: &Path, method: MethodConfig) -> Result<Self, SimError> {
+        if dir.join("checkpoint").exists() {
+            return Err(SimError::Invalid(format!(
+                "{} already holds a run: continue it with --resume {}",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let config_text =
+            toml::to_string_pretty(&method).map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
+        let path = dir.join("config.toml");
+        std::fs::write(&path, &config_text).map_err(io_err(&path))?;
+        Ok(Self { dir: dir.to_path_buf(), method, config_text })
+    }
+
+    /// An existing run folder.
+    pub fn open(dir: &Path) -> Result<Self, SimError> {
+        let path = dir.join("config.toml");
+        let method = MethodConfig::load(&path)?;
+        let config_text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        Ok(Self { dir: dir.to_path_buf(), method, config_text })
+    }
+
+    /// The counters of the latest checkpoint (None before the first).
+    pub fn progress(&self) -> Result<Option<Progress>, SimError> {
+        let path = self.dir.join("checkpoint").join("progress.json");
+        if !path.exists() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        serde_json::from_str(&text).map(Some).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
+    }
+}
+
+fn append_csv<T: Serialize>(path: &Path, header: &[&str], row: &T) -> Result<(), SimError> {
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(io_err(path))?;
+    if new {
+        writeln!(f, "{}", header.join(",")).map_err(io_err(path))?;
+    }
+    let v = serde_json::to_value(row).map_err(|e| SimError::Invalid(e.to_string()))?;
+    let cells: Vec<String> = header
+        .iter()
+        .map(|h| match v.get(*h) {
+            Some(serde_json::Value::Null) | None => String::new(),
+            Some(x) => x.to_string(),
+        })
+        .collect();
+    writeln!(f, "{}", cells.join(",")).map_err(io_err(path))
+}
+
+pub const EVAL_CSV_HEADER: &[&str] = &[
+    "step",
+    "wall_s",
+    "episodes",
+    "success_rate",
+    "collision_rate",
+    "slam_lost_rate",
+    "pose_diverged_rate",
+    "timeout_rate",
+    "mean_final_loc_error_m",
+    "mean_success_loc_error_m",
+    "mean_path_length_m",
+    "mean_time_s",
+];
+
+/// Evaluates the current actor on the first `episodes` of the world's fixed set.
+pub fn evaluate_actor(
+    method: &MethodConfig,
+    agent: &Td3,
+    episodes: usize,
+    threads: usize,
+    steps: u64,
+    wall_s: f64,
+) -> Result<Summary, SimError> {
+    let world = slamnav_world::load_world(&method.world)?;
+    let set = crate::commands::episodes::resolve(&world, None)?;
+    let n = episodes.min(set.episodes.len());
+    let body = policy_body(method, &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;
+    let records = eval::run_set(
+        &set.episodes[..n],
+        threads,
+        false,
+        || method.environment(),
+        || match FrozenActor::new(&body, "training evaluation") {
+            Ok(a) => Box::new(PolicyController(a)) as Box<dyn Controller>,
+            Err(_) => Box::new(StopController),
+        },
+    )?;
+    Ok(Summary::of(&records, method.episode.control_period_s))
+}
+
+struct StopController;
+impl Controller for StopController {
+    fn act(&mut self, _: &[f32]) -> [f32; 2] {
+        [-1.0, 0.0]
+    }
+}
+
+/// Trains until `total_steps` (or `stop_after_steps` more steps in this session, for tests and
+/// time-boxed sessions), checkpointing as it goes.
+pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Reporter) -> Result<Progress, SimError> {
+    let m = &run.method;
+    let tc = &m.training;
+    let file = run.dir.join("config.toml").display().to_string();
+    tc.validate(&file)?;
+    let spec = m.observation_spec();
+    let obs_dims = spec.dims();
+    let ckpt = run.dir.join("checkpoint");
+    let resumed = ckpt.join("learner.json").exists();
+    let mut progress = match (resumed, run.progress()?) {
+        (true, Some(p)) => p,
+        (true, None) => {
+            return Err(SimError::Invalid(format!("{}: checkpoint without progress.json", run.dir.display())));
+        }
+        _ => Progress {
+            method: m.method.clone(),
+            rng_state: SplitMix64::derive(tc.seed, 0xAC7).state(),
+            ..Default::default()
+        },
+    };
+    progress.sessions += 1;
+    let (mut agent, mut replay) = if resumed {
+        (
+            Td3::load(tc.learner.clone(), obs_dims, ACTION_DIMS, &ckpt)?,
+            ReplayBuffer::load(&ckpt.join("replay.bin"), obs_dims, ACTION_DIMS, tc.buffer_capacity)?,
+        )
+    } else {
+        (
+            Td3::new(tc.learner.clone(), obs_dims, ACTION_DIMS, tc.seed),
+            ReplayBuffer::new(obs_dims, ACTION_DIMS, tc.buffer_capacity),
+        )
+    };
+    let mut rng = SplitMix64::new(progress.rng_state);
+    // Each session draws fresh episode seeds (restarted episodes are new episodes).
+    let env_seed = tc.seed.wrapping_add(u64::from(progress.sessions).wrapping_mul(0x9E37_79B9));
+    let mut envs = VecEnv::new(tc.envs, env_seed, |_| m.environment())?;
+    let mut obs = envs.initial_observations();
+    let n = envs.len();
+    let mut batch = Batch::default();
+    let mut recent: VecDeque<bool> = VecDeque::with_capacity(RECENT_EPISODES);
+    let mut update_credit = 0.0f64;
+    let mut last_loss = 0.0f32;
+    let (mut loss_sum, mut q_sum, mut actor_sum, mut actor_n, mut loss_n) = (0.0f64, 0.0f64, 0.0f64, 0u64, 0u64);
+    let session_start = Instant::now();
+    let wall_before = progress.wall_s;
+    let session_first_step = progress.steps;
+    let mut next_ckpt = (progress.steps / tc.checkpoint_every_steps + 1) * tc.checkpoint_every_steps;
+    let mut next_eval = (progress.steps / tc.eval_every_steps + 1) * tc.eval_every_steps;
+    let session_limit = stop_after_steps.map(|s| progress.steps + s).unwrap_or(u64::MAX);
+    let mut flat = vec![0.0f32; n * obs_dims];
+    let wall = || wall_before + session_start.elapsed().as_secs_f64();
+
+    if progress.steps == 0 && !resumed {
+        let summary = evaluate_actor(m, &agent, tc.eval_episodes, n, 0, 0.0)?;
+        let row = EvalRow { step: 0, wall_s: 0.0, summary };
+        append_csv(&run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
+        reporter.evaluated(&row);
+        progress.last_eval = Some(row.summary);
+    }
+
+    while progress.steps < tc.total_steps && progress.steps < session_limit {
+        // Act.
+        let actions: Vec<[f32; 2]> = if progress.steps < tc.warmup_steps {
+            (0..n).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+        } else {
+            for (i, o) in obs.iter().enumerate() {
+                flat[i * obs_dims..(i + 1) * obs_dims].copy_from_slice(o);
+            }
+            let a = agent.act(&flat, n);
+            let sigma = tc.noise_at(progress.steps);
+            (0..n)
+                .map(|i| {
+                    let mut out = [0.0f32; 2];
+                    for (k, v) in out.iter_mut().enumerate() {
+                        *v = (f64::from(a[i * ACTION_DIMS + k]) + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
+                    }
+                    out
+                })
+                .collect()
+        };
+        // Step and store.
+        let transitions = envs.step(&actions)?;
+        for (i, t) in transitions.into_iter().enumerate() {
+            let next = t.final_observation.as_deref().unwrap_or(&t.observation);
+            replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
+            if t.result.terminated || t.result.truncated {
+                progress.episodes += 1;
+                if recent.len() == RECENT_EPISODES {
+                    recent.pop_front();
+                }
+                recent.push_back(t.result.info.outcome == Some(Outcome::Success));
+            }
+            obs[i] = t.observation;
+        }
+        progress.steps += n as u64;
+        // Learn.
+        if progress.steps >= tc.warmup_steps && replay.len() >= tc.learner.batch_size {
+            update_credit += tc.updates_per_step * n as f64;
+            while update_credit >= 1.0 {
+                update_credit -= 1.0;
+                replay.sample(tc.learner.batch_size, &mut rng, &mut batch);
+                let s = agent.update(&batch);
+                last_loss = s.critic_loss;
+                loss_sum += f64::from(s.critic_loss);
+                q_sum += f64::from(s.mean_q);
+                loss_n += 1;
+                if let Some(a) = s.actor_loss {
+                    actor_sum += f64::from(a);
+                    actor_n += 1;
+                }
+                if agent.updates().is_multiple_of(LOG_EVERY_UPDATES) && loss_n > 0 {
+                    let row = serde_json::json!({
+                        "step": progress.steps, "updates": agent.updates(), "wall_s": wall(),
+                        "episodes": progress.episodes,
+                        "recent_success_rate": recent_rate(&recent),
+                        "critic_loss": loss_sum / loss_n as f64, "mean_q": q_sum / loss_n as f64,
+                        "actor_loss": if actor_n > 0 { Some(actor_sum / actor_n as f64) } else { None },
+                        "exploration_noise": tc.noise_at(progress.steps),
+                    });
+                    append_csv(
+                        &run.dir.join("train.csv"),
+                        &[
+                            "step",
+                            "updates",
+                            "wall_s",
+                            "episodes",
+                            "recent_success_rate",
+                            "critic_loss",
+                            "mean_q",
+                            "actor_loss",
+                            "exploration_noise",
+                        ],
+                        &row,
+                    )?;
+                    (loss_sum, q_sum, actor_sum, loss_n, actor_n) = (0.0, 0.0, 0.0, 0, 0);
+                }
+            }
+        }
+        progress.updates = agent.updates();
+        let elapsed = session_start.elapsed().as_secs_f64().max(1e-9);
+        reporter.progress(
+            &progress,
+            recent_rate(&recent),
+            last_loss,
+            (progress.steps - session_first_step) as f64 / elapsed,
+        );
+        // Evaluate and checkpoint.
+        if progress.steps >= next_eval || progress.steps >= tc.total_steps {
+            next_eval += tc.eval_every_steps;
+            let w = wall();
+            let summary = evaluate_actor(m, &agent, tc.eval_episodes, n, progress.steps, w)?;
+            let row = EvalRow { step: progress.steps, wall_s: w, summary };
+            append_csv(&run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
+            reporter.evaluated(&row);
+            progress.last_eval = Some(row.summary);
+            let _ = crate::learn::curves::draw_run(&run.dir);
+        }
+        let done = progress.steps >= tc.total_steps;
+        if progress.steps >= next_ckpt || done || progress.steps >= session_limit {
+            next_ckpt += tc.checkpoint_every_steps;
+            progress.rng_state = rng.state();
+            progress.wall_s = wall();
+            progress.finished = done;
+            save_checkpoint(run, &agent, &replay, &progress)?;
+        }
+    }
+    Ok(progress)
+}
+
+fn recent_rate(recent: &VecDeque<bool>) -> f64 {
+    if recent.is_empty() { 0.0 } else { recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64 }
+}
+
+/// Writes the latest checkpoint atomically (a new folder renamed over the old one), then the
+/// per-step network snapshot and progress.json.
+fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Progress) -> Result<(), SimError> {
+    let tmp = run.dir.join("checkpoint.tmp");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
+    agent.save(&tmp)?;
+    replay.save(&tmp.join("replay.bin"))?;
+    let text = serde_json::to_string_pretty(progress).map_err(|e| SimError::Invalid(e.to_string()))?;
+    std::fs::write(tmp.join("progress.json"), &text).map_err(io_err(&tmp))?;
+    let ckpt = run.dir.join("checkpoint");
+    let old = run.dir.join("checkpoint.old");
+    let _ = std::fs::remove_dir_all(&old);
+    if ckpt.exists() {
+        std::fs::rename(&ckpt, &old).map_err(io_err(&ckpt))?;
+    }
+    std::fs::rename(&tmp, &ckpt).map_err(io_err(&ckpt))?;
+    let _ = std::fs::remove_dir_all(&old);
+    let snap = run.dir.join("checkpoints").join(format!("step-{:09}", progress.steps));
+    std::fs::create_dir_all(&snap).map_err(io_err(&snap))?;
+    let net = crate::learn::checkpoint::NETWORKS_FILE;
+    std::fs::copy(ckpt.join(net), snap.join(net)).map_err(io_err(&snap))?;
+    // A copy beside the checkpoint for people and scripts; resume reads checkpoint/progress.json.
+    let path = run.dir.join("progress.json");
+    let tmp_p = path.with_extension("json.tmp");
+    std::fs::write(&tmp_p, text).map_err(io_err(&tmp_p))?;
+    std::fs::rename(&tmp_p, &path).map_err(io_err(&path))
+}

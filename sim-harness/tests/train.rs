@@ -1,0 +1,79 @@
+//! The training loop end to end on a tiny budget: a run killed half-way resumes from its
+//! checkpoint, writes its CSVs and curve, and its actor exports to a `.policy` that verifies
+//! against the checkpoint and loads in the runtime.
+
+use slamnav_runtime::policy::{load_actor, write_policy};
+use slamnav_sim::learn::export::{load_checkpoint_actor, policy_body, verify};
+use slamnav_sim::learn::train::{Quiet, Run, train};
+use slamnav_sim::mdp::method::MethodConfig;
+
+const TINY: &str = r#"
+method = "ours-24"
+world = "gallery"
+pose_source = "slam"
+[observation]
+variant = "full"
+regions = 24
+[reward]
+kind = "dynamic-rpe"
+[episode]
+max_steps = 40
+[training]
+total_steps = 240
+envs = 2
+warmup_steps = 60
+buffer_capacity = 1000
+updates_per_step = 0.5
+checkpoint_every_steps = 80
+eval_every_steps = 120
+eval_episodes = 1
+[training.learner]
+actor_hidden = [32, 32]
+critic_hidden = [32, 32]
+batch_size = 16
+"#;
+
+#[test]
+fn a_run_resumes_exports_and_loads_in_the_runtime() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let run_dir = dir.path().join("run");
+    let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+    // First session stops early, as a killed process would (at its last checkpoint).
+    let p1 = train(&run, Some(120), &mut Quiet).unwrap();
+    assert_eq!((p1.steps, p1.sessions, p1.finished), (120, 1, false));
+    assert!(Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).is_err(), "never overwrites a run");
+
+    let run = Run::open(&run_dir).unwrap();
+    let p2 = train(&run, None, &mut Quiet).unwrap();
+    assert_eq!((p2.steps, p2.sessions, p2.finished), (240, 2, true));
+    assert!(p2.updates > p1.updates && p2.wall_s > p1.wall_s);
+    assert!(p2.episodes >= 4, "≤ 40-step episodes, 60 steps per environment and session: {}", p2.episodes);
+
+    let eval = std::fs::read_to_string(run_dir.join("eval.csv")).unwrap();
+    let steps: Vec<&str> = eval.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(steps, vec!["0", "120", "240"], "evaluations at 0, every 120 steps and at the end");
+    assert!(run_dir.join("learning-curve.png").exists());
+    for s in [80, 160, 240] {
+        assert!(run_dir.join(format!("checkpoints/step-{s:09}/networks.safetensors")).exists(), "snapshot {s}");
+    }
+
+    let ckpt = load_checkpoint_actor(&run_dir).unwrap();
+    assert_eq!(ckpt.steps, 240);
+    let body =
+        policy_body(&ckpt.method, &ckpt.weights, ckpt.steps, ckpt.wall_s, ckpt.config_hash, &ckpt.source).unwrap();
+    let policy = dir.path().join("tiny.policy");
+    write_policy(&policy, &body).unwrap();
+    let worst = verify(&ckpt, &body, 1000, 1).unwrap();
+    assert!(worst <= 1e-5, "frozen actor differs from the checkpoint by {worst}");
+    let (loaded, mut actor) = load_actor(&policy, &ckpt.method.observation_spec()).unwrap();
+    assert_eq!(loaded.provenance.training_steps, 240);
+    let a = actor.act(&vec![0.1; loaded.observation.dims()]).unwrap();
+    assert!(a.iter().all(|v| v.abs() <= 1.0));
+
+    // An earlier snapshot is a different actor, and verify says so.
+    let early = load_checkpoint_actor(&run_dir.join("checkpoints/step-000000080")).unwrap();
+    assert_eq!(early.steps, 80);
+    assert!(verify(&early, &body, 100, 1).unwrap() > 1e-5);
+}
