@@ -5,6 +5,7 @@
 
 pub mod dataset;
 pub mod encode;
+pub mod pipeline;
 pub mod policy;
 pub mod slam;
 

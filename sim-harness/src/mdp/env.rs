@@ -5,9 +5,10 @@
 use crate::mdp::reward::{Reward, RewardCase, RewardConfig, RewardKind, StepFacts, rpe};
 use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
-use slamnav_runtime::encode::{Encoder, EncoderInput, ObservationSpec};
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::pipeline::Pipeline;
+use slamnav_runtime::slam::PinholeCamera;
 use slamnav_runtime::slam::image::GrayImage;
-use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use slamnav_world::robot::{se2_to_se3, se3_to_se2};
 use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, Renderer, RgbdImage, RobotConfig, World};
 
@@ -90,10 +91,8 @@ pub struct NavEnv {
     image: RgbdImage,
     depth_m: Vec<f32>,
     gray: GrayImage,
-    camera: PinholeCamera,
-    tracker_config: TrackerConfig,
-    tracker: Tracker,
-    encoder: Encoder,
+    /// SLAM and the encoder: the runtime's own pipeline.
+    pipeline: Pipeline,
     reward_kind: RewardKind,
     reward_config: RewardConfig,
     reward: Reward,
@@ -107,7 +106,6 @@ pub struct NavEnv {
     prev_est: Option<Isometry3<f64>>,
     prev_d_slam: f64,
     prev_ate: f64,
-    obs: Vec<f32>,
 }
 
 impl NavEnv {
@@ -123,10 +121,9 @@ impl NavEnv {
         reward_config: RewardConfig,
     ) -> Result<Self, crate::SimError> {
         let k = camera.intrinsics;
-        let slam_camera = PinholeCamera::from_sim(&camera);
-        let tracker_config = TrackerConfig::for_image(k.width);
-        let encoder = Encoder::new(spec).map_err(|e| crate::SimError::Invalid(e.to_string()))?;
-        let dims = encoder.dims();
+        let robot_from_camera = robot.robot_from_camera(world.camera_height_m);
+        let pipeline = Pipeline::new(PinholeCamera::from_sim(&camera), spec, robot_from_camera)
+            .map_err(|e| crate::SimError::Invalid(e.to_string()))?;
         let renderer = Renderer::new(camera);
         let image = renderer.new_image();
         Ok(Self {
@@ -138,10 +135,7 @@ impl NavEnv {
             depth_m: vec![0.0; k.pixel_count()],
             gray: GrayImage::new(k.width as usize, k.height as usize),
             renderer,
-            camera: slam_camera,
-            tracker: Tracker::new(slam_camera, tracker_config),
-            tracker_config,
-            encoder,
+            pipeline,
             reward_kind,
             reward_config,
             reward: Reward::new(reward_kind, reward_config),
@@ -153,16 +147,15 @@ impl NavEnv {
             prev_est: None,
             prev_d_slam: 0.0,
             prev_ate: 0.0,
-            obs: vec![0.0; dims],
         })
     }
 
     pub fn observation(&self) -> &[f32] {
-        &self.obs
+        self.pipeline.observation()
     }
 
     pub fn dims(&self) -> usize {
-        self.obs.len()
+        self.pipeline.dims()
     }
 
     pub fn world(&self) -> &World {
@@ -191,17 +184,16 @@ impl NavEnv {
         self.steps = 0;
         self.frame = episode.seed.wrapping_mul(1_000_003);
         self.last_command = (0.0, 0.0);
-        self.tracker = Tracker::new(self.camera, self.tracker_config);
         self.reward = Reward::new(self.reward_kind, self.reward_config);
         let truth = se2_to_se3(&self.robot.world_from_robot);
-        self.tracker.set_initial_pose(self.robot.world_from_camera(&self.world));
+        self.pipeline.reset(truth, self.goal);
         let est = self.sense();
         self.prev_truth = truth;
         self.prev_est = est;
         self.prev_d_slam = self.goal_distance(&est.unwrap_or(truth));
         self.prev_ate = 0.0;
         self.encode(est, truth);
-        &self.obs
+        self.pipeline.observation()
     }
 
     fn goal_distance(&self, world_from_robot: &Isometry3<f64>) -> f64 {
@@ -219,9 +211,7 @@ impl NavEnv {
         }
         self.gray.data.copy_from_slice(&self.image.gray);
         let t = self.steps as f64 * self.episode.control_period_s;
-        let r = self.tracker.track(&self.gray, &self.depth_m, t).ok()?;
-        let camera_from_robot = self.robot.config.robot_from_camera(self.world.camera_height_m).inverse();
-        r.world_from_camera.filter(|_| r.state == TrackingState::Ok).map(|w| w * camera_from_robot)
+        self.pipeline.sense(&self.gray, &self.depth_m, t)
     }
 
     fn encode(&mut self, est: Option<Isometry3<f64>>, truth: Isometry3<f64>) {
@@ -230,18 +220,8 @@ impl NavEnv {
             _ => truth,
         };
         let (w, h) = (self.image.width as usize, self.image.height as usize);
-        let input = EncoderInput {
-            world_from_robot: pose,
-            goal: self.goal,
-            tracked: self.tracker.tracked_points(),
-            map: self.tracker.map_points(),
-            depth_m: &self.depth_m,
-            depth_width: w,
-            depth_height: h,
-            last_command: self.last_command,
-        };
         // Sizes are fixed at construction, so encoding cannot fail here.
-        let _ = self.encoder.encode(input, &mut self.obs);
+        let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.last_command);
     }
 
     /// Applies `action` ∈ [−1, 1]² for one control period.
@@ -321,8 +301,8 @@ impl NavEnv {
                 reward_case: case,
                 rpe_m: step_rpe,
                 ate_m: ate,
-                tracked_points: self.tracker.tracked_points().count(),
-                map_points: self.tracker.map().points.len(),
+                tracked_points: self.pipeline.tracker().tracked_points().count(),
+                map_points: self.pipeline.tracker().map().points.len(),
                 step: self.steps,
             },
         }
