@@ -3,8 +3,11 @@
 //! Everything here is shared with the simulation harness, so the SLAM and state encoding that a
 //! policy is trained on are the very code that runs on the TurtleBot.
 
+pub mod config;
+pub mod control;
 pub mod dataset;
 pub mod encode;
+pub mod io;
 pub mod pipeline;
 pub mod policy;
 pub mod slam;
@@ -24,6 +27,10 @@ pub enum Error {
     Dataset { path: String, message: String },
     #[error(transparent)]
     Policy(#[from] policy::PolicyError),
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
+    #[error(transparent)]
+    Device(#[from] io::IoError),
     #[error("SLAM: {0}")]
     Slam(String),
     /// A call into OpenCV failed (the optional `opencv` extractor backend). The operation is the

@@ -13,6 +13,15 @@ use std::time::Instant;
 #[derive(Parser)]
 #[command(name = "slamnav-runtime", version, about = "slamnav robot runtime and SLAM tools")]
 struct Cli {
+    /// Run the robot loop with this config (configs/sim.toml: the embedded simulator).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Validate the config, print it resolved, and exit.
+    #[arg(long, requires = "config")]
+    check_config: bool,
+    /// Write the run summary (outcome, time, path, deadline misses, timings) as JSON.
+    #[arg(long, requires = "config")]
+    summary_json: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -173,6 +182,8 @@ fn run_slam(
     })
 }
 
+mod robot;
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -197,7 +208,10 @@ fn main() -> Result<()> {
                 println!("tracking {:.2} ms median, {:.2} ms p99", r.median_ms, r.p99_ms);
             }
         }
-        None => bail!("nothing to do: give a subcommand (see --help); the robot loop (--config) is not built yet"),
+        None => match cli.config {
+            Some(path) => robot::run(&path, cli.check_config, cli.summary_json.as_deref())?,
+            None => bail!("nothing to do: give --config FILE (e.g. configs/sim.toml) or a subcommand (see --help)"),
+        },
     }
     Ok(())
 }

@@ -14,10 +14,21 @@ pub struct EvaluationSet {
     pub episodes: Vec<EpisodeSpec>,
 }
 
-/// Episodes `seed_base .. seed_base + count` of the world's sampler.
+/// Camera size at which a set's starts are checked to initialise SLAM (the training default).
+pub const SET_CAMERA_WIDTH: u32 = 320;
+pub const SET_CAMERA_HEIGHT: u32 = 240;
+
+/// The first `count` episodes of the world's sampler from `seed_base` on (seeds in order) whose
+/// start initialises SLAM at 320×240, as training episodes do.
 pub fn generate(world: &World, count: usize, seed_base: u64) -> Result<EvaluationSet, SimError> {
     let sampler = EpisodeSampler::new(world, RobotConfig::default().radius_m, SamplerConfig::default());
-    let episodes = (0..count as u64).map(|k| sampler.sample(seed_base + k)).collect::<Result<_, _>>()?;
+    let mut env = crate::commands::rollout::slam_env(
+        world.clone(),
+        slamnav_world::CameraConfig::xtion(SET_CAMERA_WIDTH, SET_CAMERA_HEIGHT),
+    )?;
+    let mut next = 0u64;
+    let episodes =
+        (0..count).map(|_| env.start_episode(&sampler, |k| seed_base + k, &mut next)).collect::<Result<_, _>>()?;
     Ok(EvaluationSet { world: world.name.clone(), seed_base, episodes })
 }
 

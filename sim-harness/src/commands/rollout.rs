@@ -36,7 +36,9 @@ pub fn random_rollout(
     let mut env = slam_env(world, camera)?;
     let mut rng = SplitMix64::new(seed);
     let mut episodes = 1;
-    env.reset(&sampler.sample(seed)?);
+    let mut next = 0u64;
+    let seed_of = |k: u64| seed.wrapping_add(k);
+    env.start_episode(&sampler, seed_of, &mut next)?;
     for _ in 0..steps {
         let action = [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32];
         let t = Instant::now();
@@ -44,7 +46,7 @@ pub fn random_rollout(
         each(&r, t.elapsed().as_secs_f64() * 1e3);
         if r.terminated || r.truncated {
             episodes += 1;
-            env.reset(&sampler.sample(seed.wrapping_add(episodes as u64))?);
+            env.start_episode(&sampler, seed_of, &mut next)?;
         }
     }
     Ok(episodes)

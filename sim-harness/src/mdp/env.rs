@@ -12,6 +12,9 @@ use slamnav_runtime::slam::image::GrayImage;
 use slamnav_world::robot::{se2_to_se3, se3_to_se2};
 use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, Renderer, RgbdImage, RobotConfig, World};
 
+/// Draws before [`NavEnv::start_episode`] gives up on a world.
+const MAX_START_DRAWS: u32 = 1000;
+
 /// Where the policy's pose (target and point frame) comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -174,6 +177,35 @@ impl NavEnv {
     /// SLAM's estimate of `world_from_robot` after the last step (None while it has none).
     pub fn estimated_pose(&self) -> Option<Isometry2<f64>> {
         self.prev_est.as_ref().map(se3_to_se2)
+    }
+
+    /// Whether SLAM initialised on the episode's first frame.
+    pub fn slam_initialised(&self) -> bool {
+        self.pipeline.tracker().state() == slamnav_runtime::slam::TrackingState::Ok
+    }
+
+    /// Starts the next episode whose first frame initialises SLAM: draws `seed_of(k)` for
+    /// k = *next, *next + 1, … and skips starts where the camera sees too little texture to
+    /// build a map (a real robot would not be sent off blind either). Advances `*next` past
+    /// the seeds used.
+    pub fn start_episode(
+        &mut self,
+        sampler: &slamnav_world::EpisodeSampler,
+        seed_of: impl Fn(u64) -> u64,
+        next: &mut u64,
+    ) -> Result<EpisodeSpec, crate::SimError> {
+        for _ in 0..MAX_START_DRAWS {
+            let spec = sampler.sample(seed_of(*next))?;
+            *next += 1;
+            self.reset(&spec);
+            if self.slam_initialised() {
+                return Ok(spec);
+            }
+        }
+        Err(crate::SimError::Invalid(format!(
+            "'{}': no start in {MAX_START_DRAWS} draws where SLAM initialises",
+            self.world.name
+        )))
     }
 
     /// Starts an episode; the SLAM map frame is anchored at the true start pose.

@@ -2,7 +2,7 @@
 //!
 //! Results are deterministic whatever the thread timing: each environment's episodes and
 //! actions are its own, and episode seeds come from a fixed per-environment sequence
-//! (`base + index + k·N` for its k-th episode).
+//! (`base + index + k·N` for its k-th draw; draws whose start cannot initialise SLAM are skipped).
 
 use crate::SimError;
 use crate::mdp::env::{NavEnv, StepResult};
@@ -49,23 +49,29 @@ impl VecEnv {
             let sampler_world = env.world().clone();
             let radius = RobotConfig::default().radius_m;
             let seed_of = move |k: u64| base_seed.wrapping_add(i as u64).wrapping_add(k.wrapping_mul(n as u64));
-            let first: EpisodeSpec =
-                EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default()).sample(seed_of(0))?;
-            let first_obs = env.reset(&first).to_vec();
+            let mut next = 0u64;
+            let first: EpisodeSpec = env.start_episode(
+                &EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default()),
+                seed_of,
+                &mut next,
+            )?;
+            let first_obs = env.observation().to_vec();
             let handle = std::thread::Builder::new()
                 .name(format!("env-{i}"))
                 .spawn(move || {
                     let sampler = EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default());
-                    let mut episode = 0u64;
-                    let mut seed = seed_of(0);
+                    let mut seed = first.seed;
                     while let Ok(Request::Step(action)) = worker_rx.recv() {
                         let result = env.step(action);
                         let ended = result.terminated || result.truncated;
                         let final_observation = ended.then(|| env.observation().to_vec());
                         let answer = if ended {
-                            episode += 1;
-                            seed = seed_of(episode);
-                            sampler.sample(seed).map(|spec| env.reset(&spec).to_vec()).map_err(|e| e.to_string())
+                            env.start_episode(&sampler, seed_of, &mut next)
+                                .map(|spec| {
+                                    seed = spec.seed;
+                                    env.observation().to_vec()
+                                })
+                                .map_err(|e| e.to_string())
                         } else {
                             Ok(env.observation().to_vec())
                         };

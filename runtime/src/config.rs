@@ -1,0 +1,318 @@
+//! The runtime's configuration file (`configs/turtlebot.toml`, `configs/sim.toml`).
+//!
+//! Unknown keys, wrong types and out-of-range values are refused with the file, the key and
+//! the reason. Relative paths in the file are resolved against the file's own folder, so a
+//! config and the policy beside it move together.
+
+use crate::control::governor::GovernorConfig;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}:{column}: {key}: {message}")]
+    Parse { file: String, line: usize, column: usize, key: String, message: String },
+    #[error("{file}: {key}: {reason}")]
+    Invalid { file: String, key: String, reason: String },
+}
+
+/// How periods are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Pacing {
+    /// Wall-clock periods (a robot, or a sim watched in real time).
+    Realtime,
+    /// The embedded simulator advances one period per command, as fast as the CPU allows;
+    /// results are reproducible bit for bit.
+    Lockstep,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// Control period, seconds (the policy's training period is the right value).
+    pub period_s: f64,
+    pub pacing: Pacing,
+    /// End the run after this long (robot time), seconds.
+    pub max_duration_s: f64,
+    /// Give up when tracking has been lost this long, seconds.
+    pub lost_timeout_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "source", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum CameraSourceConfig {
+    /// The embedded simulator (crate feature `sim`).
+    Sim {
+        world: String,
+        /// Robot start pose in the world [x m, y m, yaw rad].
+        start: [f64; 3],
+        width: u32,
+        height: u32,
+        #[serde(default)]
+        noise_seed: u64,
+    },
+    /// RgbdFrame messages on a zenoh key (crate feature `zenoh`).
+    Zenoh { key: String, intrinsics: Intrinsics, mount: Mount },
+    /// A TUM RGB-D dataset folder replayed at its timestamps (bench and debugging).
+    Tum { dataset: PathBuf, mount: Mount },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Intrinsics {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Depth image units per metre (1000 for millimetres).
+    #[serde(default = "default_depth_scale")]
+    pub depth_units_per_m: f64,
+}
+
+fn default_depth_scale() -> f64 {
+    1000.0
+}
+
+/// Where the camera sits on the robot (level, looking forward).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mount {
+    pub height_m: f64,
+    #[serde(default)]
+    pub forward_m: f64,
+}
+
+impl Mount {
+    /// `robot_from_camera` for an optical frame (x right, y down, z forward).
+    pub fn robot_from_camera(&self) -> nalgebra::Isometry3<f64> {
+        let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(self.forward_m, 0.0, self.height_m),
+            nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+        )
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "sink", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DriveSinkConfig {
+    /// The embedded simulator's robot (with `camera.source = "sim"`).
+    Sim,
+    /// Print every command (dry runs).
+    Log,
+    /// ROS 2 Twist (CDR) on zenoh, as zenoh-bridge-ros2dds maps `/cmd_vel` (feature `zenoh`).
+    Zenoh {
+        #[serde(default = "default_cmd_vel_key")]
+        key: String,
+        /// Publish `TwistStamped` instead of `Twist` (newer TurtleBot3 stacks).
+        #[serde(default)]
+        stamped: bool,
+    },
+    /// CAN frames of deploy/can/slamnav_drive.dbc via socketcan (feature `can`).
+    Can { interface: String },
+}
+
+fn default_cmd_vel_key() -> String {
+    "cmd_vel".into()
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohConfig {
+    /// "peer" or "client".
+    pub mode: String,
+    #[serde(default)]
+    pub connect: Vec<String>,
+    #[serde(default)]
+    pub listen: Vec<String>,
+    #[serde(default)]
+    pub multicast_scouting: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalConfig {
+    /// Goal in the start-pose frame (x forward, y left), metres.
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Arrived when SLAM puts the robot this close, metres (training: 0.5).
+    pub tolerance_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyConfig {
+    pub file: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetryConfig {
+    /// Seconds between status lines on stderr (0: none).
+    pub status_every_s: f64,
+}
+
+impl Default for TelemetryConfig {
+    fn default() -> Self {
+        Self { status_every_s: 1.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RuntimeConfig {
+    #[serde(rename = "loop")]
+    pub control: LoopConfig,
+    pub camera: CameraSourceConfig,
+    pub drive: DriveSinkConfig,
+    pub goal: GoalConfig,
+    pub policy: PolicyConfig,
+    pub limits: GovernorConfig,
+    #[serde(default)]
+    pub zenoh: Option<ZenohConfig>,
+    #[serde(default)]
+    pub telemetry: TelemetryConfig,
+}
+
+impl RuntimeConfig {
+    /// Reads, resolves relative paths against the file's folder, and validates.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { file: file.clone(), source })?;
+        let mut cfg: Self = parse_toml(&text, &file)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        cfg.policy.file = resolve(base, &cfg.policy.file);
+        if let CameraSourceConfig::Tum { dataset, .. } = &mut cfg.camera {
+            *dataset = resolve(base, dataset);
+        }
+        cfg.validate(&file)?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| ConfigError::Invalid { file: file.into(), key: key.into(), reason };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, format!("must be a positive number, got {v}"))) }
+        };
+        let c = &self.control;
+        positive("loop.period_s", c.period_s)?;
+        if c.period_s > 10.0 {
+            return Err(bad("loop.period_s", format!("{} s is not a control period (at most 10 s)", c.period_s)));
+        }
+        positive("loop.max_duration_s", c.max_duration_s)?;
+        positive("loop.lost_timeout_s", c.lost_timeout_s)?;
+        let l = &self.limits;
+        positive("limits.max_linear_mps", l.max_linear_mps)?;
+        positive("limits.max_angular_radps", l.max_angular_radps)?;
+        positive("limits.max_linear_accel_mps2", l.max_linear_accel_mps2)?;
+        positive("limits.max_angular_accel_radps2", l.max_angular_accel_radps2)?;
+        positive("limits.frame_timeout_s", l.frame_timeout_s)?;
+        positive("limits.overrun_budget_s", l.overrun_budget_s)?;
+        if !(l.min_linear_mps.is_finite() && l.min_linear_mps <= 0.0 && l.min_linear_mps > -l.max_linear_mps - 1e-12) {
+            return Err(bad(
+                "limits.min_linear_mps",
+                format!("must be in [−max_linear_mps, 0], got {}", l.min_linear_mps),
+            ));
+        }
+        const TURTLEBOT_MAX_MPS: f64 = 0.26;
+        const TURTLEBOT_MAX_RADPS: f64 = 1.82;
+        if l.max_linear_mps > TURTLEBOT_MAX_MPS || l.max_angular_radps > TURTLEBOT_MAX_RADPS {
+            return Err(bad(
+                "limits",
+                format!("above a TurtleBot3's own limits ({TURTLEBOT_MAX_MPS} m/s, {TURTLEBOT_MAX_RADPS} rad/s)"),
+            ));
+        }
+        let g = &self.goal;
+        if !(g.x_m.is_finite() && g.y_m.is_finite()) {
+            return Err(bad("goal", "x_m and y_m must be finite".into()));
+        }
+        positive("goal.tolerance_m", g.tolerance_m)?;
+        if self.telemetry.status_every_s < 0.0 || !self.telemetry.status_every_s.is_finite() {
+            return Err(bad("telemetry.status_every_s", "must be ≥ 0".into()));
+        }
+        match &self.camera {
+            CameraSourceConfig::Sim { width, height, start, .. } => {
+                if !(16..=4096).contains(width) || !(16..=4096).contains(height) {
+                    return Err(bad("camera.width", format!("{width}×{height}: each side must be 16–4096 px")));
+                }
+                if !start.iter().all(|v| v.is_finite()) {
+                    return Err(bad("camera.start", "must be three finite numbers".into()));
+                }
+                if self.drive != DriveSinkConfig::Sim {
+                    return Err(bad(
+                        "drive.sink",
+                        "the embedded simulator drives its own robot: use sink = \"sim\"".into(),
+                    ));
+                }
+            }
+            CameraSourceConfig::Zenoh { intrinsics, mount, key } => {
+                if key.is_empty() {
+                    return Err(bad("camera.key", "must not be empty".into()));
+                }
+                let k = intrinsics;
+                if !(16..=4096).contains(&k.width) || !(16..=4096).contains(&k.height) {
+                    return Err(bad("camera.intrinsics.width", "each side must be 16–4096 px".into()));
+                }
+                positive("camera.intrinsics.fx", k.fx)?;
+                positive("camera.intrinsics.fy", k.fy)?;
+                positive("camera.intrinsics.depth_units_per_m", k.depth_units_per_m)?;
+                positive("camera.mount.height_m", mount.height_m)?;
+            }
+            CameraSourceConfig::Tum { mount, .. } => positive("camera.mount.height_m", mount.height_m)?,
+        }
+        if self.drive == DriveSinkConfig::Sim && !matches!(self.camera, CameraSourceConfig::Sim { .. }) {
+            return Err(bad("drive.sink", "\"sim\" needs camera.source = \"sim\"".into()));
+        }
+        let needs_zenoh = matches!(self.camera, CameraSourceConfig::Zenoh { .. })
+            || matches!(self.drive, DriveSinkConfig::Zenoh { .. });
+        match (&self.zenoh, needs_zenoh) {
+            (None, true) => return Err(bad("zenoh", "a zenoh camera or drive needs a [zenoh] section".into())),
+            (Some(z), _) if z.mode != "peer" && z.mode != "client" => {
+                return Err(bad("zenoh.mode", format!("must be \"peer\" or \"client\", got \"{}\"", z.mode)));
+            }
+            (Some(z), _) if z.mode == "client" && z.connect.is_empty() => {
+                return Err(bad("zenoh.connect", "client mode needs at least one endpoint".into()));
+            }
+            _ => {}
+        }
+        if let DriveSinkConfig::Can { interface } = &self.drive
+            && (interface.is_empty() || interface.len() > 15)
+        {
+            return Err(bad("drive.interface", format!("\"{interface}\" is not a network interface name")));
+        }
+        Ok(())
+    }
+}
+
+fn resolve(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
+}
+
+/// Deserialises TOML text, reporting the dotted key path and line/column of any error.
+pub fn parse_toml<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, ConfigError> {
+    let error = |key: &str, e: &toml::de::Error| {
+        let offset = e.span().map_or(0, |s| s.start).min(text.len());
+        let before = &text[..offset];
+        ConfigError::Parse {
+            file: file.into(),
+            line: before.matches('\n').count() + 1,
+            column: before.rfind('\n').map_or(offset + 1, |i| offset - i),
+            key: if key.is_empty() || key == "." { "(top level)".into() } else { key.into() },
+            message: e.message().trim().into(),
+        }
+    };
+    let de = toml::Deserializer::parse(text).map_err(|e| error("", &e))?;
+    serde_path_to_error::deserialize(de).map_err(|e| error(&e.path().to_string(), e.inner()))
+}

@@ -1,0 +1,229 @@
+//! The safety governor: the last word on every drive command.
+//!
+//! Pure and deterministic: it sees what happened this period (a policy command or none, the
+//! tracking state, how old the newest frame is, how long the period took, whether the goal is
+//! reached, whether shutdown was asked for) and returns the command to send and, when it
+//! stops the robot, why. A stop is an exact zero at once, never a ramp: decelerating gently
+//! on a fault would keep driving blind. Normal commands are clamped to the limits and rate
+//! limited by the acceleration bounds.
+
+use serde::{Deserialize, Serialize};
+
+/// Why the robot is being held at zero.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// SLAM has not initialised yet.
+    NotInitialised,
+    /// SLAM lost tracking (no trusted pose).
+    TrackingLost,
+    /// No camera frame within the frame timeout.
+    FrameTimeout,
+    /// The last control period overran its budget.
+    Overrun,
+    /// The policy produced no usable command (refused or non-finite observation/output).
+    InvalidCommand,
+    /// The goal is reached.
+    GoalReached,
+    /// SIGINT/SIGTERM or the end of the run.
+    Shutdown,
+}
+
+impl StopReason {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::NotInitialised => "not-initialised",
+            Self::TrackingLost => "tracking-lost",
+            Self::FrameTimeout => "frame-timeout",
+            Self::Overrun => "overrun",
+            Self::InvalidCommand => "invalid-command",
+            Self::GoalReached => "goal-reached",
+            Self::Shutdown => "shutdown",
+        }
+    }
+}
+
+/// A drive command: forward speed (m/s) and turn rate (rad/s, counter-clockwise positive).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct DriveCommand {
+    pub linear_mps: f64,
+    pub angular_radps: f64,
+}
+
+impl DriveCommand {
+    pub const ZERO: Self = Self { linear_mps: 0.0, angular_radps: 0.0 };
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GovernorConfig {
+    pub max_linear_mps: f64,
+    /// Reversing is refused unless this is below zero.
+    pub min_linear_mps: f64,
+    pub max_angular_radps: f64,
+    pub max_linear_accel_mps2: f64,
+    pub max_angular_accel_radps2: f64,
+    /// Stop when the newest frame is older than this, seconds.
+    pub frame_timeout_s: f64,
+    /// Stop when a period's processing took longer than this, seconds.
+    pub overrun_budget_s: f64,
+}
+
+impl Default for GovernorConfig {
+    fn default() -> Self {
+        Self {
+            max_linear_mps: 0.06,
+            min_linear_mps: 0.0,
+            max_angular_radps: 0.1,
+            max_linear_accel_mps2: 0.5,
+            max_angular_accel_radps2: 1.0,
+            frame_timeout_s: 0.5,
+            overrun_budget_s: 0.2,
+        }
+    }
+}
+
+/// What the governor is told each period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GovernorInput {
+    /// The policy's command (None when there was none to give).
+    pub command: Option<DriveCommand>,
+    pub tracking_ok: bool,
+    pub initialised: bool,
+    /// Age of the newest frame, seconds (None: no frame yet).
+    pub frame_age_s: Option<f64>,
+    /// How long this period's processing took, seconds.
+    pub processing_s: f64,
+    pub goal_reached: bool,
+    pub shutdown: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct Governor {
+    config: GovernorConfig,
+    last: DriveCommand,
+}
+
+impl Governor {
+    pub fn new(config: GovernorConfig) -> Self {
+        Self { config, last: DriveCommand::ZERO }
+    }
+
+    pub fn config(&self) -> &GovernorConfig {
+        &self.config
+    }
+
+    /// The command last returned.
+    pub fn last(&self) -> DriveCommand {
+        self.last
+    }
+
+    /// Decides this period's command; `dt_s` is the control period.
+    pub fn step(&mut self, input: &GovernorInput, dt_s: f64) -> (DriveCommand, Option<StopReason>) {
+        let c = &self.config;
+        // Most severe first: shutdown, then sensing faults, then the goal.
+        let stop = if input.shutdown {
+            Some(StopReason::Shutdown)
+        } else if input.frame_age_s.is_none_or(|a| !(a <= c.frame_timeout_s)) {
+            Some(StopReason::FrameTimeout)
+        } else if !(input.processing_s <= c.overrun_budget_s) {
+            Some(StopReason::Overrun)
+        } else if !input.initialised {
+            Some(StopReason::NotInitialised)
+        } else if !input.tracking_ok {
+            Some(StopReason::TrackingLost)
+        } else if input.goal_reached {
+            Some(StopReason::GoalReached)
+        } else {
+            match input.command {
+                Some(cmd) if cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite() => None,
+                _ => Some(StopReason::InvalidCommand),
+            }
+        };
+        if stop.is_some() {
+            self.last = DriveCommand::ZERO;
+            return (DriveCommand::ZERO, stop);
+        }
+        let want = input.command.unwrap_or(DriveCommand::ZERO);
+        let v = want.linear_mps.clamp(c.min_linear_mps, c.max_linear_mps);
+        let w = want.angular_radps.clamp(-c.max_angular_radps, c.max_angular_radps);
+        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
+        let ramp = |from: f64, to: f64, rate: f64| from + (to - from).clamp(-rate * dt, rate * dt);
+        self.last = DriveCommand {
+            linear_mps: ramp(self.last.linear_mps, v, c.max_linear_accel_mps2),
+            angular_radps: ramp(self.last.angular_radps, w, c.max_angular_accel_radps2),
+        };
+        (self.last, None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ok(cmd: DriveCommand) -> GovernorInput {
+        GovernorInput {
+            command: Some(cmd),
+            tracking_ok: true,
+            initialised: true,
+            frame_age_s: Some(0.01),
+            processing_s: 0.01,
+            goal_reached: false,
+            shutdown: false,
+        }
+    }
+
+    const FAST: DriveCommand = DriveCommand { linear_mps: 1.0, angular_radps: -5.0 };
+
+    #[test]
+    fn clamps_and_ramps() {
+        let mut g = Governor::new(GovernorConfig::default());
+        // 0.5 m/s² × 0.1 s = 0.05 m/s per period, capped at 0.06; ω by 0.1 rad/s per period.
+        let (c, stop) = g.step(&ok(FAST), 0.1);
+        assert_eq!(stop, None);
+        assert!((c.linear_mps - 0.05).abs() < 1e-12 && (c.angular_radps + 0.1).abs() < 1e-12, "{c:?}");
+        let (c, _) = g.step(&ok(FAST), 0.1);
+        assert_eq!(c, DriveCommand { linear_mps: 0.06, angular_radps: -0.1 });
+        let (c, _) = g.step(&ok(DriveCommand { linear_mps: -1.0, angular_radps: 0.0 }), 0.1);
+        assert!((c.linear_mps - 0.01).abs() < 1e-12, "no reversing, ramped down: {c:?}");
+    }
+
+    #[test]
+    fn every_fault_stops_at_once_with_its_reason() {
+        let cases: [(&str, fn(&mut GovernorInput), StopReason); 9] = [
+            ("shutdown", |i| i.shutdown = true, StopReason::Shutdown),
+            ("no frame yet", |i| i.frame_age_s = None, StopReason::FrameTimeout),
+            ("stale frame", |i| i.frame_age_s = Some(0.51), StopReason::FrameTimeout),
+            ("NaN frame age", |i| i.frame_age_s = Some(f64::NAN), StopReason::FrameTimeout),
+            ("overrun", |i| i.processing_s = 0.25, StopReason::Overrun),
+            ("not initialised", |i| i.initialised = false, StopReason::NotInitialised),
+            ("lost", |i| i.tracking_ok = false, StopReason::TrackingLost),
+            ("goal", |i| i.goal_reached = true, StopReason::GoalReached),
+            ("no command", |i| i.command = None, StopReason::InvalidCommand),
+        ];
+        for (name, fault, reason) in cases {
+            let mut g = Governor::new(GovernorConfig::default());
+            for _ in 0..5 {
+                g.step(&ok(FAST), 0.1);
+            }
+            assert!(g.last().linear_mps > 0.0);
+            let mut input = ok(FAST);
+            fault(&mut input);
+            assert_eq!(g.step(&input, 0.1), (DriveCommand::ZERO, Some(reason)), "{name}");
+            // Recovery ramps up again from zero.
+            let (c, stop) = g.step(&ok(FAST), 0.1);
+            assert_eq!(stop, None, "{name}");
+            assert!(c.linear_mps <= 0.05 + 1e-12, "{name}: ramps from zero, got {c:?}");
+        }
+        let mut g = Governor::new(GovernorConfig::default());
+        let nan = ok(DriveCommand { linear_mps: f64::NAN, angular_radps: 0.0 });
+        assert_eq!(g.step(&nan, 0.1).1, Some(StopReason::InvalidCommand));
+    }
+
+    #[test]
+    fn shutdown_wins_over_everything() {
+        let mut g = Governor::new(GovernorConfig::default());
+        let input = GovernorInput { shutdown: true, tracking_ok: false, frame_age_s: None, ..ok(FAST) };
+        assert_eq!(g.step(&input, 0.1).1, Some(StopReason::Shutdown));
+    }
+}

@@ -1,0 +1,5 @@
+//! Control: the safety governor (pure) and the fixed-rate loop that ties camera, SLAM,
+//! encoder, actor, governor and drive together.
+
+pub mod governor;
+pub mod runner;

@@ -1,0 +1,322 @@
+//! The fixed-rate control loop: per period, newest frame → SLAM → encode → actor → governor →
+//! drive, with per-stage timing, deadline accounting and a run summary.
+//!
+//! The drive command is sent every period, zero included. Any fault ends in a zero command:
+//! the governor's stops, and on the way out of the loop (goal, timeout, shutdown, a source
+//! error) a final zero with its reason.
+
+use crate::control::governor::{DriveCommand, Governor, GovernorInput, StopReason};
+use crate::io::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
+use crate::pipeline::Pipeline;
+use crate::policy::{ActionSpec, FrozenActor};
+use crate::slam::TrackingState;
+use nalgebra::{Isometry3, Point3};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    pub period_s: f64,
+    /// Sleep to keep wall-clock periods (false: lock-step, as fast as possible).
+    pub realtime: bool,
+    pub max_duration_s: f64,
+    pub lost_timeout_s: f64,
+    /// Goal in the start-pose (map) frame.
+    pub goal: Point3<f64>,
+    pub goal_tolerance_m: f64,
+    pub status_every_s: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunOutcome {
+    GoalReached,
+    /// Tracking stayed lost (or never initialised) for `lost_timeout_s`.
+    Lost,
+    Timeout,
+    Interrupted,
+    /// The simulator reports a collision (ground truth only).
+    Collision,
+    /// The camera source ended or failed.
+    SourceEnded,
+}
+
+/// Median and 99th percentile, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Percentiles {
+    pub median_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+fn percentiles(v: &mut [f64]) -> Percentiles {
+    if v.is_empty() {
+        return Percentiles::default();
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Percentiles { median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub outcome: RunOutcome,
+    pub periods: u64,
+    /// Robot time (periods × period), seconds.
+    pub duration_s: f64,
+    pub wall_s: f64,
+    /// SLAM's path length, metres.
+    pub path_length_m: f64,
+    pub deadline_misses: u64,
+    /// Periods spent stopped, by reason.
+    pub stops: BTreeMap<String, u64>,
+    pub frames_dropped: u64,
+    /// Distance to the goal by SLAM's pose at the end, metres.
+    pub final_goal_distance_m: Option<f64>,
+    /// Ground truth, where known.
+    pub final_goal_distance_true_m: Option<f64>,
+    pub final_loc_error_m: Option<f64>,
+    pub collided: Option<bool>,
+    /// Frame in → command out (SLAM + encode + actor + governor + send).
+    pub frame_to_command: Percentiles,
+    pub slam: Percentiles,
+    /// The loop's own work outside SLAM: encode + actor + governor + send.
+    pub loop_overhead: Percentiles,
+    pub max_rss_mb: Option<f64>,
+}
+
+/// What one period did, for status lines and zenoh status messages.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Status {
+    pub period: u64,
+    pub time_s: f64,
+    pub tracking: &'static str,
+    pub tracked_points: usize,
+    /// SLAM pose in the map frame [x, y, yaw].
+    pub pose: Option<[f64; 3]>,
+    pub goal_distance_m: Option<f64>,
+    pub command: DriveCommand,
+    pub stop: Option<StopReason>,
+    pub slam_ms: f64,
+    pub period_ms: f64,
+}
+
+/// Resident set size of this process, MB (Linux; None elsewhere).
+pub fn rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Timing samples kept for the summary (the most recent ones), so that memory stays flat on a
+/// robot that runs for hours.
+const MAX_SAMPLES: usize = 100_000;
+
+fn record(samples: &mut Vec<f64>, index: u64, value: f64) {
+    if samples.len() < MAX_SAMPLES {
+        samples.push(value);
+    } else {
+        samples[(index % MAX_SAMPLES as u64) as usize] = value;
+    }
+}
+
+fn max_opt(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(x.max(y)),
+        (x, None) => x,
+        (None, y) => y,
+    }
+}
+
+fn yaw(p: &Isometry3<f64>) -> f64 {
+    let r = p.rotation * nalgebra::Vector3::x();
+    r.y.atan2(r.x)
+}
+
+pub struct Runner<'a> {
+    pub pipeline: &'a mut Pipeline,
+    pub actor: &'a mut FrozenActor,
+    pub action: ActionSpec,
+    pub governor: Governor,
+    pub camera: &'a mut dyn CameraSource,
+    pub drive: &'a mut dyn DriveSink,
+    pub truth: Option<&'a dyn GroundTruth>,
+}
+
+impl Runner<'_> {
+    /// Runs until the goal, a timeout, loss, a source error or `shutdown`. Every exit sends a
+    /// zero command first. `on_status` sees every period.
+    pub fn run(
+        &mut self,
+        opts: &RunOptions,
+        shutdown: &AtomicBool,
+        mut on_status: impl FnMut(&Status),
+    ) -> Result<RunSummary, IoError> {
+        let start = Instant::now();
+        let period = Duration::from_secs_f64(opts.period_s);
+        let (w, h) = (self.pipeline.camera().width as usize, self.pipeline.camera().height as usize);
+        let mut frame = Frame::new(w, h);
+        let mut last_frame_at: Option<Instant> = None;
+        let mut last_command = (0.0, 0.0);
+        let mut last_pose: Option<Isometry3<f64>> = None;
+        let mut path = 0.0;
+        let mut lost_since: Option<f64> = None;
+        let mut stops: BTreeMap<String, u64> = BTreeMap::new();
+        let mut deadline_misses = 0;
+        let (mut f2c, mut slam_ms, mut overhead) =
+            (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
+        let mut max_rss = rss_mb();
+        let mut next_status = 0.0;
+        let mut periods = 0u64;
+        let outcome = loop {
+            let t0 = Instant::now();
+            let time_s = periods as f64 * opts.period_s;
+            let interrupted = shutdown.load(Ordering::SeqCst);
+            let got = match self.camera.next_frame(&mut frame) {
+                Ok(g) => g,
+                Err(e) => {
+                    let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                    if matches!(e, IoError::Ended { .. }) {
+                        break RunOutcome::SourceEnded;
+                    }
+                    return Err(e);
+                }
+            };
+            let t_frame = Instant::now();
+            let mut pose = None;
+            let mut command = None;
+            let mut slam_time = 0.0;
+            if got {
+                last_frame_at = Some(t_frame);
+                pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
+                slam_time = t_frame.elapsed().as_secs_f64();
+                if let Some(p) = pose {
+                    if let Some(q) = last_pose {
+                        path += (p.translation.vector - q.translation.vector).xy().norm();
+                    }
+                    last_pose = Some(p);
+                    command = self
+                        .pipeline
+                        .encode(p, &frame.depth_m, w, h, last_command)
+                        .ok()
+                        .and_then(|obs| self.actor.act(obs))
+                        .map(|a| {
+                            let (v, om) = self.action.command(a);
+                            DriveCommand { linear_mps: v, angular_radps: om }
+                        });
+                }
+            }
+            let tracking = self.pipeline.tracker().state();
+            let goal_distance = last_pose.map(|p| {
+                let d = opts.goal.coords.xy() - p.translation.vector.xy();
+                d.norm()
+            });
+            let goal_reached = pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
+            let input = GovernorInput {
+                command,
+                tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
+                initialised: tracking != TrackingState::NotInitialised,
+                frame_age_s: last_frame_at.map(|t| t.elapsed().as_secs_f64()),
+                processing_s: t0.elapsed().as_secs_f64(),
+                goal_reached,
+                shutdown: interrupted,
+            };
+            let (out, stop) = self.governor.step(&input, opts.period_s);
+            self.drive.send(out, stop)?;
+            let t_sent = Instant::now();
+            last_command = (out.linear_mps, out.angular_radps);
+            if let Some(r) = stop {
+                *stops.entry(r.as_str().to_string()).or_default() += 1;
+            }
+            if got {
+                record(&mut f2c, periods, (t_sent - t_frame).as_secs_f64() * 1e3);
+                record(&mut slam_ms, periods, slam_time * 1e3);
+                record(&mut overhead, periods, ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3);
+            }
+            periods += 1;
+            let elapsed = t0.elapsed();
+            if elapsed > period {
+                deadline_misses += 1;
+            }
+            if opts.status_every_s > 0.0 && time_s >= next_status {
+                next_status += opts.status_every_s;
+                max_rss = max_opt(max_rss, rss_mb());
+                on_status(&Status {
+                    period: periods,
+                    time_s,
+                    tracking: match tracking {
+                        TrackingState::NotInitialised => "not-initialised",
+                        TrackingState::Ok => "ok",
+                        TrackingState::Lost => "lost",
+                    },
+                    tracked_points: self.pipeline.tracker().tracked_points().count(),
+                    pose: last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
+                    goal_distance_m: goal_distance,
+                    command: out,
+                    stop,
+                    slam_ms: slam_time * 1e3,
+                    period_ms: elapsed.as_secs_f64() * 1e3,
+                });
+            }
+            // End conditions (the zero was already sent this period for goal and shutdown).
+            if interrupted {
+                break RunOutcome::Interrupted;
+            }
+            if goal_reached {
+                break RunOutcome::GoalReached;
+            }
+            if self.truth.is_some_and(|t| t.collided()) {
+                break RunOutcome::Collision;
+            }
+            // Never initialised counts as lost: a robot facing a blank wall waits, stopped, as
+            // long as it would wait for relocalisation.
+            lost_since = match (tracking, lost_since) {
+                (TrackingState::Ok, _) => None,
+                (_, None) => Some(time_s),
+                (_, s) => s,
+            };
+            if lost_since.is_some_and(|s| time_s - s >= opts.lost_timeout_s) {
+                break RunOutcome::Lost;
+            }
+            if time_s + opts.period_s >= opts.max_duration_s {
+                break RunOutcome::Timeout;
+            }
+            if opts.realtime && elapsed < period {
+                std::thread::sleep(period - elapsed);
+            }
+        };
+        // Whatever ended the run, the last command is zero.
+        self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
+        let final_goal_distance_m = last_pose.map(|p| (opts.goal.coords.xy() - p.translation.vector.xy()).norm());
+        let (true_distance, loc_error, collided) = match self.truth {
+            Some(t) => {
+                let truth = t.pose();
+                let err = last_pose.map(|p| (p.translation.vector.xy() - truth.translation.vector).norm());
+                (Some((opts.goal.coords.xy() - truth.translation.vector).norm()), err, Some(t.collided()))
+            }
+            None => (None, None, None),
+        };
+        Ok(RunSummary {
+            outcome,
+            periods,
+            duration_s: periods as f64 * opts.period_s,
+            wall_s: start.elapsed().as_secs_f64(),
+            path_length_m: path,
+            deadline_misses,
+            stops,
+            frames_dropped: self.camera.dropped(),
+            final_goal_distance_m,
+            final_goal_distance_true_m: true_distance,
+            final_loc_error_m: loc_error,
+            collided,
+            frame_to_command: percentiles(&mut f2c),
+            slam: percentiles(&mut slam_ms),
+            loop_overhead: percentiles(&mut overhead),
+            max_rss_mb: max_opt(max_rss, rss_mb()),
+        })
+    }
+}

@@ -1,0 +1,113 @@
+//! The embedded simulator as camera, robot and ground truth (crate feature `sim`): the default
+//! platform, so the runtime runs end to end on any machine.
+//!
+//! The camera renders the robot's current pose; the drive integrates the robot over one
+//! control period per command. Both share one state, so a period is: frame → command →
+//! motion, as on a robot whose camera and base run at the control rate.
+
+use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
+use crate::control::governor::{DriveCommand, StopReason};
+use crate::slam::PinholeCamera;
+use nalgebra::{Isometry2, Isometry3, Vector2};
+use slamnav_world::{CameraConfig, DiffDrive, Renderer, RgbdImage, RobotConfig, World};
+use std::cell::RefCell;
+use std::rc::Rc;
+
+struct State {
+    world: World,
+    renderer: Renderer,
+    image: RgbdImage,
+    robot: DiffDrive,
+    world_from_start: Isometry2<f64>,
+    period_s: f64,
+    time_s: f64,
+    frame_index: u64,
+    collided: bool,
+}
+
+/// Builds the three handles onto one simulated robot.
+pub struct SimPlatform;
+
+impl SimPlatform {
+    /// `start` is the robot's world pose [x, y, yaw]; the SLAM map frame is this start pose.
+    #[allow(clippy::new_ret_no_self)]
+    pub fn new(
+        world: World,
+        width: u32,
+        height: u32,
+        start: [f64; 3],
+        period_s: f64,
+        noise_seed: u64,
+    ) -> (SimCamera, SimDrive, SimTruth, PinholeCamera, Isometry3<f64>) {
+        let camera = CameraConfig { noise_seed, ..CameraConfig::xtion(width, height) };
+        let robot_config = RobotConfig::default();
+        let world_from_start = Isometry2::new(Vector2::new(start[0], start[1]), start[2]);
+        let robot_from_camera = robot_config.robot_from_camera(world.camera_height_m);
+        let renderer = Renderer::new(camera);
+        let image = renderer.new_image();
+        let state = Rc::new(RefCell::new(State {
+            robot: DiffDrive::new(robot_config, world_from_start),
+            world,
+            renderer,
+            image,
+            world_from_start,
+            period_s,
+            time_s: 0.0,
+            frame_index: noise_seed.wrapping_mul(1_000_003),
+            collided: false,
+        }));
+        (
+            SimCamera(state.clone()),
+            SimDrive(state.clone()),
+            SimTruth(state),
+            PinholeCamera::from_sim(&camera),
+            robot_from_camera,
+        )
+    }
+}
+
+pub struct SimCamera(Rc<RefCell<State>>);
+pub struct SimDrive(Rc<RefCell<State>>);
+pub struct SimTruth(Rc<RefCell<State>>);
+
+impl CameraSource for SimCamera {
+    fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
+        let mut s = self.0.borrow_mut();
+        let st = &mut *s;
+        if frame.width() != st.image.width as usize || frame.height() != st.image.height as usize {
+            *frame = Frame::new(st.image.width as usize, st.image.height as usize);
+        }
+        let world_from_camera = st.robot.world_from_camera(&st.world);
+        st.renderer.render(&st.world, &world_from_camera, st.frame_index, &mut st.image);
+        st.frame_index += 1;
+        frame.timestamp_s = st.time_s;
+        frame.gray.data.copy_from_slice(&st.image.gray);
+        for (d, &mm) in frame.depth_m.iter_mut().zip(&st.image.depth_mm) {
+            *d = f32::from(mm) / 1000.0;
+        }
+        Ok(true)
+    }
+}
+
+impl DriveSink for SimDrive {
+    fn send(&mut self, c: DriveCommand, _stop: Option<StopReason>) -> Result<(), IoError> {
+        let mut s = self.0.borrow_mut();
+        let st = &mut *s;
+        let period = st.period_s;
+        let moved = st.robot.step(&st.world, c.linear_mps, c.angular_radps, period);
+        st.collided |= moved.collided;
+        st.time_s += period;
+        Ok(())
+    }
+}
+
+impl GroundTruth for SimTruth {
+    fn pose(&self) -> Isometry2<f64> {
+        let s = self.0.borrow();
+        s.world_from_start.inverse() * s.robot.world_from_robot
+    }
+
+    fn collided(&self) -> bool {
+        self.0.borrow().collided
+    }
+}

@@ -1,0 +1,209 @@
+//! `slamnav-runtime --config FILE`: builds camera, drive, pipeline, actor and governor from
+//! the config and runs the control loop until the goal, a fault, a timeout or a signal.
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{Isometry3, Point3};
+use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig};
+use slamnav_runtime::control::governor::Governor;
+use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::io::{CameraSource, DriveSink, GroundTruth};
+use slamnav_runtime::pipeline::Pipeline;
+use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
+use slamnav_runtime::slam::PinholeCamera;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+fn print_status(s: &Status) {
+    let pose = s.pose.map_or("-".into(), |p| format!("({:.2}, {:.2}, {:.0}°)", p[0], p[1], p[2].to_degrees()));
+    let goal = s.goal_distance_m.map_or("-".into(), |d| format!("{d:.2} m"));
+    eprintln!(
+        "t={:6.1}s slam={:<15} pts={:4} pose={pose} goal={goal} cmd=({:.3} m/s, {:+.3} rad/s){} slam {:.1} ms",
+        s.time_s,
+        s.tracking,
+        s.tracked_points,
+        s.command.linear_mps,
+        s.command.angular_radps,
+        s.stop.map_or(String::new(), |r| format!(" STOP {}", r.as_str())),
+        s.slam_ms
+    );
+}
+
+fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenActor)> {
+    let body = policy::read_policy(&cfg.policy.file).with_context(|| format!("policy.file in {}", path.display()))?;
+    let name = cfg.policy.file.display().to_string();
+    let actor = FrozenActor::new(&body, &name)?;
+    if (body.action.control_period_s - cfg.control.period_s).abs() > 1e-9 {
+        eprintln!(
+            "warning: {} was trained at a {} s control period, the config runs {} s",
+            name, body.action.control_period_s, cfg.control.period_s
+        );
+    }
+    Ok((body, actor))
+}
+
+pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result<()> {
+    let cfg = RuntimeConfig::load(path)?;
+    let (body, mut actor) = load_policy(&cfg, path)?;
+    if check_only {
+        println!("{}", toml::to_string_pretty(&cfg)?);
+        println!(
+            "# policy: {} ({} steps), observation spec {:016x}, {} layers",
+            body.provenance.method,
+            body.provenance.training_steps,
+            body.observation_hash,
+            body.layers.len()
+        );
+        return Ok(());
+    }
+    let shutdown = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&shutdown)).context("installing the signal handler")?;
+    }
+    let goal = Point3::new(cfg.goal.x_m, cfg.goal.y_m, 0.0);
+    let opts = RunOptions {
+        period_s: cfg.control.period_s,
+        realtime: cfg.control.pacing == Pacing::Realtime,
+        max_duration_s: cfg.control.max_duration_s,
+        lost_timeout_s: cfg.control.lost_timeout_s,
+        goal,
+        goal_tolerance_m: cfg.goal.tolerance_m,
+        status_every_s: cfg.telemetry.status_every_s,
+    };
+    let governor = Governor::new(cfg.limits);
+    let summary = match &cfg.camera {
+        CameraSourceConfig::Sim { world, start, width, height, noise_seed } => {
+            run_sim(&cfg, &body, &mut actor, governor, &opts, &shutdown, world, *start, (*width, *height), *noise_seed)?
+        }
+        CameraSourceConfig::Tum { dataset, mount } => {
+            let mut camera = slamnav_runtime::io::tum::TumSource::open(dataset)?;
+            let pinhole = camera.camera();
+            let mut drive = make_drive(&cfg)?;
+            drive_loop(
+                &body,
+                &mut actor,
+                governor,
+                &opts,
+                &shutdown,
+                pinhole,
+                mount.robot_from_camera(),
+                &mut camera,
+                drive.as_mut(),
+                None,
+            )?
+        }
+        CameraSourceConfig::Zenoh { .. } => {
+            bail!("{}: camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature", path.display())
+        }
+    };
+    report(&summary, summary_json)
+}
+
+fn make_drive(cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
+    match &cfg.drive {
+        DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::log::LogSink::new(std::io::stdout()))),
+        DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
+        DriveSinkConfig::Zenoh { .. } => bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature"),
+        DriveSinkConfig::Can { interface } => {
+            bail!("drive.sink = \"can\" (interface {interface}) needs a runtime built with the `can` feature")
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn drive_loop(
+    body: &PolicyBody,
+    actor: &mut FrozenActor,
+    governor: Governor,
+    opts: &RunOptions,
+    shutdown: &AtomicBool,
+    camera_model: PinholeCamera,
+    robot_from_camera: Isometry3<f64>,
+    camera: &mut dyn CameraSource,
+    drive: &mut dyn DriveSink,
+    truth: Option<&dyn GroundTruth>,
+) -> Result<RunSummary> {
+    // This runtime's encoder: the policy's layout on this camera. A camera with another field of
+    // view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
+    let hfov_deg = 2.0 * ((camera_model.width as f64 / 2.0) / camera_model.fx).atan().to_degrees();
+    let runtime_spec = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
+    policy::check_spec(body, &runtime_spec, "policy.file")?;
+    let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
+    pipeline.reset(Isometry3::identity(), opts.goal);
+    let mut runner = Runner { pipeline: &mut pipeline, actor, action: body.action, governor, camera, drive, truth };
+    Ok(runner.run(opts, shutdown, print_status)?)
+}
+
+#[cfg(feature = "sim")]
+#[allow(clippy::too_many_arguments)]
+fn run_sim(
+    _cfg: &RuntimeConfig,
+    body: &PolicyBody,
+    actor: &mut FrozenActor,
+    governor: Governor,
+    opts: &RunOptions,
+    shutdown: &AtomicBool,
+    world: &str,
+    start: [f64; 3],
+    (width, height): (u32, u32),
+    noise_seed: u64,
+) -> Result<RunSummary> {
+    let w = slamnav_world::load_world(world)?;
+    let goal_world = nalgebra::Isometry2::new(nalgebra::Vector2::new(start[0], start[1]), start[2])
+        * nalgebra::Point2::new(opts.goal.x, opts.goal.y);
+    eprintln!(
+        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal ({:.2}, {:.2}) in the world, {width}×{height}",
+        w.name, start[0], start[1], start[2], goal_world.x, goal_world.y
+    );
+    let (mut camera, mut drive, truth, pinhole, robot_from_camera) =
+        slamnav_runtime::io::sim::SimPlatform::new(w, width, height, start, opts.period_s, noise_seed);
+    drive_loop(body, actor, governor, opts, shutdown, pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
+}
+
+#[cfg(not(feature = "sim"))]
+#[allow(clippy::too_many_arguments)]
+fn run_sim(
+    _cfg: &RuntimeConfig,
+    _body: &PolicyBody,
+    _actor: &mut FrozenActor,
+    _governor: Governor,
+    _opts: &RunOptions,
+    _shutdown: &AtomicBool,
+    _world: &str,
+    _start: [f64; 3],
+    _size: (u32, u32),
+    _noise_seed: u64,
+) -> Result<RunSummary> {
+    bail!("camera.source = \"sim\" needs a runtime built with the `sim` feature (on by default)")
+}
+
+fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
+    println!(
+        "{:?} after {:.1} s ({} periods, {:.1} s wall): path {:.2} m, {} deadline misses, goal distance {} (SLAM){}",
+        s.outcome,
+        s.duration_s,
+        s.periods,
+        s.wall_s,
+        s.path_length_m,
+        s.deadline_misses,
+        s.final_goal_distance_m.map_or("-".into(), |d| format!("{d:.2} m")),
+        match (s.final_goal_distance_true_m, s.final_loc_error_m) {
+            (Some(t), Some(e)) => format!(", {t:.2} m (true), localisation error {e:.3} m"),
+            (Some(t), None) => format!(", {t:.2} m (true)"),
+            _ => String::new(),
+        }
+    );
+    println!(
+        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median; RSS {} MB",
+        s.frame_to_command.median_ms,
+        s.frame_to_command.p99_ms,
+        s.slam.median_ms,
+        s.loop_overhead.median_ms * 1e3,
+        s.max_rss_mb.map_or("-".into(), |m| format!("{m:.0}"))
+    );
+    if let Some(p) = summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(s)?).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}
