@@ -77,10 +77,18 @@ pub struct Intrinsics {
     /// Depth image units per metre (1000 for millimetres).
     #[serde(default = "default_depth_scale")]
     pub depth_units_per_m: f64,
+    /// Projector–camera baseline of the depth sensor, metres (ORB-SLAM2's virtual stereo).
+    #[serde(default = "default_baseline")]
+    pub baseline_m: f64,
 }
 
 fn default_depth_scale() -> f64 {
     1000.0
+}
+
+/// An Asus Xtion / PrimeSense baseline.
+fn default_baseline() -> f64 {
+    0.075
 }
 
 /// Where the camera sits on the robot (level, looking forward).
@@ -157,16 +165,19 @@ pub struct PolicyConfig {
     pub file: PathBuf,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TelemetryConfig {
     /// Seconds between status lines on stderr (0: none).
     pub status_every_s: f64,
+    /// zenoh key for a JSON status message every period (with a zenoh drive).
+    #[serde(default)]
+    pub status_key: Option<String>,
 }
 
 impl Default for TelemetryConfig {
     fn default() -> Self {
-        Self { status_every_s: 1.0 }
+        Self { status_every_s: 1.0, status_key: None }
     }
 }
 

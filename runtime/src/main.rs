@@ -28,6 +28,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Print sample CAN frames of deploy/can/slamnav_drive.dbc as JSON (for checking the DBC
+    /// with other tools, e.g. scripts/check_can.py).
+    CanFrames,
+    /// Print sample ROS 2 messages as the zenoh drive sends them (CDR) as JSON (for checking
+    /// against a ROS 2 CDR implementation, e.g. scripts/check_cdr.py).
+    CdrSamples,
     /// Run RGB-D ORB-SLAM tracking over a TUM RGB-D sequence folder.
     Slam {
         /// Sequence folder (rgb.txt, depth.txt, optional groundtruth.txt and camera.toml).
@@ -207,6 +213,50 @@ fn main() -> Result<()> {
                 }
                 println!("tracking {:.2} ms median, {:.2} ms p99", r.median_ms, r.p99_ms);
             }
+        }
+        Some(Command::CdrSamples) => {
+            use slamnav_runtime::io::wire::{Header, Time, TwistStamped, to_cdr, twist};
+            let t = twist(0.05, -0.1);
+            let stamped = TwistStamped {
+                header: Header { stamp: Time { sec: 12, nanosec: 345 }, frame_id: "base_link".into() },
+                twist: t,
+            };
+            let samples = serde_json::json!([
+                { "type": "geometry_msgs/msg/Twist", "data": to_cdr(&t)?, "linear_x": 0.05, "angular_z": -0.1 },
+                { "type": "geometry_msgs/msg/TwistStamped", "data": to_cdr(&stamped)?, "linear_x": 0.05, "angular_z": -0.1,
+                  "sec": 12, "nanosec": 345, "frame_id": "base_link" },
+            ]);
+            println!("{samples}");
+        }
+        Some(Command::CanFrames) => {
+            use slamnav_runtime::control::governor::{DriveCommand, StopReason};
+            use slamnav_runtime::io::can;
+            let cases = [
+                (DriveCommand { linear_mps: 0.06, angular_radps: -0.1 }, None, 0u8),
+                (DriveCommand { linear_mps: 0.0123, angular_radps: 0.0456 }, None, 15),
+                (DriveCommand { linear_mps: 0.2, angular_radps: 1.5 }, Some(StopReason::TrackingLost), 7),
+                (DriveCommand::ZERO, Some(StopReason::Shutdown), 3),
+            ];
+            let mut frames: Vec<serde_json::Value> = cases
+                .iter()
+                .map(|(c, stop, counter)| {
+                    let data = can::encode_drive(*c, *stop, *counter);
+                    serde_json::json!({
+                        "id": can::DRIVE_COMMAND_ID, "data": data,
+                        "expect": { "LinearVelocity": if stop.is_some() { 0.0 } else { c.linear_mps },
+                                    "AngularVelocity": if stop.is_some() { 0.0 } else { c.angular_radps },
+                                    "Enable": u8::from(stop.is_none()), "StopReason": can::reason_code(*stop),
+                                    "Counter": counter, "Checksum": data[7] }
+                    })
+                })
+                .collect();
+            let status = can::encode_status(1, 321, Some(StopReason::Overrun), 12, 9);
+            frames.push(serde_json::json!({
+                "id": can::STATUS_ID, "data": status,
+                "expect": { "TrackingState": 1, "TrackedPoints": 321, "StopReason": 4, "DeadlineMisses": 12,
+                            "Counter": 9, "Checksum": status[7] }
+            }));
+            println!("{}", serde_json::to_string(&frames)?);
         }
         None => match cli.config {
             Some(path) => robot::run(&path, cli.check_config, cli.summary_json.as_deref())?,

@@ -93,18 +93,67 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
                 None,
             )?
         }
-        CameraSourceConfig::Zenoh { .. } => {
-            bail!("{}: camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature", path.display())
+        CameraSourceConfig::Zenoh { key, intrinsics, mount } => {
+            let k = intrinsics;
+            let pinhole = PinholeCamera {
+                width: k.width,
+                height: k.height,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                distortion: [0.0; 5],
+                bf: k.baseline_m * k.fx,
+            };
+            let mut camera = zenoh_camera(&cfg, key, k.width, k.height, k.depth_units_per_m)?;
+            let mut drive = make_drive(&cfg)?;
+            drive_loop(
+                &body,
+                &mut actor,
+                governor,
+                &opts,
+                &shutdown,
+                pinhole,
+                mount.robot_from_camera(),
+                camera.as_mut(),
+                drive.as_mut(),
+                None,
+            )?
         }
     };
     report(&summary, summary_json)
+}
+
+#[cfg(feature = "zenoh")]
+fn session(cfg: &RuntimeConfig) -> Result<zenoh::Session> {
+    let z = cfg.zenoh.as_ref().context("a zenoh camera or drive needs a [zenoh] section")?;
+    Ok(slamnav_runtime::io::zenoh::open_session(z)?)
+}
+
+#[cfg(feature = "zenoh")]
+fn zenoh_camera(cfg: &RuntimeConfig, key: &str, w: u32, h: u32, units: f64) -> Result<Box<dyn CameraSource>> {
+    Ok(Box::new(slamnav_runtime::io::zenoh::ZenohCamera::new(&session(cfg)?, key, w, h, units)?))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh_camera(_: &RuntimeConfig, _: &str, _: u32, _: u32, _: f64) -> Result<Box<dyn CameraSource>> {
+    bail!("camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature")
 }
 
 fn make_drive(cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
     match &cfg.drive {
         DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::log::LogSink::new(std::io::stdout()))),
         DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
+        #[cfg(feature = "zenoh")]
+        DriveSinkConfig::Zenoh { key, stamped } => {
+            let status_key = cfg.telemetry.status_key.as_deref();
+            Ok(Box::new(slamnav_runtime::io::zenoh::ZenohDrive::new(&session(cfg)?, key, *stamped, status_key)?))
+        }
+        #[cfg(not(feature = "zenoh"))]
         DriveSinkConfig::Zenoh { .. } => bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature"),
+        #[cfg(feature = "can")]
+        DriveSinkConfig::Can { interface } => Ok(Box::new(slamnav_runtime::io::can::CanSink::open(interface)?)),
+        #[cfg(not(feature = "can"))]
         DriveSinkConfig::Can { interface } => {
             bail!("drive.sink = \"can\" (interface {interface}) needs a runtime built with the `can` feature")
         }
@@ -126,8 +175,12 @@ fn drive_loop(
 ) -> Result<RunSummary> {
     // This runtime's encoder: the policy's layout on this camera. A camera with another field of
     // view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
+    // The field of view only matters through the T regions it selects, so a calibrated camera
+    // whose FOV differs slightly from the training camera's is accepted when it selects the same.
     let hfov_deg = 2.0 * ((camera_model.width as f64 / 2.0) / camera_model.fx).atan().to_degrees();
-    let runtime_spec = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
+    let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
+    let runtime_spec =
+        if this_camera.t_sectors() == body.observation.t_sectors() { body.observation } else { this_camera };
     policy::check_spec(body, &runtime_spec, "policy.file")?;
     let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
     pipeline.reset(Isometry3::identity(), opts.goal);

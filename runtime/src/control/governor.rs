@@ -124,9 +124,10 @@ impl Governor {
         // Most severe first: shutdown, then sensing faults, then the goal.
         let stop = if input.shutdown {
             Some(StopReason::Shutdown)
-        } else if input.frame_age_s.is_none_or(|a| !(a <= c.frame_timeout_s)) {
+        } else if !input.frame_age_s.is_some_and(|a| a <= c.frame_timeout_s) {
+            // (NaN ages fail the comparison and stop too.)
             Some(StopReason::FrameTimeout)
-        } else if !(input.processing_s <= c.overrun_budget_s) {
+        } else if input.processing_s.is_nan() || input.processing_s > c.overrun_budget_s {
             Some(StopReason::Overrun)
         } else if !input.initialised {
             Some(StopReason::NotInitialised)
@@ -190,7 +191,8 @@ mod tests {
 
     #[test]
     fn every_fault_stops_at_once_with_its_reason() {
-        let cases: [(&str, fn(&mut GovernorInput), StopReason); 9] = [
+        type Fault = fn(&mut GovernorInput);
+        let cases: [(&str, Fault, StopReason); 9] = [
             ("shutdown", |i| i.shutdown = true, StopReason::Shutdown),
             ("no frame yet", |i| i.frame_age_s = None, StopReason::FrameTimeout),
             ("stale frame", |i| i.frame_age_s = Some(0.51), StopReason::FrameTimeout),

@@ -6,7 +6,7 @@
 //! error) a final zero with its reason.
 
 use crate::control::governor::{DriveCommand, Governor, GovernorInput, StopReason};
-use crate::io::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
+use crate::io::{CameraSource, DriveSink, Frame, GroundTruth, Heartbeat, IoError};
 use crate::pipeline::Pipeline;
 use crate::policy::{ActionSpec, FrozenActor};
 use crate::slam::TrackingState;
@@ -160,7 +160,11 @@ impl Runner<'_> {
         let period = Duration::from_secs_f64(opts.period_s);
         let (w, h) = (self.pipeline.camera().width as usize, self.pipeline.camera().height as usize);
         let mut frame = Frame::new(w, h);
-        let mut last_frame_at: Option<Instant> = None;
+        // Loop clock: wall time in real time, robot time (periods × period) in lock-step, so
+        // that frame ages and timeouts mean the same in both and lock-step runs reproduce.
+        let clock =
+            |periods: u64| if opts.realtime { start.elapsed().as_secs_f64() } else { periods as f64 * opts.period_s };
+        let mut last_frame_at: Option<f64> = None;
         let mut last_command = (0.0, 0.0);
         let mut last_pose: Option<Isometry3<f64>> = None;
         let mut path = 0.0;
@@ -191,7 +195,7 @@ impl Runner<'_> {
             let mut command = None;
             let mut slam_time = 0.0;
             if got {
-                last_frame_at = Some(t_frame);
+                last_frame_at = Some(clock(periods));
                 pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
                 slam_time = t_frame.elapsed().as_secs_f64();
                 if let Some(p) = pose {
@@ -220,7 +224,7 @@ impl Runner<'_> {
                 command,
                 tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
-                frame_age_s: last_frame_at.map(|t| t.elapsed().as_secs_f64()),
+                frame_age_s: last_frame_at.map(|t| clock(periods) - t),
                 processing_s: t0.elapsed().as_secs_f64(),
                 goal_reached,
                 shutdown: interrupted,
@@ -228,6 +232,8 @@ impl Runner<'_> {
             let (out, stop) = self.governor.step(&input, opts.period_s);
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
+            let tracked_points = self.pipeline.tracker().tracked_points().count();
+            self.drive.heartbeat(&Heartbeat { tracking, tracked_points, stop, deadline_misses })?;
             last_command = (out.linear_mps, out.angular_radps);
             if let Some(r) = stop {
                 *stops.entry(r.as_str().to_string()).or_default() += 1;
@@ -253,7 +259,7 @@ impl Runner<'_> {
                         TrackingState::Ok => "ok",
                         TrackingState::Lost => "lost",
                     },
-                    tracked_points: self.pipeline.tracker().tracked_points().count(),
+                    tracked_points,
                     pose: last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
                     goal_distance_m: goal_distance,
                     command: out,

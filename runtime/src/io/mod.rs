@@ -2,10 +2,14 @@
 //! trait so that the control loop is the same on the robot, in the embedded simulator and in
 //! hardware-in-the-loop tests.
 
+pub mod can;
 pub mod log;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tum;
+pub mod wire;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 use crate::control::governor::{DriveCommand, StopReason};
 use crate::slam::image::GrayImage;
@@ -58,6 +62,20 @@ pub trait CameraSource {
 /// the wheels when commands stop).
 pub trait DriveSink {
     fn send(&mut self, command: DriveCommand, stop: Option<StopReason>) -> Result<(), IoError>;
+    /// Called after `send` every period with the runtime's state (sinks with a heartbeat
+    /// message send it here).
+    fn heartbeat(&mut self, _beat: &Heartbeat) -> Result<(), IoError> {
+        Ok(())
+    }
+}
+
+/// The runtime's state for heartbeat messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Heartbeat {
+    pub tracking: crate::slam::TrackingState,
+    pub tracked_points: usize,
+    pub stop: Option<StopReason>,
+    pub deadline_misses: u64,
 }
 
 /// The true robot pose, where it is known (the simulator), for the run summary.
