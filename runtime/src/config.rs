@@ -44,6 +44,14 @@ pub struct LoopConfig {
     pub max_duration_s: f64,
     /// Give up when tracking has been lost this long, seconds.
     pub lost_timeout_s: f64,
+    /// With the embedded simulator: end the run at a collision (default true; soak runs keep
+    /// going).
+    #[serde(default = "yes")]
+    pub end_on_collision: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -70,6 +70,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
         goal,
         goal_tolerance_m: cfg.goal.tolerance_m,
         status_every_s: cfg.telemetry.status_every_s,
+        end_on_collision: cfg.control.end_on_collision,
     };
     let governor = Governor::new(cfg.limits);
     let summary = match &cfg.camera {
@@ -248,11 +249,14 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
         }
     );
     println!(
-        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median; RSS {} MB",
+        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB",
         s.frame_to_command.median_ms,
         s.frame_to_command.p99_ms,
         s.slam.median_ms,
         s.loop_overhead.median_ms * 1e3,
+        s.encode.median_ms * 1e3,
+        s.actor.median_ms * 1e3,
+        s.first_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
         s.max_rss_mb.map_or("-".into(), |m| format!("{m:.0}"))
     );
     if let Some(p) = summary_json {

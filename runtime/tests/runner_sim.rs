@@ -53,6 +53,7 @@ fn opts(max_duration_s: f64) -> RunOptions {
         goal: Point3::new(30.0, 0.0, 0.0),
         goal_tolerance_m: 0.5,
         status_every_s: PERIOD_S,
+        end_on_collision: true,
     }
 }
 

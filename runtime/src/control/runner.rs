@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub goal: Point3<f64>,
     pub goal_tolerance_m: f64,
     pub status_every_s: f64,
+    /// End the run when the simulator reports a collision (false for soak runs).
+    pub end_on_collision: bool,
 }
 
 /// How a run ended.
@@ -85,6 +87,10 @@ pub struct RunSummary {
     pub slam: Percentiles,
     /// The loop's own work outside SLAM: encode + actor + governor + send.
     pub loop_overhead: Percentiles,
+    pub encode: Percentiles,
+    pub actor: Percentiles,
+    /// RSS at the second status line (after SLAM's first frames) and the largest seen, MB.
+    pub first_rss_mb: Option<f64>,
     pub max_rss_mb: Option<f64>,
 }
 
@@ -171,6 +177,8 @@ impl Runner<'_> {
         let mut lost_since: Option<f64> = None;
         let mut stops: BTreeMap<String, u64> = BTreeMap::new();
         let mut deadline_misses = 0;
+        let (mut encode_ms, mut actor_ms) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
+        let mut first_rss: Option<f64> = None;
         let (mut f2c, mut slam_ms, mut overhead) =
             (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
         let mut max_rss = rss_mb();
@@ -203,15 +211,15 @@ impl Runner<'_> {
                         path += (p.translation.vector - q.translation.vector).xy().norm();
                     }
                     last_pose = Some(p);
-                    command = self
-                        .pipeline
-                        .encode(p, &frame.depth_m, w, h, last_command)
-                        .ok()
-                        .and_then(|obs| self.actor.act(obs))
-                        .map(|a| {
-                            let (v, om) = self.action.command(a);
-                            DriveCommand { linear_mps: v, angular_radps: om }
-                        });
+                    let t_encode = Instant::now();
+                    let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
+                    let t_actor = Instant::now();
+                    command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
+                        let (v, om) = self.action.command(a);
+                        DriveCommand { linear_mps: v, angular_radps: om }
+                    });
+                    record(&mut encode_ms, periods, (t_actor - t_encode).as_secs_f64() * 1e3);
+                    record(&mut actor_ms, periods, t_actor.elapsed().as_secs_f64() * 1e3);
                 }
             }
             let tracking = self.pipeline.tracker().state();
@@ -250,7 +258,11 @@ impl Runner<'_> {
             }
             if opts.status_every_s > 0.0 && time_s >= next_status {
                 next_status += opts.status_every_s;
-                max_rss = max_opt(max_rss, rss_mb());
+                let rss = rss_mb();
+                max_rss = max_opt(max_rss, rss);
+                if periods > 1 && first_rss.is_none() {
+                    first_rss = rss;
+                }
                 on_status(&Status {
                     period: periods,
                     time_s,
@@ -275,7 +287,7 @@ impl Runner<'_> {
             if goal_reached {
                 break RunOutcome::GoalReached;
             }
-            if self.truth.is_some_and(|t| t.collided()) {
+            if opts.end_on_collision && self.truth.is_some_and(|t| t.collided()) {
                 break RunOutcome::Collision;
             }
             // Never initialised counts as lost: a robot facing a blank wall waits, stopped, as
@@ -322,6 +334,9 @@ impl Runner<'_> {
             frame_to_command: percentiles(&mut f2c),
             slam: percentiles(&mut slam_ms),
             loop_overhead: percentiles(&mut overhead),
+            encode: percentiles(&mut encode_ms),
+            actor: percentiles(&mut actor_ms),
+            first_rss_mb: first_rss,
             max_rss_mb: max_opt(max_rss, rss_mb()),
         })
     }

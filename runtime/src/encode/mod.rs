@@ -345,15 +345,17 @@ impl Encoder {
         let (a, b) = (h / 2, (3 * h) / 4);
         for bin in 0..s.depth_bins {
             let (c0, c1) = (bin * w / s.depth_bins, (bin + 1) * w / s.depth_bins);
-            let mut m = s.depth_max_m as f32;
+            // Branch-free block minimum (vectorises): invalid (0, negative, NaN) and +inf read
+            // as the maximum range.
+            let max = s.depth_max_m as f32;
+            let mut m = max;
             for row in a..b {
                 for &z in &input.depth_m[row * w + c0..row * w + c1] {
-                    if z.is_finite() && z > 0.0 && z < m {
-                        m = z;
-                    }
+                    let v = if z > 0.0 && z < max { z } else { max };
+                    m = if v < m { v } else { m };
                 }
             }
-            out[k + bin] = m / s.depth_max_m as f32;
+            out[k + bin] = m / max;
         }
         k += s.depth_bins;
         // O_vel
