@@ -146,6 +146,31 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Evaluate a .policy on a world's fixed evaluation set (success, collision, lost, diverged, timeout, eq. 10).
+    Eval {
+        #[arg(long)]
+        policy: PathBuf,
+        #[arg(long)]
+        world: String,
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        #[arg(long)]
+        set: Option<PathBuf>,
+        /// The pose the policy sees: slam (the method, NP-SLAM) or ground-truth (NP-GT).
+        #[arg(long, value_enum, default_value = "slam")]
+        pose_source: PoseArg,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long, default_value_t = 320)]
+        width: u32,
+        #[arg(long, default_value_t = 240)]
+        height: u32,
+        /// Draw every unsuccessful episode's trajectories into this folder (PNG).
+        #[arg(long)]
+        plots: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Train a method preset with TD3 into a run folder (resumable).
     Train {
         /// Method preset (configs/train/*.toml); not needed with --resume.
@@ -208,6 +233,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy)]
+enum PoseArg {
+    Slam,
+    GroundTruth,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy)]
@@ -334,6 +365,58 @@ fn main() -> Result<()> {
                     100.0 * s.pose_diverged_rate,
                     100.0 * s.timeout_rate,
                     s.mean_final_loc_error_m.map_or("n/a".into(), |e| format!("{:.3} m", e)),
+                    r.wall_s
+                );
+            }
+        }
+        Command::Eval { policy, world, episodes, set, pose_source, threads, width, height, plots, json } => {
+            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
+            let camera = CameraArgs { width, height }.camera()?;
+            let body = slamnav_runtime::policy::read_policy(&policy)?;
+            let w = load_world(&world)?;
+            let set = commands::episodes::resolve(&w, set.as_deref())?;
+            let n = episodes.min(set.episodes.len());
+            let source = match pose_source {
+                PoseArg::Slam => PoseSource::Slam,
+                PoseArg::GroundTruth => PoseSource::GroundTruth,
+            };
+            let threads = threads.unwrap_or_else(default_threads).max(1);
+            let name = policy.display().to_string();
+            let r = commands::evaluate::run(
+                &body,
+                &name,
+                w.clone(),
+                camera,
+                source,
+                &set.episodes[..n],
+                threads,
+                plots.is_some(),
+            )?;
+            if let Some(dir) = &plots {
+                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+                for rec in r.records.iter().filter(|r| r.outcome != slamnav_sim::mdp::env::Outcome::Success) {
+                    let file = dir.join(format!("episode-{:03}-{:?}.png", rec.index, rec.outcome).to_lowercase());
+                    slamnav_sim::eval::plot_episode(&w, &set.episodes[rec.index], rec, &file)?;
+                }
+            }
+            let s = &r.summary;
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "{} ({} steps) on '{}', {} episodes: success {:.0}%, collision {:.0}%, SLAM lost {:.0}%, pose diverged {:.0}%, timeout {:.0}%; loc. error {} (end), {} (success); path {:.2} m, {:.0} s",
+                    r.method,
+                    r.training_steps,
+                    r.world,
+                    s.episodes,
+                    100.0 * s.success_rate,
+                    100.0 * s.collision_rate,
+                    100.0 * s.slam_lost_rate,
+                    100.0 * s.pose_diverged_rate,
+                    100.0 * s.timeout_rate,
+                    s.mean_final_loc_error_m.map_or("n/a".into(), |e| format!("{e:.3} m")),
+                    s.mean_success_loc_error_m.map_or("n/a".into(), |e| format!("{e:.3} m")),
+                    s.mean_path_length_m,
                     r.wall_s
                 );
             }

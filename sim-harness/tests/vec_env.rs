@@ -35,19 +35,21 @@ fn parallel_equals_sequential() {
         let world = env.world().clone();
         let sampler = EpisodeSampler::new(&world, RobotConfig::default().radius_m, SamplerConfig::default());
         let seed = |k: u64| 100 + i as u64 + 2 * k;
+        let mut next = 0;
         let mut episode = 0;
-        let obs0 = env.reset(&sampler.sample(seed(0)).unwrap()).to_vec();
-        assert_eq!(obs0, par[0][i]);
+        let mut current = env.start_episode(&sampler, seed, &mut next).unwrap().seed;
+        assert_eq!(env.observation(), &par[0][i][..]);
         for t in 0..60 {
             let r = env.step(actions(t, i));
             let obs = if r.terminated || r.truncated {
                 episode += 1;
-                env.reset(&sampler.sample(seed(episode)).unwrap()).to_vec()
+                current = env.start_episode(&sampler, seed, &mut next).unwrap().seed;
+                env.observation().to_vec()
             } else {
                 env.observation().to_vec()
             };
             assert_eq!(obs, par[t + 1][i], "env {i} step {t}");
-            assert_eq!((r.reward, seed(episode)), par_rewards[t][i], "env {i} step {t}");
+            assert_eq!((r.reward, current), par_rewards[t][i], "env {i} step {t}");
         }
         assert!(episode >= 2, "episodes were reset during the test");
     }

@@ -4,6 +4,7 @@ pub mod baseline;
 pub mod bench_env;
 pub mod calibrate;
 pub mod episodes;
+pub mod evaluate;
 pub mod record;
 pub mod render;
 pub mod rollout;
