@@ -5,8 +5,11 @@
 //! controller, so the records are the same whatever the thread count or timing.
 
 use crate::SimError;
-use crate::mdp::env::{NavEnv, Outcome};
+use crate::mdp::env::{EpisodeConfig, NavEnv, Outcome, PoseSource};
+use crate::mdp::reward::{RewardConfig, RewardKind};
 use serde::Serialize;
+use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::policy::FrozenActor;
 use slamnav_world::EpisodeSpec;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -16,6 +19,36 @@ pub trait Controller {
     /// Called at the start of every episode (controllers with memory forget it here).
     fn reset(&mut self) {}
     fn act(&mut self, observation: &[f32]) -> [f32; 2];
+}
+
+/// A frozen actor as an evaluation controller: the robot's own inference code.
+pub struct PolicyController(pub FrozenActor);
+
+impl Controller for PolicyController {
+    fn act(&mut self, observation: &[f32]) -> [f32; 2] {
+        // A refused observation (never expected from the encoder) stops the robot.
+        self.0.act(observation).unwrap_or([-1.0, 0.0])
+    }
+}
+
+/// An environment for evaluating a controller (the reward is irrelevant there).
+pub fn evaluation_env(
+    world: &slamnav_world::World,
+    camera: slamnav_world::CameraConfig,
+    episode: EpisodeConfig,
+    spec: ObservationSpec,
+    pose_source: PoseSource,
+) -> Result<NavEnv, SimError> {
+    NavEnv::new(
+        world.clone(),
+        camera,
+        slamnav_world::RobotConfig::default(),
+        episode,
+        spec,
+        pose_source,
+        RewardKind::Naive,
+        RewardConfig::default(),
+    )
 }
 
 /// One evaluated episode.
@@ -161,6 +194,21 @@ where
         .enumerate()
         .map(|(i, r)| r.ok_or_else(|| SimError::Invalid(format!("episode {i} produced no result"))))
         .collect()
+}
+
+/// Draws every unsuccessful episode of `records` into `dir` as `episode-NNN-<outcome>.png`.
+pub fn plot_failures(
+    dir: &std::path::Path,
+    world: &slamnav_world::World,
+    set: &[EpisodeSpec],
+    records: &[EpisodeRecord],
+) -> Result<(), SimError> {
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
+    for rec in records.iter().filter(|r| r.outcome != Outcome::Success) {
+        let file = dir.join(format!("episode-{:03}-{:?}.png", rec.index, rec.outcome).to_lowercase());
+        plot_episode(world, &set[rec.index], rec, &file)?;
+    }
+    Ok(())
 }
 
 /// Draws an episode's true (blue) and SLAM (orange) trajectories, start and goal on the map.

@@ -333,11 +333,7 @@ fn main() -> Result<()> {
             let threads = threads.unwrap_or_else(default_threads).max(1);
             let r = commands::baseline::run(w.clone(), camera, source, &set.episodes[..n], threads, plots.is_some())?;
             if let Some(dir) = &plots {
-                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-                for rec in r.episodes_detail.iter().filter(|r| r.outcome != slamnav_sim::mdp::env::Outcome::Success) {
-                    let file = dir.join(format!("episode-{:03}-{:?}.png", rec.index, rec.outcome).to_lowercase());
-                    slamnav_sim::eval::plot_episode(&w, &set.episodes[rec.index], rec, &file)?;
-                }
+                slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.episodes_detail)?;
             }
             if let Some(path) = detail_out {
                 std::fs::write(&path, serde_json::to_string_pretty(&r.episodes_detail)?)
@@ -393,11 +389,7 @@ fn main() -> Result<()> {
                 plots.is_some(),
             )?;
             if let Some(dir) = &plots {
-                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-                for rec in r.records.iter().filter(|r| r.outcome != slamnav_sim::mdp::env::Outcome::Success) {
-                    let file = dir.join(format!("episode-{:03}-{:?}.png", rec.index, rec.outcome).to_lowercase());
-                    slamnav_sim::eval::plot_episode(&w, &set.episodes[rec.index], rec, &file)?;
-                }
+                slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.records)?;
             }
             let s = &r.summary;
             if json {

@@ -21,6 +21,7 @@ fn round_up(n: usize, m: usize) -> usize {
     n.div_ceil(m) * m
 }
 
+#[derive(Clone)]
 struct PackedLayer {
     inputs: usize,
     outputs: usize,
@@ -32,6 +33,7 @@ struct PackedLayer {
     bias: Vec<f32>,
 }
 
+#[derive(Clone)]
 pub struct FrozenActor {
     layers: Vec<PackedLayer>,
     input_dims: usize,

@@ -4,11 +4,10 @@
 use crate::SimError;
 use crate::baseline::{GreedyConfig, GreedyController};
 use crate::eval::{self, EpisodeRecord, Summary};
-use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource};
-use crate::mdp::reward::{RewardConfig, RewardKind};
+use crate::mdp::env::{EpisodeConfig, PoseSource};
 use serde::Serialize;
 use slamnav_runtime::encode::ObservationSpec;
-use slamnav_world::{CameraConfig, RobotConfig, World};
+use slamnav_world::{CameraConfig, World};
 
 #[derive(Debug, Serialize)]
 pub struct BaselineReport {
@@ -35,18 +34,7 @@ pub fn run(
         set,
         threads,
         keep_trajectories,
-        || {
-            NavEnv::new(
-                world.clone(),
-                camera,
-                RobotConfig::default(),
-                episode,
-                spec,
-                pose_source,
-                RewardKind::Naive,
-                RewardConfig::default(),
-            )
-        },
+        || eval::evaluation_env(&world, camera, episode, spec, pose_source),
         || Box::new(GreedyController::new(&spec, GreedyConfig::default())),
     )?;
     let controller = match pose_source {

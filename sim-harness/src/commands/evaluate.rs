@@ -3,13 +3,11 @@
 //! rates and localisation errors (eq. 10).
 
 use crate::SimError;
-use crate::eval::{self, Controller, EpisodeRecord, Summary};
-use crate::learn::train::PolicyController;
-use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource};
-use crate::mdp::reward::{RewardConfig, RewardKind};
+use crate::eval::{self, Controller, EpisodeRecord, PolicyController, Summary};
+use crate::mdp::env::{EpisodeConfig, PoseSource};
 use serde::Serialize;
 use slamnav_runtime::policy::{FrozenActor, PolicyBody};
-use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, World};
+use slamnav_world::{CameraConfig, EpisodeSpec, World};
 
 #[derive(Debug, Serialize)]
 pub struct EvalReport {
@@ -35,8 +33,7 @@ pub fn run(
     threads: usize,
     keep_trajectories: bool,
 ) -> Result<EvalReport, SimError> {
-    // Refuse a broken policy before starting workers.
-    FrozenActor::new(policy, policy_name)?;
+    let actor = FrozenActor::new(policy, policy_name)?;
     let episode = EpisodeConfig {
         control_period_s: policy.action.control_period_s,
         max_linear_mps: policy.action.max_linear_mps,
@@ -48,22 +45,8 @@ pub fn run(
         set,
         threads,
         keep_trajectories,
-        || {
-            NavEnv::new(
-                world.clone(),
-                camera,
-                RobotConfig::default(),
-                episode,
-                policy.observation,
-                pose_source,
-                RewardKind::Naive,
-                RewardConfig::default(),
-            )
-        },
-        || match FrozenActor::new(policy, policy_name) {
-            Ok(a) => Box::new(PolicyController(a)) as Box<dyn Controller>,
-            Err(_) => unreachable_controller(),
-        },
+        || eval::evaluation_env(&world, camera, episode, policy.observation, pose_source),
+        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
     )?;
     Ok(EvalReport {
         world: world.name.clone(),
@@ -74,15 +57,4 @@ pub fn run(
         wall_s: t0.elapsed().as_secs_f64(),
         records,
     })
-}
-
-/// The policy was checked above, so this never drives; it stops the robot if it ever did.
-fn unreachable_controller() -> Box<dyn Controller> {
-    struct Stop;
-    impl Controller for Stop {
-        fn act(&mut self, _: &[f32]) -> [f32; 2] {
-            [-1.0, 0.0]
-        }
-    }
-    Box::new(Stop)
 }

@@ -53,6 +53,14 @@ fn named(layers: Vec<Linear>, net: &str) -> Vec<Linear> {
         .collect()
 }
 
+fn layers_from(weights: &[DenseWeights], device: &Device, net: &str) -> Vec<Linear> {
+    weights.iter().enumerate().map(|(i, w)| dense_layer(w, device, net, i)).collect()
+}
+
+fn soft_update_layers(target: Vec<Linear>, online: &[Linear], tau: f32) -> Vec<Linear> {
+    target.into_iter().zip(online).map(|(t, o)| soft_update_layer(t, o, tau)).collect()
+}
+
 /// Interpolates `target ← (1 − τ)·target + τ·online`, parameter ids kept (Polyak averaging).
 fn soft_update_layer(target: Linear, online: &Linear, tau: f32) -> Linear {
     let lerp = |t: Tensor<2>, o: Tensor<2>| t.mul_scalar(1.0 - tau).add(o.mul_scalar(tau)).detach();
@@ -98,12 +106,11 @@ impl Actor {
     }
 
     pub fn from_weights(weights: &[DenseWeights], device: &Device, net: &str) -> Self {
-        Self { layers: weights.iter().enumerate().map(|(i, w)| dense_layer(w, device, net, i)).collect() }
+        Self { layers: layers_from(weights, device, net) }
     }
 
     pub fn soft_update(self, online: &Self, tau: f32) -> Self {
-        let layers = self.layers.into_iter().zip(&online.layers).map(|(t, o)| soft_update_layer(t, o, tau)).collect();
-        Self { layers }
+        Self { layers: soft_update_layers(self.layers, &online.layers, tau) }
     }
 }
 
@@ -152,12 +159,11 @@ impl Critic {
     }
 
     pub fn from_weights(weights: &[DenseWeights], device: &Device, net: &str) -> Self {
-        Self { layers: weights.iter().enumerate().map(|(i, w)| dense_layer(w, device, net, i)).collect() }
+        Self { layers: layers_from(weights, device, net) }
     }
 
     pub fn soft_update(self, online: &Self, tau: f32) -> Self {
-        let layers = self.layers.into_iter().zip(&online.layers).map(|(t, o)| soft_update_layer(t, o, tau)).collect();
-        Self { layers }
+        Self { layers: soft_update_layers(self.layers, &online.layers, tau) }
     }
 }
 

@@ -18,7 +18,7 @@
 //! schedule) continues.
 
 use crate::SimError;
-use crate::eval::{self, Controller, Summary};
+use crate::eval::{self, Controller, PolicyController, Summary};
 use crate::learn::export::policy_body;
 use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
@@ -148,16 +148,6 @@ pub trait Reporter {
 pub struct Quiet;
 impl Reporter for Quiet {}
 
-/// A frozen actor as an evaluation controller: the robot's own inference code.
-pub struct PolicyController(pub FrozenActor);
-
-impl Controller for PolicyController {
-    fn act(&mut self, observation: &[f32]) -> [f32; 2] {
-        // A refused observation (never expected from the encoder) stops the robot.
-        self.0.act(observation).unwrap_or([-1.0, 0.0])
-    }
-}
-
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |source| SimError::Io { path: path.display().to_string(), source }
 }
@@ -255,24 +245,15 @@ pub fn evaluate_actor(
     let set = crate::commands::episodes::resolve(&world, None)?;
     let n = episodes.min(set.episodes.len());
     let body = policy_body(method, &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;
+    let actor = FrozenActor::new(&body, "training evaluation")?;
     let records = eval::run_set(
         &set.episodes[..n],
         threads,
         false,
         || method.environment(),
-        || match FrozenActor::new(&body, "training evaluation") {
-            Ok(a) => Box::new(PolicyController(a)) as Box<dyn Controller>,
-            Err(_) => Box::new(StopController),
-        },
+        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
     )?;
     Ok(Summary::of(&records, method.episode.control_period_s))
-}
-
-struct StopController;
-impl Controller for StopController {
-    fn act(&mut self, _: &[f32]) -> [f32; 2] {
-        [-1.0, 0.0]
-    }
 }
 
 /// Trains until `total_steps` (or `stop_after_steps` more steps in this session, for tests and
