@@ -1,8 +1,9 @@
 //! Parallel stepping gives exactly what stepping each environment alone gives.
 
+use slamnav_sim::learn::train::GoalCurriculum;
 use slamnav_sim::mdp::env::{NavEnv, PoseSource};
 use slamnav_sim::mdp::method::MethodConfig;
-use slamnav_sim::mdp::vec_env::VecEnv;
+use slamnav_sim::mdp::vec_env::{VecEnv, fixed_schedule};
 use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig};
 use std::path::PathBuf;
 
@@ -21,7 +22,7 @@ fn make(_: usize) -> Result<NavEnv, slamnav_sim::SimError> {
 fn parallel_equals_sequential() {
     let actions =
         |t: usize, i: usize| [((t * 7 + i * 3) % 11) as f32 / 5.5 - 1.0, ((t * 5 + i) % 7) as f32 / 3.5 - 1.0];
-    let mut vec = VecEnv::new(2, 100, make).unwrap();
+    let mut vec = VecEnv::new(2, 100, 0, fixed_schedule(), make).unwrap();
     let mut par = vec![vec.initial_observations()];
     let mut par_rewards = Vec::new();
     for t in 0..60 {
@@ -53,4 +54,16 @@ fn parallel_equals_sequential() {
         }
         assert!(episode >= 2, "episodes were reset during the test");
     }
+}
+
+#[test]
+fn the_goal_curriculum_grows_the_band_with_the_global_step() {
+    let c = GoalCurriculum { start_max_goal_m: 1.5, ramp_steps: 1000 };
+    assert_eq!(c.sampler_at(0).max_goal_m, 1.5);
+    assert!((c.sampler_at(500).max_goal_m - 3.25).abs() < 1e-12);
+    assert_eq!(c.sampler_at(5000).max_goal_m, SamplerConfig::default().max_goal_m);
+    // The band grows by the global step, which the stepper counts from the run's first step.
+    let schedule: slamnav_sim::mdp::vec_env::SamplerSchedule = std::sync::Arc::new(move |s| c.sampler_at(s));
+    let resumed = VecEnv::new(2, 100, 400, schedule, make).unwrap();
+    assert_eq!(resumed.len(), 2);
 }

@@ -30,7 +30,7 @@ pub fn run_parallel(
 ) -> Result<BenchEnvReport, SimError> {
     let name = world.name.clone();
     let make = |_: usize| slam_env(world.clone(), camera);
-    let mut vec = crate::mdp::vec_env::VecEnv::new(envs, seed, make)?;
+    let mut vec = crate::mdp::vec_env::VecEnv::new(envs, seed, 0, crate::mdp::vec_env::fixed_schedule(), make)?;
     let mut rng = SplitMix64::new(seed);
     let rounds = steps.div_ceil(envs);
     let mut episodes = envs;

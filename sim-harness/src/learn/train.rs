@@ -24,9 +24,10 @@ use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
 use crate::mdp::env::Outcome;
 use crate::mdp::method::MethodConfig;
-use crate::mdp::vec_env::VecEnv;
+use crate::mdp::vec_env::{SamplerSchedule, VecEnv, fixed_schedule};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::policy::FrozenActor;
+use slamnav_world::SamplerConfig;
 use slamnav_world::rng::SplitMix64;
 use std::collections::VecDeque;
 use std::io::Write;
@@ -61,7 +62,31 @@ pub struct TrainingConfig {
     pub eval_every_steps: u64,
     /// Episodes of the world's fixed evaluation set used by evaluations during training.
     pub eval_episodes: usize,
+    /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
+    /// the fixed set (the full 1–5 m band).
+    pub goal_curriculum: Option<GoalCurriculum>,
     pub learner: Td3Config,
+}
+
+/// Training goals start near and move out to the full band: paper §4.1 reports that early
+/// training saw "relatively simple" episodes where a direct path sufficed, and at ≤ 6 mm per
+/// step a far goal is hundreds of steps of reward-free wandering for an untrained actor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalCurriculum {
+    /// Largest start–goal distance at step 0, metres (the sampler's minimum stays).
+    pub start_max_goal_m: f64,
+    /// Steps over which the largest distance grows linearly to the sampler's full band.
+    pub ramp_steps: u64,
+}
+
+impl GoalCurriculum {
+    /// The sampler rules at a global training step.
+    pub fn sampler_at(&self, step: u64) -> SamplerConfig {
+        let full = SamplerConfig::default();
+        let f = (step as f64 / self.ramp_steps.max(1) as f64).min(1.0);
+        SamplerConfig { max_goal_m: self.start_max_goal_m + (full.max_goal_m - self.start_max_goal_m) * f, ..full }
+    }
 }
 
 impl Default for TrainingConfig {
@@ -79,6 +104,7 @@ impl Default for TrainingConfig {
             checkpoint_every_steps: 10_000,
             eval_every_steps: 25_000,
             eval_episodes: 20,
+            goal_curriculum: None,
             learner: Td3Config::default(),
         }
     }
@@ -102,6 +128,18 @@ impl TrainingConfig {
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(f, format!("must be ≥ 0, got {v}")));
+            }
+        }
+        if let Some(c) = &self.goal_curriculum {
+            let full = SamplerConfig::default();
+            if !(c.start_max_goal_m.is_finite()
+                && c.start_max_goal_m > full.min_goal_m
+                && c.start_max_goal_m <= full.max_goal_m)
+            {
+                return Err(bad(
+                    "goal_curriculum.start_max_goal_m",
+                    format!("must be in ({}, {}] m, got {}", full.min_goal_m, full.max_goal_m, c.start_max_goal_m),
+                ));
             }
         }
         if self.checkpoint_every_steps == 0 || self.eval_every_steps == 0 || self.eval_episodes == 0 {
@@ -293,7 +331,11 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
     let mut rng = SplitMix64::new(progress.rng_state);
     // Each session draws fresh episode seeds (restarted episodes are new episodes).
     let env_seed = tc.seed.wrapping_add(u64::from(progress.sessions).wrapping_mul(0x9E37_79B9));
-    let mut envs = VecEnv::new(tc.envs, env_seed, |_| m.environment())?;
+    let schedule: SamplerSchedule = match tc.goal_curriculum {
+        Some(c) => std::sync::Arc::new(move |step| c.sampler_at(step)),
+        None => fixed_schedule(),
+    };
+    let mut envs = VecEnv::new(tc.envs, env_seed, progress.steps, schedule, |_| m.environment())?;
     let mut obs = envs.initial_observations();
     let n = envs.len();
     let mut batch = Batch::default();

@@ -3,6 +3,8 @@
 //! Results are deterministic whatever the thread timing: each environment's episodes and
 //! actions are its own, and episode seeds come from a fixed per-environment sequence
 //! (`base + index + k·N` for its k-th draw; draws whose start cannot initialise SLAM are skipped).
+//! An optional goal-distance schedule is a function of the global step, which every worker
+//! knows exactly (all environments step together), so it keeps that determinism.
 
 use crate::SimError;
 use crate::mdp::env::{NavEnv, StepResult};
@@ -36,10 +38,25 @@ pub struct VecEnv {
     workers: Vec<Worker>,
 }
 
+/// Which episodes to draw at a given global step (environment steps over all environments).
+pub type SamplerSchedule = std::sync::Arc<dyn Fn(u64) -> SamplerConfig + Send + Sync>;
+
+/// `SamplerConfig::default()` at every step.
+pub fn fixed_schedule() -> SamplerSchedule {
+    std::sync::Arc::new(|_| SamplerConfig::default())
+}
+
 impl VecEnv {
     /// `make(i)` builds environment i (on the calling thread); episodes are drawn from each
-    /// environment's own world with `SamplerConfig::default()`.
-    pub fn new(n: usize, base_seed: u64, make: impl Fn(usize) -> Result<NavEnv, SimError>) -> Result<Self, SimError> {
+    /// environment's own world with the sampler rules `schedule` gives for the global step,
+    /// counted from `first_step` (non-zero when a training run resumes).
+    pub fn new(
+        n: usize,
+        base_seed: u64,
+        first_step: u64,
+        schedule: SamplerSchedule,
+        make: impl Fn(usize) -> Result<NavEnv, SimError>,
+    ) -> Result<Self, SimError> {
         let n = n.max(1);
         let mut workers = Vec::with_capacity(n);
         for i in 0..n {
@@ -51,21 +68,30 @@ impl VecEnv {
             let seed_of = move |k: u64| base_seed.wrapping_add(i as u64).wrapping_add(k.wrapping_mul(n as u64));
             let mut next = 0u64;
             let first: EpisodeSpec = env.start_episode(
-                &EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default()),
+                &EpisodeSampler::new(&sampler_world, radius, schedule(first_step)),
                 seed_of,
                 &mut next,
             )?;
             let first_obs = env.observation().to_vec();
+            let schedule = schedule.clone();
             let handle = std::thread::Builder::new()
                 .name(format!("env-{i}"))
                 .spawn(move || {
-                    let sampler = EpisodeSampler::new(&sampler_world, radius, SamplerConfig::default());
+                    let mut rules = schedule(first_step);
+                    let mut sampler = EpisodeSampler::new(&sampler_world, radius, rules);
                     let mut seed = first.seed;
+                    let mut local_steps = 0u64;
                     while let Ok(Request::Step(action)) = worker_rx.recv() {
                         let result = env.step(action);
+                        local_steps += 1;
                         let ended = result.terminated || result.truncated;
                         let final_observation = ended.then(|| env.observation().to_vec());
                         let answer = if ended {
+                            let now = schedule(first_step + local_steps * n as u64);
+                            if now != rules {
+                                rules = now;
+                                sampler = EpisodeSampler::new(&sampler_world, radius, rules);
+                            }
                             env.start_episode(&sampler, seed_of, &mut next)
                                 .map(|spec| {
                                     seed = spec.seed;
