@@ -48,6 +48,18 @@ pub struct LoopConfig {
     /// going).
     #[serde(default = "yes")]
     pub end_on_collision: bool,
+    /// Lock-step with a camera over the network (hardware-in-the-loop): how long a period waits
+    /// for its frame, wall seconds, before it goes on without one.
+    #[serde(default = "default_frame_wait")]
+    pub frame_wait_s: f64,
+    /// When no frame has arrived for this long (loop time, seconds), end the run as
+    /// `source-ended`. Absent: wait for frames for as long as the run lasts, commanding zero.
+    #[serde(default)]
+    pub exit_without_frames_s: Option<f64>,
+}
+
+fn default_frame_wait() -> f64 {
+    1.0
 }
 
 fn yes() -> bool {
@@ -232,6 +244,10 @@ impl RuntimeConfig {
         }
         positive("loop.max_duration_s", c.max_duration_s)?;
         positive("loop.lost_timeout_s", c.lost_timeout_s)?;
+        positive("loop.frame_wait_s", c.frame_wait_s)?;
+        if let Some(t) = c.exit_without_frames_s {
+            positive("loop.exit_without_frames_s", t)?;
+        }
         let l = &self.limits;
         positive("limits.max_linear_mps", l.max_linear_mps)?;
         positive("limits.max_angular_radps", l.max_angular_radps)?;

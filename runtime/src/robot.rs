@@ -71,8 +71,11 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
         goal_tolerance_m: cfg.goal.tolerance_m,
         status_every_s: cfg.telemetry.status_every_s,
         end_on_collision: cfg.control.end_on_collision,
+        frame_wait_s: cfg.control.frame_wait_s,
+        exit_without_frames_s: cfg.control.exit_without_frames_s,
     };
     let governor = Governor::new(cfg.limits);
+    let mut net = Net::default();
     let summary = match &cfg.camera {
         CameraSourceConfig::Sim { world, start, width, height, noise_seed } => {
             run_sim(&cfg, &body, &mut actor, governor, &opts, &shutdown, world, *start, (*width, *height), *noise_seed)?
@@ -80,7 +83,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
         CameraSourceConfig::Tum { dataset, mount } => {
             let mut camera = slamnav_runtime::io::tum::TumSource::open(dataset)?;
             let pinhole = camera.camera();
-            let mut drive = make_drive(&cfg)?;
+            let mut drive = make_drive(&mut net, &cfg)?;
             drive_loop(
                 &body,
                 &mut actor,
@@ -106,8 +109,8 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
                 distortion: [0.0; 5],
                 bf: k.baseline_m * k.fx,
             };
-            let mut camera = zenoh_camera(&cfg, key, k.width, k.height, k.depth_units_per_m)?;
-            let mut drive = make_drive(&cfg)?;
+            let mut camera = zenoh_camera(&mut net, &cfg, key, k.width, k.height, k.depth_units_per_m)?;
+            let mut drive = make_drive(&mut net, &cfg)?;
             drive_loop(
                 &body,
                 &mut actor,
@@ -125,30 +128,50 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
     report(&summary, summary_json)
 }
 
-#[cfg(feature = "zenoh")]
-fn session(cfg: &RuntimeConfig) -> Result<zenoh::Session> {
-    let z = cfg.zenoh.as_ref().context("a zenoh camera or drive needs a [zenoh] section")?;
-    Ok(slamnav_runtime::io::zenoh::open_session(z)?)
+/// The one zenoh session of the process, opened on first use and shared by camera, drive and
+/// status (a session dropped early would take its subscribers with it).
+#[derive(Default)]
+struct Net {
+    #[cfg(feature = "zenoh")]
+    session: Option<zenoh::Session>,
 }
 
 #[cfg(feature = "zenoh")]
-fn zenoh_camera(cfg: &RuntimeConfig, key: &str, w: u32, h: u32, units: f64) -> Result<Box<dyn CameraSource>> {
-    Ok(Box::new(slamnav_runtime::io::zenoh::ZenohCamera::new(&session(cfg)?, key, w, h, units)?))
+impl Net {
+    fn session(&mut self, cfg: &RuntimeConfig) -> Result<&zenoh::Session> {
+        if self.session.is_none() {
+            let z = cfg.zenoh.as_ref().context("a zenoh camera or drive needs a [zenoh] section")?;
+            self.session = Some(slamnav_runtime::io::zenoh::open_session(z)?);
+        }
+        self.session.as_ref().context("zenoh session")
+    }
+}
+
+#[cfg(feature = "zenoh")]
+fn zenoh_camera(
+    net: &mut Net,
+    cfg: &RuntimeConfig,
+    key: &str,
+    w: u32,
+    h: u32,
+    units: f64,
+) -> Result<Box<dyn CameraSource>> {
+    Ok(Box::new(slamnav_runtime::io::zenoh::ZenohCamera::new(net.session(cfg)?, key, w, h, units)?))
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn zenoh_camera(_: &RuntimeConfig, _: &str, _: u32, _: u32, _: f64) -> Result<Box<dyn CameraSource>> {
+fn zenoh_camera(_: &mut Net, _: &RuntimeConfig, _: &str, _: u32, _: u32, _: f64) -> Result<Box<dyn CameraSource>> {
     bail!("camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature")
 }
 
-fn make_drive(cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
+fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
     match &cfg.drive {
         DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::log::LogSink::new(std::io::stdout()))),
         DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
         #[cfg(feature = "zenoh")]
         DriveSinkConfig::Zenoh { key, stamped } => {
             let status_key = cfg.telemetry.status_key.as_deref();
-            Ok(Box::new(slamnav_runtime::io::zenoh::ZenohDrive::new(&session(cfg)?, key, *stamped, status_key)?))
+            Ok(Box::new(slamnav_runtime::io::zenoh::ZenohDrive::new(net.session(cfg)?, key, *stamped, status_key)?))
         }
         #[cfg(not(feature = "zenoh"))]
         DriveSinkConfig::Zenoh { .. } => bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature"),

@@ -54,6 +54,8 @@ fn opts(max_duration_s: f64) -> RunOptions {
         goal_tolerance_m: 0.5,
         status_every_s: PERIOD_S,
         end_on_collision: true,
+        frame_wait_s: 1.0,
+        exit_without_frames_s: None,
     }
 }
 
@@ -115,6 +117,9 @@ fn a_camera_stall_stops_the_robot_and_it_resumes() {
     // Frame timeout 0.5 s: the 6th period without a frame is stopped.
     let first_stop = sent.iter().skip(stall_from as usize).position(|(_, r)| *r == Some(StopReason::FrameTimeout));
     assert!(first_stop.is_some_and(|k| k <= 6), "stopped {first_stop:?} periods into the stall");
+    // Until then the last command is held (a dropped frame is not a fault).
+    let before = sent[stall_from as usize - 1];
+    assert_eq!(sent[stall_from as usize], (before.0, None), "the first period without a frame holds the command");
     for (c, r) in &sent[stall_from as usize + 6..stall_to as usize] {
         assert_eq!((*c, *r), (DriveCommand::ZERO, Some(StopReason::FrameTimeout)));
     }

@@ -29,6 +29,10 @@ pub struct RunOptions {
     pub status_every_s: f64,
     /// End the run when the simulator reports a collision (false for soak runs).
     pub end_on_collision: bool,
+    /// Lock-step only: how long a period waits for its frame (wall time).
+    pub frame_wait_s: f64,
+    /// End the run as `SourceEnded` after this long without a frame (loop time); None: wait.
+    pub exit_without_frames_s: Option<f64>,
 }
 
 /// How a run ended.
@@ -188,7 +192,12 @@ impl Runner<'_> {
             let t0 = Instant::now();
             let time_s = periods as f64 * opts.period_s;
             let interrupted = shutdown.load(Ordering::SeqCst);
-            let got = match self.camera.next_frame(&mut frame) {
+            let fetched = if opts.realtime {
+                self.camera.next_frame(&mut frame)
+            } else {
+                self.camera.wait_frame(&mut frame, Duration::from_secs_f64(opts.frame_wait_s))
+            };
+            let got = match fetched {
                 Ok(g) => g,
                 Err(e) => {
                     let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
@@ -199,6 +208,8 @@ impl Runner<'_> {
                 }
             };
             let t_frame = Instant::now();
+            // The period's own work: in lock-step the wait for a frame is the sim's time, not ours.
+            let work_start = if opts.realtime { t0 } else { t_frame };
             let mut pose = None;
             let mut command = None;
             let mut slam_time = 0.0;
@@ -228,12 +239,15 @@ impl Runner<'_> {
                 d.norm()
             });
             let goal_reached = pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
+            // A period without a new frame holds the last command until the frame timeout
+            // stops it, as a base holds its last velocity: a lone dropped frame is no fault.
+            let command = if got { command } else { Some(self.governor.last()) };
             let input = GovernorInput {
                 command,
                 tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
                 frame_age_s: last_frame_at.map(|t| clock(periods) - t),
-                processing_s: t0.elapsed().as_secs_f64(),
+                processing_s: work_start.elapsed().as_secs_f64(),
                 goal_reached,
                 shutdown: interrupted,
             };
@@ -241,7 +255,18 @@ impl Runner<'_> {
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             let tracked_points = self.pipeline.tracker().tracked_points().count();
-            self.drive.heartbeat(&Heartbeat { tracking, tracked_points, stop, deadline_misses })?;
+            self.drive.heartbeat(&Heartbeat {
+                period: periods + 1,
+                tracking,
+                tracked_points,
+                pose: last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
+                frame_timestamp_s: last_frame_at.map(|_| frame.timestamp_s),
+                command: out,
+                stop,
+                deadline_misses,
+                slam_ms: slam_time * 1e3,
+                overhead_ms: if got { ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3 } else { 0.0 },
+            })?;
             last_command = (out.linear_mps, out.angular_radps);
             if let Some(r) = stop {
                 *stops.entry(r.as_str().to_string()).or_default() += 1;
@@ -252,7 +277,7 @@ impl Runner<'_> {
                 record(&mut overhead, periods, ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3);
             }
             periods += 1;
-            let elapsed = t0.elapsed();
+            let elapsed = work_start.elapsed();
             if elapsed > period {
                 deadline_misses += 1;
             }
@@ -299,6 +324,10 @@ impl Runner<'_> {
             };
             if lost_since.is_some_and(|s| time_s - s >= opts.lost_timeout_s) {
                 break RunOutcome::Lost;
+            }
+            let since_frame = clock(periods) - last_frame_at.unwrap_or(0.0);
+            if opts.exit_without_frames_s.is_some_and(|limit| since_frame >= limit) {
+                break RunOutcome::SourceEnded;
             }
             if time_s + opts.period_s >= opts.max_duration_s {
                 break RunOutcome::Timeout;

@@ -52,6 +52,11 @@ pub trait CameraSource {
     /// Writes the newest frame into `frame` and returns true, or returns false when no new
     /// frame arrived. Malformed input is counted and dropped by the source, never returned.
     fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError>;
+    /// Like `next_frame`, but waits up to `timeout` for a frame to arrive (lock-step with a
+    /// camera across a network). Sources that always have a frame ready return at once.
+    fn wait_frame(&mut self, frame: &mut Frame, _timeout: std::time::Duration) -> Result<bool, IoError> {
+        self.next_frame(frame)
+    }
     /// Messages dropped as malformed (wrong size, version, …) so far.
     fn dropped(&self) -> u64 {
         0
@@ -72,10 +77,20 @@ pub trait DriveSink {
 /// The runtime's state for heartbeat messages.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Heartbeat {
+    /// Periods since the start, this one included.
+    pub period: u64,
     pub tracking: crate::slam::TrackingState,
     pub tracked_points: usize,
+    /// SLAM's robot pose in the map (start-pose) frame [x m, y m, yaw rad], when known.
+    pub pose: Option<[f64; 3]>,
+    /// Capture time of the newest frame used, seconds (the camera's clock).
+    pub frame_timestamp_s: Option<f64>,
+    pub command: DriveCommand,
     pub stop: Option<StopReason>,
     pub deadline_misses: u64,
+    /// This period's SLAM time and its work outside SLAM (encode + actor + governor + send), ms.
+    pub slam_ms: f64,
+    pub overhead_ms: f64,
 }
 
 /// The true robot pose, where it is known (the simulator), for the run summary.

@@ -43,16 +43,9 @@ pub fn encode_rgbd(header: &RgbdHeader, gray: &[u8], depth_mm: &[u16]) -> Result
     Ok(out)
 }
 
-/// Decodes a frame into the caller's buffers (depth converted to metres), checking magic,
-/// version, the expected size and the payload length. Never panics on any input.
-pub fn decode_rgbd(
-    bytes: &[u8],
-    width: u32,
-    height: u32,
-    depth_units_per_m: f64,
-    gray: &mut [u8],
-    depth_m: &mut [f32],
-) -> Result<RgbdHeader, WireError> {
+/// Checks a frame without copying it: magic, version, the expected size and the payload
+/// length. Returns the header and the planes. Never panics on any input.
+pub fn check_rgbd(bytes: &[u8], width: u32, height: u32) -> Result<(RgbdHeader, &[u8]), WireError> {
     let (header, rest): (RgbdHeader, &[u8]) =
         postcard::take_from_bytes(bytes).map_err(|e| WireError::Frame(format!("header: {e}")))?;
     if header.magic != RGBD_MAGIC {
@@ -68,8 +61,26 @@ pub fn decode_rgbd(
         )));
     }
     let n = width as usize * height as usize;
-    if rest.len() != 3 * n || gray.len() != n || depth_m.len() != n {
+    if rest.len() != 3 * n {
         return Err(WireError::Frame(format!("payload of {} bytes, expected {}", rest.len(), 3 * n)));
+    }
+    Ok((header, rest))
+}
+
+/// Decodes a frame into the caller's buffers (depth converted to metres) after
+/// [`check_rgbd`]. Never panics on any input.
+pub fn decode_rgbd(
+    bytes: &[u8],
+    width: u32,
+    height: u32,
+    depth_units_per_m: f64,
+    gray: &mut [u8],
+    depth_m: &mut [f32],
+) -> Result<RgbdHeader, WireError> {
+    let (header, rest) = check_rgbd(bytes, width, height)?;
+    let n = width as usize * height as usize;
+    if gray.len() != n || depth_m.len() != n {
+        return Err(WireError::Frame(format!("buffers of {} and {} values for {n} pixels", gray.len(), depth_m.len())));
     }
     gray.copy_from_slice(&rest[..n]);
     let units = depth_units_per_m as f32;

@@ -5,6 +5,9 @@ use super::wire::{self, Header, Time, TwistStamped};
 use super::{CameraSource, DriveSink, Frame, Heartbeat, IoError};
 use crate::config::ZenohConfig;
 use crate::control::governor::{DriveCommand, StopReason};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 fn unavailable(what: &str, e: impl std::fmt::Display) -> IoError {
@@ -69,28 +72,57 @@ impl DriveSink for ZenohDrive {
 
     fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
         let Some(p) = &self.status else { return Ok(()) };
-        let msg = serde_json::json!({
-            "tracking": format!("{:?}", beat.tracking),
-            "tracked_points": beat.tracked_points,
-            "stop": beat.stop.map(|r| r.as_str()),
-            "deadline_misses": beat.deadline_misses,
-        });
-        p.put(msg.to_string()).wait().map_err(|e| unavailable("zenoh status", e))
+        let msg = status_json(beat);
+        p.put(msg).wait().map_err(|e| unavailable("zenoh status", e))
     }
 }
 
-/// Subscribes to `RgbdFrame`s, keeps only the newest, and counts malformed ones.
+/// The status message: JSON, one per period (documented in docs/runtime.md).
+pub fn status_json(beat: &Heartbeat) -> String {
+    serde_json::json!({
+        "period": beat.period,
+        "tracking": match beat.tracking {
+            crate::slam::TrackingState::NotInitialised => "not-initialised",
+            crate::slam::TrackingState::Ok => "ok",
+            crate::slam::TrackingState::Lost => "lost",
+        },
+        "tracked_points": beat.tracked_points,
+        "pose": beat.pose,
+        "frame_timestamp_s": beat.frame_timestamp_s,
+        "command": { "linear_mps": beat.command.linear_mps, "angular_radps": beat.command.angular_radps },
+        "stop": beat.stop.map(|r| r.as_str()),
+        "deadline_misses": beat.deadline_misses,
+        "slam_ms": beat.slam_ms,
+        "overhead_ms": beat.overhead_ms,
+    })
+    .to_string()
+}
+
+/// What the subscriber callback hands to the loop: the newest well-formed frame.
+#[derive(Default)]
+struct Inbox {
+    latest: Option<zenoh::bytes::ZBytes>,
+}
+
+struct Shared {
+    inbox: Mutex<Inbox>,
+    arrived: Condvar,
+    /// Every malformed message, counted as it arrives (a ring buffer would overwrite some
+    /// unseen, and the count is what tells an operator that a camera node is misbehaving).
+    malformed: AtomicU64,
+}
+
+/// Subscribes to `RgbdFrame`s, keeps only the newest well-formed one, and counts malformed
+/// ones. A frame whose timestamp equals the last one used (a re-sent frame) is skipped.
 pub struct ZenohCamera {
-    subscriber: zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    shared: Arc<Shared>,
     width: u32,
     height: u32,
     depth_units_per_m: f64,
-    dropped: u64,
+    last_timestamp_ns: Option<u64>,
     gray: Vec<u8>,
 }
-
-/// Frames buffered by the subscriber; older ones are overwritten (the loop wants the newest).
-const FRAME_RING: usize = 2;
 
 impl ZenohCamera {
     pub fn new(
@@ -100,41 +132,96 @@ impl ZenohCamera {
         height: u32,
         depth_units_per_m: f64,
     ) -> Result<Self, IoError> {
+        let shared = Arc::new(Shared {
+            inbox: Mutex::new(Inbox::default()),
+            arrived: Condvar::new(),
+            malformed: AtomicU64::new(0),
+        });
+        let cb = Arc::clone(&shared);
         let subscriber = session
             .declare_subscriber(key.to_string())
-            .with(zenoh::handlers::RingChannel::new(FRAME_RING))
+            .callback(move |sample| {
+                let payload = sample.payload();
+                let ok = wire::check_rgbd(&payload.to_bytes(), width, height).is_ok();
+                if !ok {
+                    cb.malformed.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                if let Ok(mut inbox) = cb.inbox.lock() {
+                    inbox.latest = Some(payload.clone());
+                    cb.arrived.notify_all();
+                }
+            })
             .wait()
             .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
-        Ok(Self { subscriber, width, height, depth_units_per_m, dropped: 0, gray: vec![0; (width * height) as usize] })
+        Ok(Self {
+            _subscriber: subscriber,
+            shared,
+            width,
+            height,
+            depth_units_per_m,
+            last_timestamp_ns: None,
+            gray: vec![0; (width * height) as usize],
+        })
+    }
+
+    fn take(&mut self, bytes: Option<zenoh::bytes::ZBytes>, frame: &mut Frame) -> bool {
+        let Some(bytes) = bytes else { return false };
+        let decoded = wire::decode_rgbd(
+            &bytes.to_bytes(),
+            self.width,
+            self.height,
+            self.depth_units_per_m,
+            &mut self.gray,
+            &mut frame.depth_m,
+        );
+        match decoded {
+            Ok(h) if Some(h.timestamp_ns) != self.last_timestamp_ns => {
+                self.last_timestamp_ns = Some(h.timestamp_ns);
+                frame.gray.data.copy_from_slice(&self.gray);
+                frame.timestamp_s = h.timestamp_ns as f64 * 1e-9;
+                true
+            }
+            Ok(_) => false,
+            Err(_) => {
+                self.shared.malformed.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        }
+    }
+
+    fn poisoned() -> IoError {
+        IoError::Unavailable { what: "zenoh camera".into(), reason: "subscriber state poisoned".into() }
     }
 }
 
 impl CameraSource for ZenohCamera {
     fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
-        let mut got = false;
-        // Drain: the newest valid frame wins; malformed ones are counted and dropped.
-        while let Ok(Some(sample)) = self.subscriber.try_recv() {
-            let bytes = sample.payload().to_bytes();
-            match wire::decode_rgbd(
-                &bytes,
-                self.width,
-                self.height,
-                self.depth_units_per_m,
-                &mut self.gray,
-                &mut frame.depth_m,
-            ) {
-                Ok(h) => {
-                    frame.gray.data.copy_from_slice(&self.gray);
-                    frame.timestamp_s = h.timestamp_ns as f64 * 1e-9;
-                    got = true;
+        let bytes = self.shared.inbox.lock().map_err(|_| Self::poisoned())?.latest.take();
+        Ok(self.take(bytes, frame))
+    }
+
+    fn wait_frame(&mut self, frame: &mut Frame, timeout: Duration) -> Result<bool, IoError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let bytes = {
+                let mut inbox = self.shared.inbox.lock().map_err(|_| Self::poisoned())?;
+                while inbox.latest.is_none() {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        return Ok(false);
+                    }
+                    inbox = self.shared.arrived.wait_timeout(inbox, left).map_err(|_| Self::poisoned())?.0;
                 }
-                Err(_) => self.dropped += 1,
+                inbox.latest.take()
+            };
+            if self.take(bytes, frame) {
+                return Ok(true);
             }
         }
-        Ok(got)
     }
 
     fn dropped(&self) -> u64 {
-        self.dropped
+        self.shared.malformed.load(Ordering::Relaxed)
     }
 }
