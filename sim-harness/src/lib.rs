@@ -5,6 +5,7 @@
 pub mod baseline;
 pub mod commands;
 pub mod eval;
+pub mod hil;
 pub mod learn;
 pub mod mapview;
 pub mod mdp;

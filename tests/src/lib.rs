@@ -1,1 +1,276 @@
-//! Cross-crate integration tests live in tests/.
+//! Cross-crate integration and hardware-in-the-loop tests for slamnav (in `tests/tests/`).
+//!
+//! This library is their harness: it builds the two real binaries (`slamnav-sim` and
+//! `slamnav-runtime`, release, with zenoh), starts them as separate processes on loopback
+//! ports chosen per test, bounds every wait, and kills what it started when a test ends.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The workspace root (configs/ lives there).
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// Paths of the two binaries. `SLAMNAV_BIN_DIR` names a folder that has both; otherwise they
+/// are built here (`cargo build --release`, which is a no-op when they are up to date).
+pub struct Binaries {
+    pub sim: PathBuf,
+    pub runtime: PathBuf,
+}
+
+pub fn binaries() -> &'static Binaries {
+    static BINS: OnceLock<Binaries> = OnceLock::new();
+    BINS.get_or_init(|| {
+        if let Ok(dir) = std::env::var("SLAMNAV_BIN_DIR") {
+            let dir = PathBuf::from(dir);
+            return Binaries { sim: dir.join("slamnav-sim"), runtime: dir.join("slamnav-runtime") };
+        }
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let out = Command::new(cargo)
+            .current_dir(workspace())
+            .args(["build", "--release", "-p", "slamnav-sim", "-p", "slamnav-runtime"])
+            .args(["--bin", "slamnav-sim", "--bin", "slamnav-runtime", "--message-format=json"])
+            .stderr(Stdio::inherit())
+            .output()
+            .expect("running cargo build for the HIL binaries");
+        assert!(out.status.success(), "cargo build of slamnav-sim and slamnav-runtime failed");
+        let mut found = (None, None);
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+            let Some(exe) = v.get("executable").and_then(|e| e.as_str()) else { continue };
+            let exe = PathBuf::from(exe);
+            match exe.file_stem().and_then(|s| s.to_str()) {
+                Some("slamnav-sim") => found.0 = Some(exe),
+                Some("slamnav-runtime") => found.1 = Some(exe),
+                _ => {}
+            }
+        }
+        match found {
+            (Some(sim), Some(runtime)) => Binaries { sim, runtime },
+            _ => panic!("cargo build did not report both executables"),
+        }
+    })
+}
+
+/// Held by each HIL test for its whole run: real-time tests measure reaction times in control
+/// periods, which a second pair of processes competing for two cores would distort.
+pub fn exclusive() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A loopback TCP port free at the time of asking.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free port")
+}
+
+/// A child process that is killed when dropped; its stdout and stderr go to a log file.
+pub struct Proc {
+    pub name: &'static str,
+    child: Child,
+    pub log: PathBuf,
+}
+
+impl Proc {
+    pub fn spawn(name: &'static str, cmd: &mut Command, log: PathBuf) -> Self {
+        let file = std::fs::File::create(&log).expect("creating a log file");
+        let err = file.try_clone().expect("cloning the log file");
+        let child = cmd.stdout(file).stderr(err).spawn().unwrap_or_else(|e| panic!("starting {name}: {e}"));
+        Self { name, child, log }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Waits up to `limit` for the process to exit.
+    pub fn wait(&mut self, limit: Duration) -> Option<ExitStatus> {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Some(status);
+            }
+            if Instant::now() > deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn signal(&self, signal: &str) {
+        let ok = Command::new("kill").arg(format!("-{signal}")).arg(self.pid().to_string()).status();
+        assert!(ok.is_ok_and(|s| s.success()), "kill -{signal} {}", self.name);
+    }
+
+    pub fn log_text(&self) -> String {
+        let mut s = String::new();
+        let _ = std::fs::File::open(&self.log).and_then(|mut f| f.read_to_string(&mut s));
+        s
+    }
+
+    /// Waits for exit or panics with the log's tail.
+    pub fn expect_exit(&mut self, limit: Duration) -> ExitStatus {
+        match self.wait(limit) {
+            Some(s) => s,
+            None => panic!("{} did not exit within {limit:?}; log tail:\n{}", self.name, tail(&self.log_text())),
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn tail(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(30)..].join("\n")
+}
+
+/// Sets `a.b.c = value` in a TOML table, creating tables on the way.
+pub fn set(table: &mut toml::Table, dotted: &str, value: toml::Value) {
+    let mut t = table;
+    let parts: Vec<&str> = dotted.split('.').collect();
+    for p in &parts[..parts.len() - 1] {
+        t = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .expect("a table on the dotted path");
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+}
+
+pub fn read_table(path: &Path) -> toml::Table {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Pacing for both sides.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub enum Pacing {
+    Lockstep,
+    Realtime,
+}
+
+impl Pacing {
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+        }
+    }
+}
+
+/// One HIL run: `serve` and the runtime on fresh loopback ports, from the shipped configs
+/// (configs/hil-sim.toml and configs/hil.toml) with per-test changes.
+pub struct Hil {
+    pub dir: tempfile::TempDir,
+    pub sim_port: u16,
+    pub runtime_port: u16,
+    pub sim_config: toml::Table,
+    pub runtime_config: toml::Table,
+    pub sim_flags: Vec<String>,
+}
+
+impl Hil {
+    /// Episode `episode` of env2, both sides at `pacing`.
+    pub fn new(episode: u64, pacing: Pacing) -> Self {
+        let root = workspace();
+        let mut sim = read_table(&root.join("configs/hil-sim.toml"));
+        let mut rt = read_table(&root.join("configs/hil.toml"));
+        let (sim_port, runtime_port) = (free_port(), free_port());
+        set(&mut sim, "episode", toml::Value::Integer(episode as i64));
+        set(&mut sim, "pacing", pacing.as_str().into());
+        set(&mut sim, "zenoh.listen", toml::Value::Array(vec![format!("tcp/127.0.0.1:{sim_port}").into()]));
+        set(&mut rt, "loop.pacing", pacing.as_str().into());
+        set(&mut rt, "zenoh.connect", toml::Value::Array(vec![format!("tcp/127.0.0.1:{sim_port}").into()]));
+        set(&mut rt, "zenoh.listen", toml::Value::Array(vec![format!("tcp/127.0.0.1:{runtime_port}").into()]));
+        let policy = root.join("configs/policies/ours-24.policy");
+        set(&mut rt, "policy.file", policy.display().to_string().into());
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let mut hil = Self { dir, sim_port, runtime_port, sim_config: sim, runtime_config: rt, sim_flags: Vec::new() };
+        hil.set_goal_from_sim(episode);
+        hil
+    }
+
+    /// The runtime's goal: the episode's goal in the start frame, as `serve` prints it.
+    fn set_goal_from_sim(&mut self, episode: u64) {
+        let path = self.dir.path().join("probe.toml");
+        let mut probe = self.sim_config.clone();
+        set(&mut probe, "max_duration_s", toml::Value::Float(1e-3));
+        set(&mut probe, "zenoh.listen", toml::Value::Array(vec![]));
+        std::fs::write(&path, toml::to_string(&probe).expect("toml")).expect("writing the probe config");
+        let out = Command::new(&binaries().sim)
+            .args(["serve", "--config"])
+            .arg(&path)
+            .args(["--print-goal"])
+            .output()
+            .expect("running slamnav-sim serve --print-goal");
+        let text = String::from_utf8_lossy(&out.stdout);
+        let v: serde_json::Value = serde_json::from_str(text.trim())
+            .unwrap_or_else(|e| panic!("serve --print-goal for episode {episode}: {e}: {text}"));
+        let (x, y) = (v["goal_x_m"].as_f64().expect("goal_x_m"), v["goal_y_m"].as_f64().expect("goal_y_m"));
+        set(&mut self.runtime_config, "goal.x_m", toml::Value::Float(x));
+        set(&mut self.runtime_config, "goal.y_m", toml::Value::Float(y));
+    }
+
+    pub fn sim_flag(&mut self, flag: &str, value: impl ToString) -> &mut Self {
+        self.sim_flags.push(flag.into());
+        self.sim_flags.push(value.to_string());
+        self
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// Starts `serve` (it listens first); its report goes to `sim-report.json`.
+    pub fn start_sim(&self) -> Proc {
+        let cfg = self.path("hil-sim.toml");
+        std::fs::write(&cfg, toml::to_string(&self.sim_config).expect("toml")).expect("writing hil-sim.toml");
+        let mut cmd = Command::new(&binaries().sim);
+        cmd.args(["serve", "--config"]).arg(&cfg).arg("--report").arg(self.path("sim-report.json"));
+        cmd.args(&self.sim_flags);
+        Proc::spawn("slamnav-sim serve", &mut cmd, self.path("sim.log"))
+    }
+
+    /// Starts the runtime; its summary goes to `runtime-summary.json`.
+    pub fn start_runtime(&self) -> Proc {
+        let cfg = self.path("hil.toml");
+        std::fs::write(&cfg, toml::to_string(&self.runtime_config).expect("toml")).expect("writing hil.toml");
+        let mut cmd = Command::new(&binaries().runtime);
+        cmd.arg("--config").arg(&cfg).arg("--summary-json").arg(self.path("runtime-summary.json"));
+        Proc::spawn("slamnav-runtime", &mut cmd, self.path("runtime.log"))
+    }
+
+    pub fn sim_report(&self) -> serde_json::Value {
+        read_json(&self.path("sim-report.json"))
+    }
+
+    pub fn runtime_summary(&self) -> serde_json::Value {
+        read_json(&self.path("runtime-summary.json"))
+    }
+
+    /// Both started, both awaited (bounded); returns (sim report, runtime summary).
+    pub fn run_to_end(&self, limit: Duration) -> (serde_json::Value, serde_json::Value) {
+        let mut sim = self.start_sim();
+        let mut rt = self.start_runtime();
+        let s = sim.expect_exit(limit);
+        assert!(s.success(), "serve failed ({s}):\n{}", tail(&sim.log_text()));
+        let r = rt.expect_exit(Duration::from_secs(20));
+        assert!(r.success(), "runtime failed ({r}):\n{}", tail(&rt.log_text()));
+        (self.sim_report(), self.runtime_summary())
+    }
+}
+
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}

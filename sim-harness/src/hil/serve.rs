@@ -1,0 +1,894 @@
+//! `slamnav-sim serve`: the simulator as a robot on the network. It publishes `RgbdFrame`s
+//! on zenoh, takes the ROS 2 `Twist` the runtime sends (as a TurtleBot's bridge would),
+//! integrates the robot, and judges the episode from ground truth and the runtime's status.
+//!
+//! Lock-step pacing advances one period per command, so a run reproduces bit for bit; real-time
+//! pacing publishes on the wall clock and the robot keeps moving on its last command, stopping
+//! by itself when commands stop arriving (as real bases do).
+
+use super::faults::{FaultConfig, FaultPlan, FrameFate, malformed_message};
+use crate::SimError;
+use crate::commands::episodes;
+use nalgebra::{Isometry2, Point2, Vector2};
+use serde::{Deserialize, Serialize};
+use slamnav_runtime::config::ZenohConfig;
+use slamnav_runtime::io::wire::{self, Twist, TwistStamped};
+use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World};
+use std::collections::VecDeque;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// How the sim advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServePacing {
+    /// One period per received command (reproducible).
+    Lockstep,
+    /// Wall-clock periods.
+    Realtime,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Keys {
+    #[serde(default = "default_camera_key")]
+    pub camera: String,
+    #[serde(default = "default_cmd_vel_key")]
+    pub cmd_vel: String,
+    #[serde(default = "default_status_key")]
+    pub status: String,
+}
+
+fn default_camera_key() -> String {
+    "slamnav/camera/rgbd".into()
+}
+fn default_cmd_vel_key() -> String {
+    "cmd_vel".into()
+}
+fn default_status_key() -> String {
+    "slamnav/status".into()
+}
+
+impl Default for Keys {
+    fn default() -> Self {
+        Self { camera: default_camera_key(), cmd_vel: default_cmd_vel_key(), status: default_status_key() }
+    }
+}
+
+/// The robot side of the link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSide {
+    /// The base stops when no command arrived for this long, seconds (TurtleBot3's OpenCR
+    /// firmware has such a watchdog).
+    pub drive_timeout_s: f64,
+    /// The episode ends as `runtime-gone` when no command arrived for this long after the
+    /// first, seconds (wall).
+    pub runtime_gone_s: f64,
+    /// How long to wait for the runtime's first command, seconds (wall).
+    pub connect_timeout_s: f64,
+    /// Arrival by ground truth, metres (paper: 0.7 m).
+    pub arrive_true_m: f64,
+}
+
+impl Default for RobotSide {
+    fn default() -> Self {
+        Self { drive_timeout_s: 0.5, runtime_gone_s: 3.0, connect_timeout_s: 60.0, arrive_true_m: 0.7 }
+    }
+}
+
+/// `serve`'s config file (configs/hil-sim.toml).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServeConfig {
+    /// A shipped world name or a world file.
+    pub world: String,
+    /// Episode of the world's committed evaluation set (start and goal).
+    #[serde(default)]
+    pub episode: usize,
+    pub width: u32,
+    pub height: u32,
+    pub period_s: f64,
+    pub pacing: ServePacing,
+    /// End the episode as a timeout after this long (sim time), seconds.
+    pub max_duration_s: f64,
+    #[serde(default)]
+    pub noise_seed: u64,
+    #[serde(default)]
+    pub keys: Keys,
+    pub zenoh: ZenohConfig,
+    #[serde(default)]
+    pub robot: RobotSide,
+    #[serde(default)]
+    pub faults: FaultConfig,
+}
+
+impl ServeConfig {
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: file.clone(), source })?;
+        let cfg: Self =
+            slamnav_runtime::config::parse_toml(&text, &file).map_err(|e| SimError::Invalid(e.to_string()))?;
+        cfg.validate(&file)?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self, file: &str) -> Result<(), SimError> {
+        let bad = |k: &str, r: String| SimError::Invalid(format!("{file}: {k}: {r}"));
+        for (k, v) in [
+            ("period_s", self.period_s),
+            ("max_duration_s", self.max_duration_s),
+            ("robot.drive_timeout_s", self.robot.drive_timeout_s),
+            ("robot.runtime_gone_s", self.robot.runtime_gone_s),
+            ("robot.connect_timeout_s", self.robot.connect_timeout_s),
+            ("robot.arrive_true_m", self.robot.arrive_true_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(k, format!("must be a positive number, got {v}")));
+            }
+        }
+        if !(16..=4096).contains(&self.width) || !(16..=4096).contains(&self.height) {
+            return Err(bad("width", format!("{}×{} is not a camera size (16–4096)", self.width, self.height)));
+        }
+        self.faults.validate(file).map_err(SimError::Invalid)
+    }
+}
+
+/// How the episode ended, as the sim judges it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ServeOutcome {
+    /// The runtime stopped at its goal and ground truth is within `arrive_true_m`.
+    Success,
+    /// The runtime stopped for its goal, but ground truth is not there (SLAM drifted).
+    FalseArrival,
+    Collision,
+    Timeout,
+    /// Commands stopped arriving (the runtime exited or died).
+    RuntimeGone,
+    /// SIGINT/SIGTERM to `serve`.
+    Interrupted,
+}
+
+/// Median and 99th percentile, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Latency {
+    pub samples: usize,
+    pub median_ms: f64,
+    pub p99_ms: f64,
+    pub max_ms: f64,
+}
+
+fn latency(mut v: Vec<f64>) -> Option<Latency> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Some(Latency { samples: v.len(), median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] })
+}
+
+/// How the runtime answered a fault window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultResponse {
+    pub fault: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    /// From the window's start to the first zero command, seconds (None: no zero came).
+    pub first_zero_after_s: Option<f64>,
+    /// Non-zero commands received inside the window after that first zero.
+    pub moving_commands_after_stop: u64,
+    /// From the window's end to the first non-zero command, seconds.
+    pub moving_again_after_s: Option<f64>,
+}
+
+/// A received command: sim time at receipt and the velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CommandRecord {
+    pub t_s: f64,
+    pub linear_mps: f64,
+    pub angular_radps: f64,
+}
+
+impl CommandRecord {
+    fn moving(&self) -> bool {
+        self.linear_mps.abs() > MOVING_EPS || self.angular_radps.abs() > MOVING_EPS
+    }
+}
+
+/// A command below this in both components is a stop (the governor's stops are exact zeros).
+const MOVING_EPS: f64 = 1e-9;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ServeReport {
+    pub outcome: ServeOutcome,
+    pub world: String,
+    pub episode: usize,
+    pub pacing: ServePacing,
+    pub periods: u64,
+    pub sim_time_s: f64,
+    pub wall_s: f64,
+    pub frames_published: u64,
+    pub frames_dropped: u64,
+    pub frames_stalled: u64,
+    pub malformed_sent: u64,
+    pub publisher_restarts: u64,
+    pub commands_received: u64,
+    pub malformed_commands: u64,
+    /// Periods the base stopped itself for want of commands.
+    pub drive_timeout_periods: u64,
+    pub last_command: Option<CommandRecord>,
+    pub path_length_m: f64,
+    pub final_goal_distance_true_m: f64,
+    /// SLAM's pose (runtime status) against ground truth at the same frame, at the end, metres.
+    pub final_loc_error_m: Option<f64>,
+    pub mean_loc_error_m: Option<f64>,
+    /// The runtime's last reported stop reason.
+    pub runtime_stop: Option<String>,
+    pub status_messages: u64,
+    /// Frame published → its command received (lock-step, where the pairing is exact).
+    pub frame_to_command: Option<Latency>,
+    pub faults: Vec<FaultResponse>,
+    /// FNV-1a of every received command's bytes in order: equal digests, equal runs.
+    pub command_digest: String,
+}
+
+/// The start pose (world) and goal (start-pose frame) of the configured episode.
+pub fn episode_of(world: &World, index: usize) -> Result<([f64; 3], [f64; 2]), SimError> {
+    let set = episodes::resolve(world, None)?;
+    let e = set.episodes.get(index).ok_or_else(|| {
+        SimError::Invalid(format!("episode {index}: the set of '{}' has {} episodes", world.name, set.episodes.len()))
+    })?;
+    let world_from_start = Isometry2::new(Vector2::new(e.start[0], e.start[1]), e.start[2]);
+    let goal = world_from_start.inverse() * Point2::new(e.goal[0], e.goal[1]);
+    Ok((e.start, [goal.x, goal.y]))
+}
+
+/// The runtime's `[camera]` section for this sim camera (printed by `serve` so that a HIL
+/// config can be written without guessing).
+pub fn runtime_camera_toml(cfg: &ServeConfig, world: &World) -> String {
+    let k = CameraConfig::xtion(cfg.width, cfg.height);
+    let robot = RobotConfig::default();
+    format!(
+        "[camera]\nsource = \"zenoh\"\nkey = \"{}\"\n\n[camera.intrinsics]\nwidth = {}\nheight = {}\nfx = {}\nfy = {}\ncx = {}\ncy = {}\ndepth_units_per_m = 1000.0\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n",
+        cfg.keys.camera,
+        k.intrinsics.width,
+        k.intrinsics.height,
+        k.intrinsics.fx,
+        k.intrinsics.fy,
+        k.intrinsics.cx,
+        k.intrinsics.cy,
+        k.depth.baseline_m,
+        world.camera_height_m,
+        robot.camera_forward_m
+    )
+}
+
+enum Inbound {
+    Command(Instant, Twist),
+    Malformed,
+}
+
+struct Status {
+    frame_timestamp_s: Option<f64>,
+    pose: Option<[f64; 3]>,
+    stop: Option<String>,
+}
+
+fn parse_status(bytes: &[u8]) -> Option<Status> {
+    let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+    let pose = v.get("pose").and_then(|p| {
+        let a = p.as_array()?;
+        Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
+    });
+    Some(Status {
+        frame_timestamp_s: v.get("frame_timestamp_s").and_then(|t| t.as_f64()),
+        pose,
+        stop: v.get("stop").and_then(|s| s.as_str()).map(str::to_string),
+    })
+}
+
+fn decode_twist(bytes: &[u8]) -> Option<Twist> {
+    wire::from_cdr::<Twist>(bytes)
+        .ok()
+        .filter(|_| bytes.len() == 52)
+        .or_else(|| wire::from_cdr::<TwistStamped>(bytes).ok().map(|m| m.twist))
+        .filter(|t| t.linear.x.is_finite() && t.angular.z.is_finite())
+}
+
+fn zerr(what: &str, e: impl std::fmt::Display) -> SimError {
+    SimError::Invalid(format!("zenoh {what}: {e}"))
+}
+
+/// The network side: session, frame publisher, and the two subscriptions.
+struct Link {
+    session: zenoh::Session,
+    camera: Option<zenoh::pubsub::Publisher<'static>>,
+    camera_key: String,
+    _commands: zenoh::pubsub::Subscriber<()>,
+    _status: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Link {
+    fn open(
+        cfg: &ServeConfig,
+        inbound: std::sync::mpsc::Sender<Inbound>,
+        status: std::sync::mpsc::Sender<Status>,
+    ) -> Result<Self, SimError> {
+        let session = slamnav_runtime::io::zenoh::open_session(&cfg.zenoh).map_err(|e| zerr("session", e))?;
+        let commands = session
+            .declare_subscriber(cfg.keys.cmd_vel.clone())
+            .callback(move |sample| {
+                let at = Instant::now();
+                let msg = match decode_twist(&sample.payload().to_bytes()) {
+                    Some(t) => Inbound::Command(at, t),
+                    None => Inbound::Malformed,
+                };
+                let _ = inbound.send(msg);
+            })
+            .wait()
+            .map_err(|e| zerr(&cfg.keys.cmd_vel, e))?;
+        let status_sub = session
+            .declare_subscriber(cfg.keys.status.clone())
+            .callback(move |sample| {
+                if let Some(s) = parse_status(&sample.payload().to_bytes()) {
+                    let _ = status.send(s);
+                }
+            })
+            .wait()
+            .map_err(|e| zerr(&cfg.keys.status, e))?;
+        let mut link = Self {
+            session,
+            camera: None,
+            camera_key: cfg.keys.camera.clone(),
+            _commands: commands,
+            _status: status_sub,
+        };
+        link.up()?;
+        Ok(link)
+    }
+
+    fn up(&mut self) -> Result<(), SimError> {
+        // Blocking congestion control: on loopback nothing should be lost to the transport, so
+        // that every drop in a run is an injected one and counts are exact.
+        let p = self
+            .session
+            .declare_publisher(self.camera_key.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .map_err(|e| zerr(&self.camera_key, e))?;
+        self.camera = Some(p);
+        Ok(())
+    }
+
+    fn down(&mut self) -> Result<(), SimError> {
+        if let Some(p) = self.camera.take() {
+            p.undeclare().wait().map_err(|e| zerr(&self.camera_key, e))?;
+        }
+        Ok(())
+    }
+
+    fn put(&self, bytes: Vec<u8>) -> Result<(), SimError> {
+        match &self.camera {
+            Some(p) => p.put(bytes).wait().map_err(|e| zerr(&self.camera_key, e)),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The simulated robot, its camera and the bookkeeping of one episode.
+struct Robot {
+    world: World,
+    renderer: Renderer,
+    image: slamnav_world::RgbdImage,
+    drive: DiffDrive,
+    world_from_start: Isometry2<f64>,
+    goal_world: Point2<f64>,
+    frame_index: u64,
+    /// Ground truth in the start frame by frame timestamp (ns), the most recent frames.
+    truth: VecDeque<(u64, Isometry2<f64>)>,
+    path_m: f64,
+}
+
+/// Frames whose ground truth is kept for matching against the runtime's status.
+const TRUTH_HISTORY: usize = 512;
+
+impl Robot {
+    fn true_in_start(&self) -> Isometry2<f64> {
+        self.world_from_start.inverse() * self.drive.world_from_robot
+    }
+
+    /// Renders the current pose and encodes it with `timestamp_ns`.
+    fn frame(&mut self, timestamp_ns: u64, width: u32, height: u32) -> Result<Vec<u8>, SimError> {
+        let world_from_camera = self.drive.world_from_camera(&self.world);
+        self.renderer.render(&self.world, &world_from_camera, self.frame_index, &mut self.image);
+        self.frame_index += 1;
+        let pose = self.true_in_start();
+        self.truth.push_back((timestamp_ns, pose));
+        if self.truth.len() > TRUTH_HISTORY {
+            self.truth.pop_front();
+        }
+        wire::encode_rgbd(&wire::rgbd_header(timestamp_ns, width, height, 0), &self.image.gray, &self.image.depth_mm)
+            .map_err(|e| SimError::Invalid(e.to_string()))
+    }
+
+    /// Moves one period; true on collision.
+    fn step(&mut self, v: f64, w: f64, dt: f64) -> bool {
+        let before = self.drive.world_from_robot.translation.vector;
+        let out = self.drive.step(&self.world, v, w, dt);
+        self.path_m += (self.drive.world_from_robot.translation.vector - before).norm();
+        out.collided
+    }
+
+    fn goal_distance(&self) -> f64 {
+        (self.goal_world.coords - self.drive.world_from_robot.translation.vector).norm()
+    }
+
+    fn loc_error(&self, s: &Status) -> Option<f64> {
+        let (pose, t) = (s.pose?, s.frame_timestamp_s?);
+        let ns = (t * 1e9).round() as u64;
+        let (_, truth) = self.truth.iter().find(|(k, _)| k.abs_diff(ns) < 1000)?;
+        Some((Vector2::new(pose[0], pose[1]) - truth.translation.vector).norm())
+    }
+}
+
+struct Tally {
+    commands: Vec<CommandRecord>,
+    malformed_commands: u64,
+    latencies: Vec<f64>,
+    loc_errors: Vec<f64>,
+    last_loc_error: Option<f64>,
+    runtime_stop: Option<String>,
+    status_messages: u64,
+    digest: u64,
+}
+
+impl Tally {
+    fn command(&mut self, t_s: f64, tw: &Twist) -> CommandRecord {
+        let r = CommandRecord { t_s, linear_mps: tw.linear.x, angular_radps: tw.angular.z };
+        for b in tw.linear.x.to_le_bytes().into_iter().chain(tw.angular.z.to_le_bytes()) {
+            self.digest = (self.digest ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3);
+        }
+        self.commands.push(r);
+        r
+    }
+}
+
+/// Runs one episode. `shutdown` ends it as `Interrupted`. Status lines go to stderr.
+pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, SimError> {
+    let world = slamnav_world::load_world(&cfg.world)?;
+    let (start, goal) = episode_of(&world, cfg.episode)?;
+    let world_from_start = Isometry2::new(Vector2::new(start[0], start[1]), start[2]);
+    let goal_world = world_from_start * Point2::new(goal[0], goal[1]);
+    eprintln!(
+        "serve: '{}' episode {}: start ({:.3}, {:.3}, {:.3}), goal in the start frame ({:.3}, {:.3}); {:?}, {} s periods",
+        world.name, cfg.episode, start[0], start[1], start[2], goal[0], goal[1], cfg.pacing, cfg.period_s
+    );
+    eprintln!("serve: the runtime's camera for this sim:\n{}", runtime_camera_toml(cfg, &world));
+    let camera = CameraConfig { noise_seed: cfg.noise_seed, ..CameraConfig::xtion(cfg.width, cfg.height) };
+    let renderer = Renderer::new(camera);
+    let image = renderer.new_image();
+    let mut robot = Robot {
+        drive: DiffDrive::new(RobotConfig::default(), world_from_start),
+        world,
+        renderer,
+        image,
+        world_from_start,
+        goal_world,
+        frame_index: cfg.noise_seed.wrapping_mul(1_000_003),
+        truth: VecDeque::new(),
+        path_m: 0.0,
+    };
+    let (tx, commands) = channel();
+    let (stx, statuses) = channel();
+    let mut link = Link::open(cfg, tx, stx)?;
+    let mut tally = Tally {
+        commands: Vec::new(),
+        malformed_commands: 0,
+        latencies: Vec::new(),
+        loc_errors: Vec::new(),
+        last_loc_error: None,
+        runtime_stop: None,
+        status_messages: 0,
+        digest: 0xCBF2_9CE4_8422_2325,
+    };
+    let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
+    let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now() };
+    let mut counts = Counts::default();
+    let outcome = match cfg.pacing {
+        ServePacing::Lockstep => run.lockstep(&mut robot, &mut link, &mut plan, &mut tally, &mut counts)?,
+        ServePacing::Realtime => run.realtime(&mut robot, &mut link, &mut plan, &mut tally, &mut counts)?,
+    };
+    let sim_time_s = counts.periods as f64 * cfg.period_s;
+    let faults = fault_responses(cfg, &tally.commands);
+    let mean_loc =
+        (!tally.loc_errors.is_empty()).then(|| tally.loc_errors.iter().sum::<f64>() / tally.loc_errors.len() as f64);
+    Ok(ServeReport {
+        outcome,
+        world: robot.world.name.clone(),
+        episode: cfg.episode,
+        pacing: cfg.pacing,
+        periods: counts.periods,
+        sim_time_s,
+        wall_s: run.started.elapsed().as_secs_f64(),
+        frames_published: counts.published,
+        frames_dropped: counts.dropped,
+        frames_stalled: counts.stalled,
+        malformed_sent: counts.malformed,
+        publisher_restarts: counts.restarts,
+        commands_received: tally.commands.len() as u64,
+        malformed_commands: tally.malformed_commands,
+        drive_timeout_periods: counts.drive_timeouts,
+        last_command: tally.commands.last().copied(),
+        path_length_m: robot.path_m,
+        final_goal_distance_true_m: robot.goal_distance(),
+        final_loc_error_m: tally.last_loc_error,
+        mean_loc_error_m: mean_loc,
+        runtime_stop: tally.runtime_stop.clone(),
+        status_messages: tally.status_messages,
+        frame_to_command: latency(std::mem::take(&mut tally.latencies)),
+        faults,
+        command_digest: format!("{:016x}", tally.digest),
+    })
+}
+
+#[derive(Default)]
+struct Counts {
+    periods: u64,
+    published: u64,
+    dropped: u64,
+    stalled: u64,
+    malformed: u64,
+    restarts: u64,
+    drive_timeouts: u64,
+}
+
+struct Episode<'a> {
+    cfg: &'a ServeConfig,
+    shutdown: &'a AtomicBool,
+    commands: &'a Receiver<Inbound>,
+    statuses: &'a Receiver<Status>,
+    started: Instant,
+}
+
+/// Where the loop's checks end the episode.
+enum Verdict {
+    Continue,
+    End(ServeOutcome),
+}
+
+impl Episode<'_> {
+    /// Reads the runtime's status messages; a goal-reached stop ends the episode.
+    fn statuses(&self, robot: &Robot, tally: &mut Tally) -> Verdict {
+        let mut verdict = Verdict::Continue;
+        while let Ok(s) = self.statuses.try_recv() {
+            tally.status_messages += 1;
+            if let Some(e) = robot.loc_error(&s) {
+                tally.loc_errors.push(e);
+                tally.last_loc_error = Some(e);
+            }
+            if s.stop.as_deref() == Some("goal-reached") {
+                let arrived = robot.goal_distance() < self.cfg.robot.arrive_true_m;
+                verdict = Verdict::End(if arrived { ServeOutcome::Success } else { ServeOutcome::FalseArrival });
+            }
+            tally.runtime_stop = s.stop;
+        }
+        verdict
+    }
+
+    /// Publishes this period's frame (or what the faults put in its place). Returns whether
+    /// the frame itself went out.
+    fn publish(
+        &self,
+        link: &mut Link,
+        plan: &mut FaultPlan,
+        counts: &mut Counts,
+        frame: Vec<u8>,
+        time_s: f64,
+        pending: &mut VecDeque<(Instant, Vec<u8>)>,
+    ) -> Result<bool, SimError> {
+        let fate = plan.fate(counts.periods, time_s);
+        if fate == FrameFate::Down {
+            if link.camera.is_some() {
+                link.down()?;
+                counts.restarts += 1;
+                eprintln!("serve: t={time_s:.1}s camera publisher down (fault)");
+            }
+            return Ok(false);
+        }
+        if link.camera.is_none() {
+            link.up()?;
+            eprintln!("serve: t={time_s:.1}s camera publisher back");
+        }
+        match fate {
+            FrameFate::Publish { delay_s } if delay_s > 0.0 => {
+                pending.push_back((Instant::now() + Duration::from_secs_f64(delay_s), frame));
+                counts.published += 1;
+                Ok(true)
+            }
+            FrameFate::Publish { .. } => {
+                link.put(frame)?;
+                counts.published += 1;
+                Ok(true)
+            }
+            FrameFate::Dropped => {
+                counts.dropped += 1;
+                Ok(false)
+            }
+            FrameFate::Stalled | FrameFate::Down => {
+                counts.stalled += 1;
+                Ok(false)
+            }
+            FrameFate::Malformed(n) => {
+                let c = plan.config();
+                for i in 0..n {
+                    let m = malformed_message(c.malformed_kind, counts.malformed as u32 + i, &frame, c.seed);
+                    link.put(m)?;
+                }
+                counts.malformed += u64::from(n);
+                Ok(false)
+            }
+        }
+    }
+
+    fn lockstep(
+        &self,
+        robot: &mut Robot,
+        link: &mut Link,
+        plan: &mut FaultPlan,
+        tally: &mut Tally,
+        counts: &mut Counts,
+    ) -> Result<ServeOutcome, SimError> {
+        let period = self.cfg.period_s;
+        let mut unused = VecDeque::new();
+        loop {
+            let time_s = counts.periods as f64 * period;
+            if time_s >= self.cfg.max_duration_s {
+                return Ok(ServeOutcome::Timeout);
+            }
+            let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
+            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            // Lock-step frames go out at once; a delay would only slow the run down.
+            let resend = frame.clone();
+            let published = self.publish(link, plan, counts, frame, time_s, &mut unused)?;
+            let mut sent_at = Instant::now();
+            // Wait for this period's command, reading status messages meanwhile.
+            let first = tally.commands.is_empty();
+            let waited = Instant::now();
+            let command = loop {
+                if self.shutdown.load(Ordering::SeqCst) {
+                    return Ok(ServeOutcome::Interrupted);
+                }
+                if let Verdict::End(o) = self.statuses(robot, tally) {
+                    return Ok(o);
+                }
+                match self.commands.recv_timeout(POLL) {
+                    Ok(Inbound::Command(at, tw)) => break (at, tw),
+                    Ok(Inbound::Malformed) => tally.malformed_commands += 1,
+                    Err(RecvTimeoutError::Disconnected) => return Ok(ServeOutcome::RuntimeGone),
+                    Err(RecvTimeoutError::Timeout) => {}
+                }
+                let waiting = waited.elapsed().as_secs_f64();
+                if first {
+                    // Until the runtime is there, offer the first frame again now and then
+                    // (it skips a frame it has already seen).
+                    if waiting > self.cfg.robot.connect_timeout_s {
+                        return Err(SimError::Invalid(format!(
+                            "no command on '{}' within {} s: is the runtime running and connected?",
+                            self.cfg.keys.cmd_vel, self.cfg.robot.connect_timeout_s
+                        )));
+                    }
+                    if published && sent_at.elapsed() > RESEND_FIRST_FRAME {
+                        link.put(resend.clone())?;
+                        sent_at = Instant::now();
+                    }
+                } else if waiting > self.cfg.robot.runtime_gone_s {
+                    return Ok(ServeOutcome::RuntimeGone);
+                }
+            };
+            let (at, tw) = command;
+            if published {
+                tally.latencies.push(at.saturating_duration_since(sent_at).as_secs_f64() * 1e3);
+            }
+            let rec = tally.command(time_s + period, &tw);
+            counts.periods += 1;
+            if robot.step(rec.linear_mps, rec.angular_radps, period) {
+                return Ok(ServeOutcome::Collision);
+            }
+            if counts.periods.is_multiple_of(STATUS_EVERY_PERIODS) {
+                self.print_status(robot, counts, tally);
+            }
+        }
+    }
+
+    fn realtime(
+        &self,
+        robot: &mut Robot,
+        link: &mut Link,
+        plan: &mut FaultPlan,
+        tally: &mut Tally,
+        counts: &mut Counts,
+    ) -> Result<ServeOutcome, SimError> {
+        let period = Duration::from_secs_f64(self.cfg.period_s);
+        let mut pending: VecDeque<(Instant, Vec<u8>)> = VecDeque::new();
+        let mut current = (0.0, 0.0);
+        let mut last_command_at: Option<Instant> = None;
+        let mut next_tick = Instant::now();
+        let connect_deadline = Instant::now() + Duration::from_secs_f64(self.cfg.robot.connect_timeout_s);
+        loop {
+            // One period: the camera takes a frame of the current pose.
+            let time_s = counts.periods as f64 * self.cfg.period_s;
+            if time_s >= self.cfg.max_duration_s {
+                return Ok(ServeOutcome::Timeout);
+            }
+            let timestamp_ns = counts.periods * period.as_nanos() as u64;
+            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            self.publish(link, plan, counts, frame, time_s, &mut pending)?;
+            next_tick += period;
+            // Until the next tick: publish delayed frames when due, take commands and status.
+            loop {
+                if self.shutdown.load(Ordering::SeqCst) {
+                    return Ok(ServeOutcome::Interrupted);
+                }
+                while pending.front().is_some_and(|(due, _)| *due <= Instant::now()) {
+                    if let Some((_, f)) = pending.pop_front() {
+                        link.put(f)?;
+                    }
+                }
+                loop {
+                    match self.commands.try_recv() {
+                        Ok(Inbound::Command(at, tw)) => {
+                            let t = at.saturating_duration_since(self.started).as_secs_f64();
+                            let rec = tally.command(t, &tw);
+                            current = (rec.linear_mps, rec.angular_radps);
+                            last_command_at = Some(at);
+                        }
+                        Ok(Inbound::Malformed) => tally.malformed_commands += 1,
+                        Err(_) => break,
+                    }
+                }
+                if let Verdict::End(o) = self.statuses(robot, tally) {
+                    return Ok(o);
+                }
+                let now = Instant::now();
+                if now >= next_tick {
+                    break;
+                }
+                std::thread::sleep((next_tick - now).min(POLL));
+            }
+            match last_command_at {
+                None if Instant::now() > connect_deadline => {
+                    return Err(SimError::Invalid(format!(
+                        "no command on '{}' within {} s: is the runtime running and connected?",
+                        self.cfg.keys.cmd_vel, self.cfg.robot.connect_timeout_s
+                    )));
+                }
+                Some(at) if at.elapsed().as_secs_f64() > self.cfg.robot.runtime_gone_s => {
+                    return Ok(ServeOutcome::RuntimeGone);
+                }
+                _ => {}
+            }
+            // The base's own watchdog.
+            let stale = last_command_at.is_none_or(|at| at.elapsed().as_secs_f64() > self.cfg.robot.drive_timeout_s);
+            let (v, w) = if stale {
+                counts.drive_timeouts += 1;
+                (0.0, 0.0)
+            } else {
+                current
+            };
+            counts.periods += 1;
+            if robot.step(v, w, self.cfg.period_s) {
+                return Ok(ServeOutcome::Collision);
+            }
+            if counts.periods.is_multiple_of(STATUS_EVERY_PERIODS) {
+                self.print_status(robot, counts, tally);
+            }
+        }
+    }
+
+    fn print_status(&self, robot: &Robot, counts: &Counts, tally: &Tally) {
+        let p = robot.true_in_start();
+        eprintln!(
+            "serve: t={:6.1}s true pose ({:.2}, {:.2}) goal {:.2} m, {} commands, loc error {}, runtime stop {}",
+            counts.periods as f64 * self.cfg.period_s,
+            p.translation.x,
+            p.translation.y,
+            robot.goal_distance(),
+            tally.commands.len(),
+            tally.last_loc_error.map_or("-".into(), |e| format!("{e:.3} m")),
+            tally.runtime_stop.as_deref().unwrap_or("-"),
+        );
+    }
+}
+
+/// How often the loops look at their channels.
+const POLL: Duration = Duration::from_millis(2);
+/// Lock-step: how often the first frame is offered again until the runtime answers.
+const RESEND_FIRST_FRAME: Duration = Duration::from_millis(500);
+/// Periods between `serve`'s status lines (10 s at 0.1 s periods).
+const STATUS_EVERY_PERIODS: u64 = 100;
+
+/// The runtime's reaction to each fault window, from the commands received.
+fn fault_responses(cfg: &ServeConfig, commands: &[CommandRecord]) -> Vec<FaultResponse> {
+    let f = &cfg.faults;
+    let windows = [
+        ("stall", f.stall_window()),
+        ("malformed", f.malformed_window(cfg.period_s)),
+        ("publisher-restart", f.restart_window()),
+    ];
+    windows
+        .into_iter()
+        .filter_map(|(name, w)| w.map(|(a, b)| (name, a, b)))
+        .map(|(name, start_s, end_s)| {
+            let first_zero = commands.iter().find(|c| c.t_s >= start_s && c.t_s < end_s && !c.moving());
+            let moving_after = first_zero
+                .map_or(0, |z| commands.iter().filter(|c| c.t_s > z.t_s && c.t_s < end_s && c.moving()).count() as u64);
+            FaultResponse {
+                fault: name.into(),
+                start_s,
+                end_s,
+                first_zero_after_s: first_zero.map(|z| z.t_s - start_s),
+                moving_commands_after_stop: moving_after,
+                moving_again_after_s: commands.iter().find(|c| c.t_s >= end_s && c.moving()).map(|c| c.t_s - end_s),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(t_s: f64, v: f64) -> CommandRecord {
+        CommandRecord { t_s, linear_mps: v, angular_radps: 0.0 }
+    }
+
+    #[test]
+    fn fault_response_reads_the_command_timeline() {
+        let cfg: ServeConfig = toml::from_str(
+            r#"
+            world = "env2"
+            width = 320
+            height = 240
+            period_s = 0.1
+            pacing = "realtime"
+            max_duration_s = 10.0
+            [zenoh]
+            mode = "peer"
+            [faults]
+            stall_at_s = 1.0
+            stall_s = 1.0
+            "#,
+        )
+        .unwrap();
+        cfg.validate("t").unwrap();
+        let cmds: Vec<_> =
+            (0..30).map(|k| rec(k as f64 * 0.1, if (12..21).contains(&k) { 0.0 } else { 0.05 })).collect();
+        let r = fault_responses(&cfg, &cmds);
+        assert_eq!(r.len(), 1);
+        assert!((r[0].first_zero_after_s.unwrap() - 0.2).abs() < 1e-9);
+        assert_eq!(r[0].moving_commands_after_stop, 0);
+        assert!(r[0].moving_again_after_s.unwrap().abs() < 1e-9 + 0.1);
+    }
+
+    #[test]
+    fn twists_and_stamped_twists_decode_garbage_does_not() {
+        let t = wire::twist(0.05, -0.02);
+        assert_eq!(decode_twist(&wire::to_cdr(&t).unwrap()), Some(t));
+        let s = TwistStamped { twist: t, ..Default::default() };
+        assert_eq!(decode_twist(&wire::to_cdr(&s).unwrap()), Some(t));
+        assert_eq!(decode_twist(&[0u8; 7]), None);
+        assert_eq!(decode_twist(&wire::to_cdr(&wire::twist(f64::NAN, 0.0)).unwrap()), None);
+    }
+
+    #[test]
+    fn status_messages_parse() {
+        let s = parse_status(br#"{"pose":[1.0,2.0,0.5],"frame_timestamp_s":0.3,"stop":"goal-reached"}"#).unwrap();
+        assert_eq!(s.pose, Some([1.0, 2.0, 0.5]));
+        assert_eq!(s.stop.as_deref(), Some("goal-reached"));
+        assert!(parse_status(b"not json").is_none());
+    }
+}

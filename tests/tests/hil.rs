@@ -1,0 +1,162 @@
+//! Hardware-in-the-loop: `slamnav-sim serve` and `slamnav-runtime` as separate processes on
+//! loopback zenoh, exactly as the runtime runs on the robot. Every wait is bounded and every
+//! process is killed when its test ends.
+//!
+//! Episode 76 of env2's committed set (a 1.07 m goal) is one the shipped ours-24 policy
+//! solves; episode 0 is a long one used where only the fault handling matters.
+
+use slamnav_tests::{Hil, Pacing};
+use std::time::{Duration, Instant};
+
+const SOLVED_EPISODE: u64 = 76;
+const LONG_EPISODE: u64 = 0;
+/// Control period of configs/hil.toml, seconds.
+const PERIOD_S: f64 = 0.1;
+/// Slack for scheduling and the zenoh round trip on a loaded 2-core machine, seconds.
+const SLACK_S: f64 = 0.05;
+
+fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or_else(|| panic!("{key} in {v}"))
+}
+
+#[test]
+fn lockstep_episode_reaches_the_goal_and_reproduces_bit_for_bit() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let digests: Vec<String> = (0..2)
+        .map(|_| {
+            let hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+            let (sim, rt) = hil.run_to_end(Duration::from_secs(120));
+            assert_eq!(sim["outcome"], "success", "sim report: {sim}");
+            assert_eq!(rt["outcome"], "goal-reached", "runtime summary: {rt}");
+            assert!(f(&sim, "final_goal_distance_true_m") < 0.7);
+            assert!(f(&sim, "final_loc_error_m") < 0.05, "{sim}");
+            // One command per period; the last frame was still awaiting its command at the end.
+            assert_eq!(sim["commands_received"], sim["periods"], "{sim}");
+            assert_eq!(f(&sim, "frames_published"), f(&sim, "periods") + 1.0, "{sim}");
+            assert!(sim["frame_to_command"]["samples"].as_u64().unwrap_or(0) > 50);
+            sim["command_digest"].as_str().unwrap_or_default().to_string()
+        })
+        .collect();
+    assert_eq!(digests[0], digests[1], "two lock-step runs sent different commands");
+}
+
+#[test]
+fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+    // A dropped frame costs the runtime one wait: keep it short.
+    slamnav_tests::set(&mut hil.runtime_config, "loop.frame_wait_s", toml::Value::Float(0.3));
+    hil.sim_flag("--drop-rate", 0.2);
+    let (sim, rt) = hil.run_to_end(Duration::from_secs(180));
+    assert_eq!(sim["outcome"], "success", "sim report: {sim}");
+    assert_eq!(rt["outcome"], "goal-reached");
+    let (dropped, published) = (f(&sim, "frames_dropped"), f(&sim, "frames_published"));
+    let rate = dropped / (dropped + published);
+    assert!((0.1..0.3).contains(&rate), "dropped {dropped} of {} frames", dropped + published);
+}
+
+#[test]
+fn a_camera_stall_stops_the_robot_within_two_periods_and_it_resumes() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    hil.sim_flag("--max-duration", 9.0).sim_flag("--stall-at", 4.0).sim_flag("--stall-for", 2.0);
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    let stall = &report["faults"][0];
+    assert_eq!(stall["fault"], "stall");
+    let first_zero = f(stall, "first_zero_after_s");
+    assert!(first_zero <= 2.0 * PERIOD_S + SLACK_S, "first zero {first_zero} s into the stall: {report}");
+    assert_eq!(stall["moving_commands_after_stop"], 0, "{report}");
+    let again = f(stall, "moving_again_after_s");
+    assert!(again <= 1.0, "moving again {again} s after the stall");
+    let summary = hil.runtime_summary();
+    assert!(summary["stops"]["frame-timeout"].as_u64().unwrap_or(0) >= 15, "stop reason: {summary}");
+}
+
+#[test]
+fn a_thousand_malformed_messages_are_counted_and_the_robot_stays_stopped() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    hil.sim_flag("--max-duration", 10.0).sim_flag("--malformed", 1000).sim_flag("--malformed-at", 3.0);
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    assert!(rt.wait(Duration::from_millis(10)).is_none(), "the runtime is still running");
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    assert_eq!(report["malformed_sent"], 1000);
+    let burst = &report["faults"][0];
+    assert_eq!(burst["fault"], "malformed");
+    assert!(f(burst, "first_zero_after_s") <= 2.0 * PERIOD_S + SLACK_S, "{report}");
+    assert_eq!(burst["moving_commands_after_stop"], 0, "moved while malformed messages lasted: {report}");
+    assert!(f(burst, "moving_again_after_s") <= 1.0, "{report}");
+    let summary = hil.runtime_summary();
+    assert_eq!(summary["frames_dropped"], 1000, "every malformed message counted: {summary}");
+}
+
+#[test]
+fn when_the_sim_dies_the_runtime_commands_zero_and_exits() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    use zenoh::Wait;
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    slamnav_tests::set(&mut hil.runtime_config, "loop.exit_without_frames_s", toml::Value::Float(2.0));
+    let sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    // A subscriber of our own, on the runtime's side of the link.
+    let z = slamnav_runtime::config::ZenohConfig {
+        mode: "peer".into(),
+        connect: vec![format!("tcp/127.0.0.1:{}", hil.runtime_port)],
+        listen: vec![],
+        multicast_scouting: false,
+    };
+    let session = slamnav_runtime::io::zenoh::open_session(&z).expect("test session");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let _sub = session
+        .declare_subscriber("cmd_vel")
+        .callback(move |s| {
+            let t: Result<slamnav_runtime::io::wire::Twist, _> =
+                slamnav_runtime::io::wire::from_cdr(&s.payload().to_bytes());
+            let _ = tx.send((Instant::now(), t.ok()));
+        })
+        .wait()
+        .expect("subscribing to cmd_vel");
+    // Wait until commands flow, then kill the sim outright.
+    let first = rx.recv_timeout(Duration::from_secs(30)).expect("commands from the runtime");
+    assert!(first.1.is_some(), "a Twist");
+    std::thread::sleep(Duration::from_secs(2));
+    sim.signal("KILL");
+    let killed = Instant::now();
+    let status = rt.expect_exit(Duration::from_secs(15));
+    assert!(status.success(), "{}", rt.log_text());
+    let after: Vec<_> = rx.try_iter().filter(|(at, _)| *at > killed + Duration::from_millis(300)).collect();
+    assert!(after.len() >= 10, "kept commanding for 2 s at 10 Hz, got {} commands", after.len());
+    for (_, t) in &after {
+        let t = t.expect("a Twist");
+        assert_eq!((t.linear.x, t.angular.z), (0.0, 0.0), "a non-zero command with the sim gone");
+    }
+    assert_eq!(hil.runtime_summary()["outcome"], "source-ended");
+}
+
+#[test]
+fn sigint_to_the_runtime_leaves_a_zero_as_the_last_command() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    hil.sim_flag("--max-duration", 60.0);
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    std::thread::sleep(Duration::from_secs(5));
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    assert!(sim.expect_exit(Duration::from_secs(20)).success(), "{}", sim.log_text());
+    let report = hil.sim_report();
+    assert_eq!(report["outcome"], "runtime-gone", "{report}");
+    assert!(f(&report, "commands_received") > 20.0, "{report}");
+    let last = &report["last_command"];
+    assert_eq!((f(last, "linear_mps"), f(last, "angular_radps")), (0.0, 0.0), "{report}");
+    assert_eq!(hil.runtime_summary()["outcome"], "interrupted");
+}
