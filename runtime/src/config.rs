@@ -52,7 +52,7 @@ pub struct LoopConfig {
     /// for its frame, wall seconds, before it goes on without one.
     #[serde(default = "default_frame_wait")]
     pub frame_wait_s: f64,
-    /// When no frame has arrived for this long (loop time, seconds), end the run as
+    /// When no frame has arrived for this long (wall time, seconds), end the run as
     /// `source-ended`. Absent: wait for frames for as long as the run lasts, commanding zero.
     #[serde(default)]
     pub exit_without_frames_s: Option<f64>,

@@ -31,7 +31,7 @@ pub struct RunOptions {
     pub end_on_collision: bool,
     /// Lock-step only: how long a period waits for its frame (wall time).
     pub frame_wait_s: f64,
-    /// End the run as `SourceEnded` after this long without a frame (loop time); None: wait.
+    /// End the run as `SourceEnded` after this long without a frame (wall time); None: wait.
     pub exit_without_frames_s: Option<f64>,
 }
 
@@ -175,6 +175,7 @@ impl Runner<'_> {
         let clock =
             |periods: u64| if opts.realtime { start.elapsed().as_secs_f64() } else { periods as f64 * opts.period_s };
         let mut last_frame_at: Option<f64> = None;
+        let mut last_frame_wall = Instant::now();
         let mut last_command = (0.0, 0.0);
         let mut last_pose: Option<Isometry3<f64>> = None;
         let mut path = 0.0;
@@ -325,7 +326,12 @@ impl Runner<'_> {
             if lost_since.is_some_and(|s| time_s - s >= opts.lost_timeout_s) {
                 break RunOutcome::Lost;
             }
-            let since_frame = clock(periods) - last_frame_at.unwrap_or(0.0);
+            // Wall time: in lock-step with a sim that has gone, robot time crawls one period per
+            // frame wait.
+            if got {
+                last_frame_wall = Instant::now();
+            }
+            let since_frame = last_frame_wall.elapsed().as_secs_f64();
             if opts.exit_without_frames_s.is_some_and(|limit| since_frame >= limit) {
                 break RunOutcome::SourceEnded;
             }
