@@ -144,12 +144,33 @@ fn when_the_sim_dies_the_runtime_commands_zero_and_exits() {
 
 #[test]
 fn sigint_to_the_runtime_leaves_a_zero_as_the_last_command() {
+    use zenoh::Wait;
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
     hil.sim_flag("--max-duration", 60.0);
     let mut sim = hil.start_sim();
+    // Ground truth, straight from the sim.
+    let z = slamnav_runtime::config::ZenohConfig {
+        mode: "peer".into(),
+        connect: vec![format!("tcp/127.0.0.1:{}", hil.sim_port)],
+        listen: vec![],
+        multicast_scouting: false,
+    };
+    let session = slamnav_runtime::io::zenoh::open_session(&z).expect("test session");
+    let (tx, truth) = std::sync::mpsc::channel();
+    let _sub = session
+        .declare_subscriber("slamnav/sim/truth")
+        .callback(move |s| {
+            let _ = tx.send(serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes()).ok());
+        })
+        .wait()
+        .expect("subscribing to the ground truth");
     let mut rt = hil.start_runtime();
     std::thread::sleep(Duration::from_secs(5));
+    let truth: Vec<_> = truth.try_iter().collect();
+    assert!(truth.len() >= 20, "{} ground-truth messages in 5 s at 10 Hz", truth.len());
+    let first = truth[0].as_ref().expect("ground truth is JSON");
+    assert!(f(first, "goal_distance_m") > 0.0 && first["pose"].as_array().is_some_and(|p| p.len() == 3), "{first}");
     rt.signal("INT");
     assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
     assert!(sim.expect_exit(Duration::from_secs(20)).success(), "{}", sim.log_text());

@@ -40,6 +40,9 @@ pub struct Keys {
     pub cmd_vel: String,
     #[serde(default = "default_status_key")]
     pub status: String,
+    /// Ground truth, JSON per frame: what a motion-capture system would give on a real robot.
+    #[serde(default = "default_truth_key")]
+    pub truth: String,
 }
 
 fn default_camera_key() -> String {
@@ -48,13 +51,21 @@ fn default_camera_key() -> String {
 fn default_cmd_vel_key() -> String {
     "cmd_vel".into()
 }
+fn default_truth_key() -> String {
+    "slamnav/sim/truth".into()
+}
 fn default_status_key() -> String {
     "slamnav/status".into()
 }
 
 impl Default for Keys {
     fn default() -> Self {
-        Self { camera: default_camera_key(), cmd_vel: default_cmd_vel_key(), status: default_status_key() }
+        Self {
+            camera: default_camera_key(),
+            cmd_vel: default_cmd_vel_key(),
+            status: default_status_key(),
+            truth: default_truth_key(),
+        }
     }
 }
 
@@ -308,6 +319,7 @@ struct Link {
     session: zenoh::Session,
     camera: Option<zenoh::pubsub::Publisher<'static>>,
     camera_key: String,
+    truth: zenoh::pubsub::Publisher<'static>,
     _commands: zenoh::pubsub::Subscriber<()>,
     _status: zenoh::pubsub::Subscriber<()>,
 }
@@ -340,10 +352,12 @@ impl Link {
             })
             .wait()
             .map_err(|e| zerr(&cfg.keys.status, e))?;
+        let truth = session.declare_publisher(cfg.keys.truth.clone()).wait().map_err(|e| zerr(&cfg.keys.truth, e))?;
         let mut link = Self {
             session,
             camera: None,
             camera_key: cfg.keys.camera.clone(),
+            truth,
             _commands: commands,
             _status: status_sub,
         };
@@ -369,6 +383,19 @@ impl Link {
             p.undeclare().wait().map_err(|e| zerr(&self.camera_key, e))?;
         }
         Ok(())
+    }
+
+    /// Ground truth of the frame taken at `timestamp_s`: in the start-pose frame (the runtime's
+    /// map frame) and in the world.
+    fn put_truth(&self, timestamp_s: f64, robot: &Robot) -> Result<(), SimError> {
+        let (s, w) = (robot.true_in_start(), robot.drive.world_from_robot);
+        let msg = serde_json::json!({
+            "timestamp_s": timestamp_s,
+            "pose": [s.translation.x, s.translation.y, s.rotation.angle()],
+            "world_pose": [w.translation.x, w.translation.y, w.rotation.angle()],
+            "goal_distance_m": robot.goal_distance(),
+        });
+        self.truth.put(msg.to_string()).wait().map_err(|e| zerr("truth", e))
     }
 
     fn put(&self, bytes: Vec<u8>) -> Result<(), SimError> {
@@ -651,6 +678,7 @@ impl Episode<'_> {
             }
             let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
             let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            link.put_truth(time_s, robot)?;
             // Lock-step frames go out at once; a delay would only slow the run down.
             let resend = frame.clone();
             let published = self.publish(link, plan, counts, frame, time_s, &mut unused)?;
@@ -726,6 +754,7 @@ impl Episode<'_> {
             }
             let timestamp_ns = counts.periods * period.as_nanos() as u64;
             let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            link.put_truth(time_s, robot)?;
             self.publish(link, plan, counts, frame, time_s, &mut pending)?;
             next_tick += period;
             // Until the next tick: publish delayed frames when due, take commands and status.
