@@ -190,7 +190,17 @@ fn run_slam(
 
 mod robot;
 
+/// Logs to stderr; `SLAMNAV_LOG` takes a tracing filter (default: this runtime at info,
+/// libraries at warn), e.g. `SLAMNAV_LOG=debug` or `SLAMNAV_LOG=warn,zenoh=info`.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env("SLAMNAV_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,slamnav_runtime=info"));
+    let _ =
+        tracing_subscriber::fmt().with_writer(std::io::stderr).with_env_filter(filter).with_target(false).try_init();
+}
+
 fn main() -> Result<()> {
+    init_logging();
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Slam { dataset, trajectory_out, depth_factor, camera, max_frames, verbose, json }) => {

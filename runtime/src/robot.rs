@@ -35,9 +35,11 @@ fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenAc
     let name = cfg.policy.file.display().to_string();
     let actor = FrozenActor::new(&body, &name)?;
     if (body.action.control_period_s - cfg.control.period_s).abs() > 1e-9 {
-        eprintln!(
-            "warning: {} was trained at a {} s control period, the config runs {} s",
-            name, body.action.control_period_s, cfg.control.period_s
+        tracing::warn!(
+            policy = %name,
+            trained_period_s = body.action.control_period_s,
+            config_period_s = cfg.control.period_s,
+            "the policy was trained at another control period"
         );
     }
     Ok((body, actor))
@@ -46,6 +48,13 @@ fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenAc
 pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result<()> {
     let cfg = RuntimeConfig::load(path)?;
     let (body, mut actor) = load_policy(&cfg, path)?;
+    tracing::info!(
+        config = %path.display(),
+        policy = %cfg.policy.file.display(),
+        method = %body.provenance.method,
+        steps = body.provenance.training_steps,
+        "config and policy loaded"
+    );
     if check_only {
         println!("{}", toml::to_string_pretty(&cfg)?);
         println!(

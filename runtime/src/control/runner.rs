@@ -176,6 +176,7 @@ impl Runner<'_> {
             |periods: u64| if opts.realtime { start.elapsed().as_secs_f64() } else { periods as f64 * opts.period_s };
         let mut last_frame_at: Option<f64> = None;
         let mut last_frame_wall = Instant::now();
+        let mut last_stop: Option<StopReason> = None;
         let mut last_command = (0.0, 0.0);
         let mut last_pose: Option<Isometry3<f64>> = None;
         let mut path = 0.0;
@@ -272,6 +273,14 @@ impl Runner<'_> {
             if let Some(r) = stop {
                 *stops.entry(r.as_str().to_string()).or_default() += 1;
             }
+            if stop != last_stop {
+                match stop {
+                    Some(StopReason::GoalReached) => tracing::info!(period = periods, time_s, "goal reached"),
+                    Some(r) => tracing::warn!(period = periods, time_s, reason = r.as_str(), "robot stopped"),
+                    None => tracing::info!(period = periods, time_s, "driving"),
+                }
+                last_stop = stop;
+            }
             if got {
                 record(&mut f2c, periods, (t_sent - t_frame).as_secs_f64() * 1e3);
                 record(&mut slam_ms, periods, slam_time * 1e3);
@@ -344,6 +353,7 @@ impl Runner<'_> {
         };
         // Whatever ended the run, the last command is zero.
         self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
+        tracing::info!(?outcome, periods, "run ended; zero command sent");
         let final_goal_distance_m = last_pose.map(|p| (opts.goal.coords.xy() - p.translation.vector.xy()).norm());
         let (true_distance, loc_error, collided) = match self.truth {
             Some(t) => {
