@@ -152,6 +152,17 @@ pub fn read_table(path: &Path) -> toml::Table {
     text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// A zenoh session of the test's own, connected to one side of the link on loopback.
+pub fn session_to(port: u16) -> zenoh::Session {
+    let z = slamnav_runtime::config::ZenohConfig {
+        mode: "peer".into(),
+        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        listen: vec![],
+        multicast_scouting: false,
+    };
+    slamnav_runtime::io::zenoh::open_session(&z).expect("test session")
+}
+
 /// Pacing for both sides.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum Pacing {

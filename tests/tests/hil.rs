@@ -108,13 +108,7 @@ fn when_the_sim_dies_the_runtime_commands_zero_and_exits() {
     let sim = hil.start_sim();
     let mut rt = hil.start_runtime();
     // A subscriber of our own, on the runtime's side of the link.
-    let z = slamnav_runtime::config::ZenohConfig {
-        mode: "peer".into(),
-        connect: vec![format!("tcp/127.0.0.1:{}", hil.runtime_port)],
-        listen: vec![],
-        multicast_scouting: false,
-    };
-    let session = slamnav_runtime::io::zenoh::open_session(&z).expect("test session");
+    let session = slamnav_tests::session_to(hil.runtime_port);
     let (tx, rx) = std::sync::mpsc::channel();
     let _sub = session
         .declare_subscriber("cmd_vel")
@@ -150,13 +144,7 @@ fn sigint_to_the_runtime_leaves_a_zero_as_the_last_command() {
     hil.sim_flag("--max-duration", 60.0);
     let mut sim = hil.start_sim();
     // Ground truth, straight from the sim.
-    let z = slamnav_runtime::config::ZenohConfig {
-        mode: "peer".into(),
-        connect: vec![format!("tcp/127.0.0.1:{}", hil.sim_port)],
-        listen: vec![],
-        multicast_scouting: false,
-    };
-    let session = slamnav_runtime::io::zenoh::open_session(&z).expect("test session");
+    let session = slamnav_tests::session_to(hil.sim_port);
     let (tx, truth) = std::sync::mpsc::channel();
     let _sub = session
         .declare_subscriber("slamnav/sim/truth")

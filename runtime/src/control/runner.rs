@@ -58,7 +58,8 @@ pub struct Percentiles {
     pub max_ms: f64,
 }
 
-fn percentiles(v: &mut [f64]) -> Percentiles {
+/// Median, 99th percentile and maximum of `v` (sorted in place); zeros when empty.
+pub fn percentiles(v: &mut [f64]) -> Percentiles {
     if v.is_empty() {
         return Percentiles::default();
     }
@@ -257,11 +258,12 @@ impl Runner<'_> {
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             let tracked_points = self.pipeline.tracker().tracked_points().count();
+            let pose_xy_yaw = last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]);
             self.drive.heartbeat(&Heartbeat {
                 period: periods + 1,
                 tracking,
                 tracked_points,
-                pose: last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
+                pose: pose_xy_yaw,
                 frame_timestamp_s: last_frame_at.map(|_| frame.timestamp_s),
                 command: out,
                 stop,
@@ -307,7 +309,7 @@ impl Runner<'_> {
                         TrackingState::Lost => "lost",
                     },
                     tracked_points,
-                    pose: last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
+                    pose: pose_xy_yaw,
                     goal_distance_m: goal_distance,
                     command: out,
                     stop,

@@ -177,9 +177,8 @@ fn latency(mut v: Vec<f64>) -> Option<Latency> {
     if v.is_empty() {
         return None;
     }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    Some(Latency { samples: v.len(), median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] })
+    let p = slamnav_runtime::control::runner::percentiles(&mut v);
+    Some(Latency { samples: v.len(), median_ms: p.median_ms, p99_ms: p.p99_ms, max_ms: p.max_ms })
 }
 
 /// How the runtime answered a fault window.
@@ -680,11 +679,12 @@ impl Episode<'_> {
             let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
             link.put_truth(time_s, robot)?;
             // Lock-step frames go out at once; a delay would only slow the run down.
-            let resend = frame.clone();
+            let first = tally.commands.is_empty();
+            // Kept only until the runtime answers, to offer the first frame again.
+            let resend = first.then(|| frame.clone());
             let published = self.publish(link, plan, counts, frame, time_s, &mut unused)?;
             let mut sent_at = Instant::now();
             // Wait for this period's command, reading status messages meanwhile.
-            let first = tally.commands.is_empty();
             let waited = Instant::now();
             let command = loop {
                 if self.shutdown.load(Ordering::SeqCst) {
@@ -709,8 +709,8 @@ impl Episode<'_> {
                             self.cfg.keys.cmd_vel, self.cfg.robot.connect_timeout_s
                         )));
                     }
-                    if published && sent_at.elapsed() > RESEND_FIRST_FRAME {
-                        link.put(resend.clone())?;
+                    if let Some(f) = resend.as_ref().filter(|_| published && sent_at.elapsed() > RESEND_FIRST_FRAME) {
+                        link.put(f.clone())?;
                         sent_at = Instant::now();
                     }
                 } else if waiting > self.cfg.robot.runtime_gone_s {
