@@ -228,6 +228,30 @@ enum Command {
         #[arg(long, default_value = "success rate during training")]
         title: String,
     },
+    /// Regenerate the results page from run folders: the paper's Tables 1–4, localisation
+    /// errors, training curves (Figure 5) and trajectories (Figure 6), measured afresh.
+    Report {
+        /// Run folders (several runs of one method are averaged, with their spread).
+        #[arg(long, num_args = 1.., required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long, default_value = "docs/results.md")]
+        out: PathBuf,
+        /// Folder for the PNGs (default: images/ beside --out).
+        #[arg(long)]
+        images: Option<PathBuf>,
+        /// Worlds to evaluate on; the first is the training world of Tables 1, 2 and 4.
+        #[arg(long, value_delimiter = ',', default_value = "env1,env2,env3")]
+        worlds: Vec<String>,
+        /// Episodes from the start of each world's evaluation set (the paper: 100).
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Markdown with the interpretation, included under "Reading".
+        #[arg(long)]
+        notes: Option<PathBuf>,
+    },
     /// Be the robot for a runtime across zenoh (hardware-in-the-loop): publish RgbdFrames, take
     /// the ROS 2 Twist on cmd_vel, integrate, judge the episode, optionally inject faults.
     Serve(ServeArgs),
@@ -613,6 +637,26 @@ fn main() -> Result<()> {
             if args.json {
                 print_json(&report)?;
             }
+        }
+        Command::Report { runs, out, images, worlds, episodes, threads, notes } => {
+            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
+            anyhow::ensure!(!worlds.is_empty(), "--worlds: give at least one world");
+            let command = std::iter::once("slamnav-sim".to_string())
+                .chain(std::env::args().skip(1))
+                .collect::<Vec<_>>()
+                .join(" ");
+            let opts = commands::report::ReportOptions {
+                runs,
+                out: out.clone(),
+                images,
+                worlds,
+                episodes,
+                threads: threads.unwrap_or_else(default_threads).max(1),
+                notes,
+                command,
+            };
+            commands::report::run(&opts)?;
+            println!("results -> {}", out.display());
         }
         Command::Curves { runs, out, title } => {
             let dirs: Vec<&std::path::Path> = runs.iter().map(|p| p.as_path()).collect();

@@ -98,3 +98,32 @@ fn timeout_truncates_and_episodes_are_deterministic() {
     let (b, _) = run();
     assert_eq!(a, b, "same episode and actions give identical observations and rewards");
 }
+
+#[test]
+fn a_held_action_is_the_same_periods_with_summed_reward() {
+    let ep = EpisodeSpec { seed: 4, start: [1.2, 1.0, 0.0], goal: [2.6, 1.4] };
+    let action = [0.6, 0.3];
+    let mut single = env("gallery", PoseSource::Slam, EpisodeConfig::default());
+    single.reset(&ep);
+    let rewards: Vec<f64> = (0..12).map(|_| single.step(action).reward).collect();
+    let held = EpisodeConfig { action_repeat: 4, ..EpisodeConfig::default() };
+    let mut repeated = env("gallery", PoseSource::Slam, held);
+    repeated.reset(&ep);
+    for k in 0..3 {
+        let r = repeated.step(action);
+        assert_eq!(r.info.step, 4 * (k + 1), "one decision is four control periods");
+        let expected: f64 = rewards[4 * k as usize..4 * (k as usize + 1)].iter().sum();
+        assert!((r.reward - expected).abs() < 1e-9, "decision {k}: {} vs the periods' sum {expected}", r.reward);
+    }
+    assert_eq!(repeated.observation(), single.observation(), "same state after the same periods");
+    assert_eq!(repeated.robot().world_from_robot, single.robot().world_from_robot);
+}
+
+#[test]
+fn a_held_action_stops_at_the_end_of_the_episode() {
+    let short = EpisodeConfig { max_steps: 10, action_repeat: 4, ..EpisodeConfig::default() };
+    let mut e = env("gallery", PoseSource::Slam, short);
+    e.reset(&EpisodeSpec { seed: 5, start: [1.5, 2.8, 0.3], goal: [3.5, 1.2] });
+    let steps: Vec<u32> = (0..3).map(|_| e.step([0.0, 0.2]).info.step).collect();
+    assert_eq!(steps, [4, 8, 10], "the third decision is cut at the timeout");
+}

@@ -7,6 +7,7 @@ pub mod episodes;
 pub mod evaluate;
 pub mod record;
 pub mod render;
+pub mod report;
 pub mod rollout;
 pub mod worlds;
 

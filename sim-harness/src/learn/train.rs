@@ -52,7 +52,8 @@ pub struct TrainingConfig {
     /// Uniformly random actions before the first update.
     pub warmup_steps: u64,
     pub buffer_capacity: usize,
-    /// Gradient updates per environment step (0.25: one update every four steps).
+    /// Gradient updates per agent decision, i.e. per environment step (one decision holds its
+    /// action for `episode.action_repeat` control periods).
     pub updates_per_step: f64,
     /// Gaussian exploration σ, decayed linearly from start to end over `exploration_decay_steps`.
     pub exploration_noise_start: f64,
@@ -350,6 +351,9 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
     let mut next_eval = (progress.steps / tc.eval_every_steps + 1) * tc.eval_every_steps;
     let session_limit = stop_after_steps.map(|s| progress.steps + s).unwrap_or(u64::MAX);
     let mut flat = vec![0.0f32; n * obs_dims];
+    // Control periods each environment's current episode has run (a resumed session starts
+    // fresh episodes).
+    let mut episode_period = vec![0u32; n];
     let wall = || wall_before + session_start.elapsed().as_secs_f64();
 
     if progress.steps == 0 && !resumed {
@@ -383,6 +387,9 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
         // Step and store.
         let transitions = envs.step(&actions)?;
         for (i, t) in transitions.into_iter().enumerate() {
+            // Budgets count control periods, whatever the decision period (action_repeat).
+            progress.steps += u64::from(t.result.info.step.saturating_sub(episode_period[i]));
+            episode_period[i] = if t.result.terminated || t.result.truncated { 0 } else { t.result.info.step };
             let next = t.final_observation.as_deref().unwrap_or(&t.observation);
             replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
             if t.result.terminated || t.result.truncated {
@@ -394,7 +401,6 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
             }
             obs[i] = t.observation;
         }
-        progress.steps += n as u64;
         // Learn.
         if progress.steps >= tc.warmup_steps && replay.len() >= tc.learner.batch_size {
             update_credit += tc.updates_per_step * n as f64;

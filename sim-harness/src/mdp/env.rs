@@ -36,7 +36,14 @@ pub struct EpisodeConfig {
     /// Termination when the SLAM pose diverges from the truth (either axis / heading).
     pub max_position_error_m: f64,
     pub max_heading_error_rad: f64,
+    /// Control periods one action is held for (the agent's decision period is this many control
+    /// periods). SLAM, the reward and the termination rules still run every period; the
+    /// rewards of the held periods are summed. 1 is one decision per period.
+    pub action_repeat: u32,
 }
+
+/// Largest accepted [`EpisodeConfig::action_repeat`] (5 s at the default period).
+pub const MAX_ACTION_REPEAT: u32 = 50;
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
@@ -47,6 +54,7 @@ impl Default for EpisodeConfig {
             max_angular_radps: 0.1,
             max_position_error_m: 0.15,
             max_heading_error_rad: 0.5,
+            action_repeat: 1,
         }
     }
 }
@@ -256,8 +264,25 @@ impl NavEnv {
         let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.last_command);
     }
 
-    /// Applies `action` ∈ [−1, 1]² for one control period.
+    /// Applies `action` ∈ [−1, 1]² for `action_repeat` control periods (fewer when the episode
+    /// ends first) and returns the summed reward with the last period's facts.
     pub fn step(&mut self, action: [f32; 2]) -> StepResult {
+        let repeat = self.episode.action_repeat.max(1);
+        let mut reward = 0.0;
+        let mut r = self.step_period(action);
+        for k in 1..=repeat {
+            reward += r.reward;
+            if k == repeat || r.terminated || r.truncated {
+                break;
+            }
+            r = self.step_period(action);
+        }
+        r.reward = reward;
+        r
+    }
+
+    /// One control period.
+    fn step_period(&mut self, action: [f32; 2]) -> StepResult {
         let e = self.episode;
         let a0 = (action[0].clamp(-1.0, 1.0) as f64 + 1.0) / 2.0;
         let a1 = action[1].clamp(-1.0, 1.0) as f64;

@@ -83,6 +83,12 @@ impl MethodConfig {
                 return Err(bad(field, format!("must be > 0, got {v}")));
             }
         }
+        if !(1..=crate::mdp::env::MAX_ACTION_REPEAT).contains(&e.action_repeat) {
+            return Err(bad(
+                "episode.action_repeat",
+                format!("must be 1–{}, got {}", crate::mdp::env::MAX_ACTION_REPEAT, e.action_repeat),
+            ));
+        }
         self.training.validate(file)
     }
 

@@ -1,0 +1,471 @@
+//! `slamnav-sim report`: the results page from run folders — the paper's Tables 1–4, the
+//! localisation-error table, the training curves of every run (Figure 5) and trajectories where
+//! NP-SLAM loses tracking and the method does not (Figure 6).
+//!
+//! Every number on the page is measured here: each run's latest checkpoint is frozen into the
+//! runtime's actor and evaluated on the worlds' committed evaluation sets with the run's own
+//! episode rules and pose source. Evaluations are cached in the run folder
+//! (`report-eval/<world>-<episodes>-step<N>.json`), keyed by the checkpoint's step, so a page is
+//! rebuilt cheaply until a run trains further.
+
+use crate::SimError;
+use crate::eval::{self, Controller, EpisodeRecord, PolicyController, Summary};
+use crate::learn::export::{load_checkpoint_actor, policy_body};
+use crate::learn::train::Run;
+use crate::mdp::env::{Outcome, PoseSource};
+use crate::mdp::method::MethodConfig;
+use crate::mdp::reward::RewardKind;
+use serde::{Deserialize, Serialize};
+use slamnav_runtime::policy::FrozenActor;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Figure 6 draws at most this many episodes.
+const MAX_FIGURE6_EPISODES: usize = 3;
+/// Folder inside a run that caches its evaluations.
+const CACHE_DIR: &str = "report-eval";
+
+/// The paper's margins (DESIGN.md, §4 of the paper) that the page checks.
+const TARGET_OURS_OVER_NP_SLAM: f64 = 0.16;
+const TARGET_NP_GT_OVER_OURS: f64 = 0.05;
+const TARGET_LOC_ERROR_RATIO: f64 = 1.0 / 3.0;
+
+pub struct ReportOptions {
+    pub runs: Vec<PathBuf>,
+    pub out: PathBuf,
+    /// Folder for the PNGs (default: `images/` beside `out`).
+    pub images: Option<PathBuf>,
+    pub worlds: Vec<String>,
+    pub episodes: usize,
+    pub threads: usize,
+    /// Markdown appended under "Reading" (the human interpretation survives regeneration).
+    pub notes: Option<PathBuf>,
+    /// The command line, printed on the page.
+    pub command: String,
+}
+
+/// One run's evaluation on one world.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct WorldResult {
+    pub world: String,
+    pub step: u64,
+    pub summary: Summary,
+    /// Outcome per episode of the set, in order.
+    pub outcomes: Vec<Outcome>,
+}
+
+/// One run folder with its evaluations.
+pub struct RunResult {
+    pub dir: PathBuf,
+    pub name: String,
+    pub method: MethodConfig,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub sessions: u32,
+    pub results: BTreeMap<String, WorldResult>,
+    actor: FrozenActor,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
+    move |source| SimError::Io { path: path.display().to_string(), source }
+}
+
+/// The method's environment on another world (same rules, encoder and pose source).
+fn method_on(method: &MethodConfig, world: &str) -> MethodConfig {
+    MethodConfig { world: world.into(), ..method.clone() }
+}
+
+fn evaluate(
+    method: &MethodConfig,
+    actor: &FrozenActor,
+    world: &str,
+    episodes: &[slamnav_world::EpisodeSpec],
+    threads: usize,
+    keep: bool,
+) -> Result<Vec<EpisodeRecord>, SimError> {
+    let m = method_on(method, world);
+    eval::run_set(
+        episodes,
+        threads,
+        keep,
+        || m.environment(),
+        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
+    )
+}
+
+impl RunResult {
+    fn load(dir: &Path) -> Result<Self, SimError> {
+        let run = Run::open(dir)?;
+        let ckpt = load_checkpoint_actor(dir)?;
+        let progress = run
+            .progress()?
+            .ok_or_else(|| SimError::Invalid(format!("{}: no checkpoint yet (train it first)", dir.display())))?;
+        let body = policy_body(&ckpt.method, &ckpt.weights, ckpt.steps, ckpt.wall_s, ckpt.config_hash, &ckpt.source)?;
+        let actor = FrozenActor::new(&body, &dir.display().to_string())?;
+        let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            name,
+            method: run.method,
+            steps: progress.steps,
+            wall_s: progress.wall_s,
+            sessions: progress.sessions,
+            results: BTreeMap::new(),
+            actor,
+        })
+    }
+
+    /// Evaluates on `world` (or reads the cached evaluation of this checkpoint).
+    fn evaluate_world(&mut self, world: &str, episodes: usize, threads: usize) -> Result<(), SimError> {
+        let cache = self.dir.join(CACHE_DIR).join(format!("{world}-{episodes}-step{}.json", self.steps));
+        if let Ok(text) = std::fs::read_to_string(&cache)
+            && let Ok(r) = serde_json::from_str::<WorldResult>(&text)
+        {
+            self.results.insert(world.into(), r);
+            return Ok(());
+        }
+        let w = slamnav_world::load_world(world)?;
+        let set = crate::commands::episodes::resolve(&w, None)?;
+        let n = episodes.min(set.episodes.len());
+        let records = evaluate(&self.method, &self.actor, world, &set.episodes[..n], threads, false)?;
+        let r = WorldResult {
+            world: world.into(),
+            step: self.steps,
+            summary: Summary::of(&records, self.method.episode.control_period_s),
+            outcomes: records.iter().map(|r| r.outcome).collect(),
+        };
+        let dir = self.dir.join(CACHE_DIR);
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        let text = serde_json::to_string_pretty(&r).map_err(|e| SimError::Invalid(e.to_string()))?;
+        std::fs::write(&cache, text).map_err(io(&cache))?;
+        self.results.insert(world.into(), r);
+        Ok(())
+    }
+}
+
+/// Runs of one method preset (several seeds), for mean and spread.
+struct Group<'a> {
+    method: String,
+    runs: Vec<&'a RunResult>,
+}
+
+impl Group<'_> {
+    /// Mean and (min, max) of `f` over the runs that have `world`.
+    fn stat(&self, world: &str, f: impl Fn(&Summary) -> Option<f64>) -> Option<(f64, f64, f64, usize)> {
+        let xs: Vec<f64> =
+            self.runs.iter().filter_map(|r| r.results.get(world)).filter_map(|r| f(&r.summary)).collect();
+        if xs.is_empty() {
+            return None;
+        }
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Some((mean, lo, hi, xs.len()))
+    }
+}
+
+fn pct(s: Option<(f64, f64, f64, usize)>) -> String {
+    match s {
+        None => "—".into(),
+        Some((m, _, _, 1)) => format!("{:.0} %", 100.0 * m),
+        Some((m, lo, hi, _)) => format!("{:.0} % ({:.0}–{:.0})", 100.0 * m, 100.0 * lo, 100.0 * hi),
+    }
+}
+
+fn metres(s: Option<(f64, f64, f64, usize)>) -> String {
+    match s {
+        None => "—".into(),
+        Some((m, _, _, 1)) => format!("{m:.3}"),
+        Some((m, lo, hi, _)) => format!("{m:.3} ({lo:.3}–{hi:.3})"),
+    }
+}
+
+/// An outcome as the JSON outputs spell it (`slam-lost`, …).
+fn outcome_name(o: Outcome) -> String {
+    serde_json::to_value(o).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{o:?}"))
+}
+
+/// The paper's label for a preset.
+fn label(method: &str) -> String {
+    match method {
+        "ours-24" => "Ours (24 regions)".into(),
+        "ours-16" => "Ours (16 regions)".into(),
+        "ours-36" => "Ours (36 regions)".into(),
+        "np-gt" => "NP-GT".into(),
+        "np-slam" => "NP-SLAM".into(),
+        "p-ate" => "P-ATE".into(),
+        "fixed-threshold" => "pre-set RPE threshold".into(),
+        other => other.into(),
+    }
+}
+
+fn outcome_table(out: &mut String, groups: &[&Group], world: &str) {
+    let _ = writeln!(out, "| method | runs | success | collision | SLAM lost | pose diverged | timeout |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    for g in groups {
+        let Some((_, _, _, n)) = g.stat(world, |s| Some(s.success_rate)) else { continue };
+        let _ = writeln!(
+            out,
+            "| {} | {n} | {} | {} | {} | {} | {} |",
+            label(&g.method),
+            pct(g.stat(world, |s| Some(s.success_rate))),
+            pct(g.stat(world, |s| Some(s.collision_rate))),
+            pct(g.stat(world, |s| Some(s.slam_lost_rate))),
+            pct(g.stat(world, |s| Some(s.pose_diverged_rate))),
+            pct(g.stat(world, |s| Some(s.timeout_rate))),
+        );
+    }
+    out.push('\n');
+}
+
+/// Builds the page; returns the Markdown and writes the PNGs.
+pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
+    if opts.runs.is_empty() {
+        return Err(SimError::Invalid("--runs: give at least one run folder".into()));
+    }
+    let images =
+        opts.images.clone().unwrap_or_else(|| opts.out.parent().unwrap_or_else(|| Path::new(".")).join("images"));
+    std::fs::create_dir_all(&images).map_err(io(&images))?;
+    let mut runs = Vec::new();
+    for dir in &opts.runs {
+        let mut r = RunResult::load(dir)?;
+        for world in &opts.worlds {
+            r.evaluate_world(world, opts.episodes, opts.threads)?;
+        }
+        runs.push(r);
+    }
+    let mut by_method: BTreeMap<String, Vec<&RunResult>> = BTreeMap::new();
+    for r in &runs {
+        by_method.entry(r.method.method.clone()).or_default().push(r);
+    }
+    let groups: Vec<Group> = by_method.into_iter().map(|(method, runs)| Group { method, runs }).collect();
+    let find = |m: &str| groups.iter().find(|g| g.method == m);
+    let pick = |names: &[&str]| -> Vec<&Group> { names.iter().filter_map(|n| find(n)).collect() };
+    let all: Vec<&Group> = groups.iter().collect();
+    let world_list = opts.worlds.join(", ");
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# Results: the paper's evaluation in our worlds\n");
+    let _ = writeln!(
+        md,
+        "Generated by `slamnav-sim report`; every number below is measured from the run folders it names. \
+         Each run's latest checkpoint is frozen into the runtime's actor and evaluated on the first {} \
+         episodes of each world's committed evaluation set ({world_list}), with the run's own episode \
+         rules and pose source. Rates are shares of episodes; with several runs of one method the cell \
+         is the mean and (min–max) over runs.\n",
+        opts.episodes
+    );
+    let _ = writeln!(md, "```\n{}\n```\n", opts.command);
+
+    let _ = writeln!(md, "## Budget\n");
+    let _ = writeln!(md, "| run | method | trained on | seed | environment steps | wall time | sessions |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for r in &runs {
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} | {} | {:.2} h | {} |",
+            r.name,
+            r.method.method,
+            r.method.world,
+            r.method.training.seed,
+            r.steps,
+            r.wall_s / 3600.0,
+            r.sessions
+        );
+    }
+    md.push('\n');
+
+    let env1 = opts.worlds.first().cloned().unwrap_or_else(|| "env1".into());
+    let _ = writeln!(md, "## Table 1 — region layouts on {env1}\n");
+    outcome_table(&mut md, &pick(&["ours-16", "ours-24", "ours-36"]), &env1);
+    let _ = writeln!(md, "## Table 2 — methods on {env1}\n");
+    outcome_table(&mut md, &pick(&["np-gt", "np-slam", "ours-24", "p-ate"]), &env1);
+    for world in opts.worlds.iter().skip(1) {
+        let _ = writeln!(md, "## Table 3 — methods on {world} (not trained on)\n");
+        outcome_table(&mut md, &pick(&["np-gt", "np-slam", "ours-24"]), world);
+    }
+    let _ = writeln!(md, "## Table 4 — dynamic against pre-set RPE threshold\n");
+    let _ = writeln!(
+        md,
+        "| method | {} |",
+        opts.worlds.iter().map(|w| format!("success {w}")).collect::<Vec<_>>().join(" | ")
+    );
+    let _ = writeln!(md, "|---|{}", "---|".repeat(opts.worlds.len()));
+    for g in pick(&["ours-24", "fixed-threshold"]) {
+        let cells: Vec<String> = opts.worlds.iter().map(|w| pct(g.stat(w, |s| Some(s.success_rate)))).collect();
+        let _ = writeln!(md, "| {} | {} |", label(&g.method), cells.join(" | "));
+    }
+    md.push('\n');
+
+    let _ = writeln!(md, "## Localisation error (eq. 10), metres\n");
+    let _ = writeln!(md, "At the end of every episode that did not end in a collision, and at success only.\n");
+    let _ = writeln!(md, "| method | world | end of episode | at success |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for g in &all {
+        for w in &opts.worlds {
+            if g.stat(w, |s| Some(s.success_rate)).is_none() {
+                continue;
+            }
+            let _ = writeln!(
+                md,
+                "| {} | {w} | {} | {} |",
+                label(&g.method),
+                metres(g.stat(w, |s| s.mean_final_loc_error_m)),
+                metres(g.stat(w, |s| s.mean_success_loc_error_m))
+            );
+        }
+    }
+    md.push('\n');
+
+    let _ = writeln!(md, "## The paper's margins\n");
+    let _ = writeln!(md, "| claim | world | target | measured | |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let success = |m: &str, w: &str| find(m).and_then(|g| g.stat(w, |s| Some(s.success_rate))).map(|s| s.0);
+    let loc = |m: &str, w: &str| find(m).and_then(|g| g.stat(w, |s| s.mean_final_loc_error_m)).map(|s| s.0);
+    let verdict = |ok: bool| if ok { "met" } else { "missed" };
+    for w in &opts.worlds {
+        if let (Some(o), Some(n)) = (success("ours-24", w), success("np-slam", w)) {
+            let d = o - n;
+            let _ = writeln!(
+                md,
+                "| Ours − NP-SLAM success | {w} | ≥ +{:.0} points | {:+.0} points | {} |",
+                100.0 * TARGET_OURS_OVER_NP_SLAM,
+                100.0 * d,
+                verdict(d >= TARGET_OURS_OVER_NP_SLAM)
+            );
+        }
+        if let (Some(o), Some(g)) = (success("ours-24", w), success("np-gt", w)) {
+            let d = g - o;
+            let _ = writeln!(
+                md,
+                "| NP-GT − Ours success | {w} | ≤ {:.0} points | {:+.0} points | {} |",
+                100.0 * TARGET_NP_GT_OVER_OURS,
+                100.0 * d,
+                verdict(d <= TARGET_NP_GT_OVER_OURS)
+            );
+        }
+        if let (Some(o), Some(n)) = (loc("ours-24", w), loc("np-slam", w))
+            && n > 0.0
+        {
+            let ratio = o / n;
+            let _ = writeln!(
+                md,
+                "| Ours / NP-SLAM end-of-episode loc. error | {w} | ≤ 1/3 | {ratio:.2} ({o:.3} / {n:.3} m) | {} |",
+                verdict(ratio <= TARGET_LOC_ERROR_RATIO)
+            );
+        }
+        if let (Some(o), Some(f)) = (success("ours-24", w), success("fixed-threshold", w)) {
+            let _ = writeln!(
+                md,
+                "| dynamic ≫ pre-set threshold | {w} | much higher | {:.0} % vs {:.0} % | {} |",
+                100.0 * o,
+                100.0 * f,
+                verdict(o > f + TARGET_OURS_OVER_NP_SLAM)
+            );
+        }
+    }
+    md.push('\n');
+
+    // Figure 5: the success rate during training, every run on one plot.
+    let curve = images.join("results-training-success.png");
+    let dirs: Vec<&Path> = runs.iter().map(|r| r.dir.as_path()).collect();
+    crate::learn::curves::draw_runs(
+        &dirs,
+        &curve,
+        &format!("success rate during training ({env1}, first episodes of the set)"),
+    )?;
+    let rel = |p: &Path| -> String {
+        let base = opts.out.parent().unwrap_or_else(|| Path::new("."));
+        p.strip_prefix(base).unwrap_or(p).display().to_string()
+    };
+    let _ = writeln!(md, "## Figure 5 — success rate during training\n");
+    let _ = writeln!(md, "Each run's periodic evaluation (its `eval.csv`).\n\n![training curves]({})\n", rel(&curve));
+
+    // Figure 6: episodes where NP-SLAM loses tracking and the method does not.
+    let _ = writeln!(md, "## Figure 6 — where NP-SLAM loses tracking and Ours does not\n");
+    let pair = find("ours-24").and_then(|o| find("np-slam").map(|n| (o.runs[0], n.runs[0])));
+    match pair {
+        None => {
+            let _ = writeln!(md, "Needs an `ours-24` and an `np-slam` run.\n");
+        }
+        Some((ours, np)) => {
+            let (Some(ro), Some(rn)) = (ours.results.get(&env1), np.results.get(&env1)) else {
+                return Err(SimError::Invalid(format!("{env1} was not evaluated")));
+            };
+            let chosen: Vec<usize> = (0..ro.outcomes.len().min(rn.outcomes.len()))
+                .filter(|&i| rn.outcomes[i] == Outcome::SlamLost && ro.outcomes[i] != Outcome::SlamLost)
+                .take(MAX_FIGURE6_EPISODES)
+                .collect();
+            if chosen.is_empty() {
+                let _ = writeln!(md, "No episode of the {} on {env1} has NP-SLAM lost and Ours not.\n", opts.episodes);
+            } else {
+                let w = slamnav_world::load_world(&env1)?;
+                let set = crate::commands::episodes::resolve(&w, None)?;
+                let specs: Vec<_> = chosen.iter().map(|&i| set.episodes[i]).collect();
+                let _ = writeln!(
+                    md,
+                    "Blue: true path; orange: the SLAM estimate; green: the goal. Left Ours (`{}`), right NP-SLAM (`{}`).\n",
+                    ours.name, np.name
+                );
+                let _ = writeln!(md, "| episode | Ours | NP-SLAM |");
+                let _ = writeln!(md, "|---|---|---|");
+                let rec_o = evaluate(&ours.method, &ours.actor, &env1, &specs, opts.threads, true)?;
+                let rec_n = evaluate(&np.method, &np.actor, &env1, &specs, opts.threads, true)?;
+                for (k, &i) in chosen.iter().enumerate() {
+                    let fo = images.join(format!("results-fig6-{env1}-{i:03}-ours.png"));
+                    let fnp = images.join(format!("results-fig6-{env1}-{i:03}-np-slam.png"));
+                    eval::plot_episode(&w, &specs[k], &rec_o[k], &fo)?;
+                    eval::plot_episode(&w, &specs[k], &rec_n[k], &fnp)?;
+                    let _ = writeln!(
+                        md,
+                        "| {i} | ![ours]({}) {} | ![np-slam]({}) {} |",
+                        rel(&fo),
+                        outcome_name(rec_o[k].outcome),
+                        rel(&fnp),
+                        outcome_name(rec_n[k].outcome)
+                    );
+                }
+                md.push('\n');
+            }
+        }
+    }
+
+    let _ = writeln!(md, "## Reading\n");
+    match &opts.notes {
+        Some(p) => {
+            let notes = std::fs::read_to_string(p).map_err(io(p))?;
+            md.push_str(notes.trim_end());
+            md.push('\n');
+        }
+        None => {
+            let _ = writeln!(md, "(No notes file given: `--notes FILE` adds the interpretation here.)");
+        }
+    }
+    let _ = writeln!(md, "\n## Methods\n");
+    for g in &all {
+        let m = &g.runs[0].method;
+        let reward = match m.reward {
+            RewardKind::DynamicRpe => "RPE with the dynamic threshold (eq. 7–9)".to_string(),
+            RewardKind::FixedRpe { threshold_m } => format!("RPE with a pre-set threshold of {threshold_m} m"),
+            RewardKind::Ate => "ATE difference (P-ATE)".into(),
+            RewardKind::Naive => "arrive / collision / approach (Tai et al.)".into(),
+        };
+        let pose = match m.pose_source {
+            PoseSource::Slam => "SLAM pose",
+            PoseSource::GroundTruth => "ground-truth pose",
+        };
+        let _ = writeln!(
+            md,
+            "- **{}** (`{}`): {:?} observation ({} regions), {pose}, reward: {reward}; decision every {} control period(s) of {} s.",
+            label(&g.method),
+            g.method,
+            m.observation.variant,
+            m.observation.regions,
+            m.episode.action_repeat,
+            m.episode.control_period_s
+        );
+    }
+    std::fs::write(&opts.out, &md).map_err(io(&opts.out))?;
+    Ok(md)
+}

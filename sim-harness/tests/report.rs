@@ -1,0 +1,102 @@
+//! `report` end to end on two tiny runs: the page has every table with measured cells, the
+//! PNGs exist, evaluations are cached by checkpoint step, and a held action (action_repeat)
+//! trains with budgets in control periods.
+
+use slamnav_sim::commands::report::{ReportOptions, run};
+use slamnav_sim::learn::train::{Quiet, Run, train};
+use slamnav_sim::mdp::method::MethodConfig;
+use std::path::Path;
+
+fn tiny(method: &str, variant: &str, reward: &str, action_repeat: u32) -> String {
+    format!(
+        r#"
+method = "{method}"
+world = "gallery"
+pose_source = "slam"
+[observation]
+variant = "{variant}"
+regions = 24
+[reward]
+kind = "{reward}"
+[episode]
+max_steps = 30
+action_repeat = {action_repeat}
+[training]
+total_steps = 60
+envs = 2
+warmup_steps = 20
+buffer_capacity = 500
+updates_per_step = 0.5
+checkpoint_every_steps = 60
+eval_every_steps = 60
+eval_episodes = 1
+[training.learner]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+batch_size = 8
+"#
+    )
+}
+
+fn train_tiny(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let cfg = dir.join(format!("{name}.toml"));
+    std::fs::write(&cfg, text).unwrap();
+    let run_dir = dir.join(name);
+    let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+    train(&run, None, &mut Quiet).unwrap();
+    run_dir
+}
+
+#[test]
+fn report_measures_every_table_and_caches_by_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let ours = train_tiny(dir.path(), "ours", &tiny("ours-24", "full", "dynamic-rpe", 1));
+    let np = train_tiny(dir.path(), "np", &tiny("np-slam", "no-point-distribution", "naive", 1));
+    let notes = dir.path().join("notes.md");
+    std::fs::write(&notes, "A human reading.\n").unwrap();
+    let out = dir.path().join("docs/results.md");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    let opts = ReportOptions {
+        runs: vec![ours.clone(), np.clone()],
+        out: out.clone(),
+        images: None,
+        worlds: vec!["gallery".into()],
+        episodes: 2,
+        threads: 2,
+        notes: Some(notes),
+        command: "slamnav-sim report …".into(),
+    };
+    let page = run(&opts).unwrap();
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), page);
+    for heading in
+        ["## Budget", "## Table 1", "## Table 2", "## Table 4", "## Localisation error", "## Figure 5", "## Figure 6"]
+    {
+        assert!(page.contains(heading), "missing {heading}");
+    }
+    assert!(page.contains("| `ours` | ours-24 | gallery | 0 | 60 |"), "budget row of the ours run:\n{page}");
+    assert!(page.contains("| NP-SLAM | 1 |") && page.contains("| Ours (24 regions) | 1 |"));
+    assert!(page.contains("Ours − NP-SLAM success | gallery"), "the margins are checked");
+    assert!(page.contains("A human reading."));
+    assert!(dir.path().join("docs/images/results-training-success.png").exists());
+    let cached = ours.join("report-eval/gallery-2-step60.json");
+    assert!(cached.exists(), "evaluation cached by world, episodes and step");
+    assert_eq!(run(&opts).unwrap(), page, "the same page again");
+    // The page is built from the cache: a doctored cached success rate shows up in the table.
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&cached).unwrap()).unwrap();
+    v["summary"]["success_rate"] = serde_json::json!(0.5);
+    std::fs::write(&cached, v.to_string()).unwrap();
+    assert!(run(&opts).unwrap().contains("| Ours (24 regions) | 1 | 50 % |"), "the cached evaluation is used");
+}
+
+#[test]
+fn a_run_with_a_held_action_counts_control_periods() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = train_tiny(dir.path(), "held", &tiny("ours-24", "full", "dynamic-rpe", 3));
+    let p = Run::open(&run_dir).unwrap().progress().unwrap().unwrap();
+    // Two environments, ≤ 3 periods per decision: the budget stops within one decision of 60.
+    assert!(p.steps >= 60 && p.steps < 60 + 2 * 3, "steps {}", p.steps);
+    // 30-period episodes of 3-period decisions: at least one episode per environment ended.
+    assert!(p.episodes >= 2, "episodes {}", p.episodes);
+    // Updates count decisions: 0.5 per decision after the 20-period warm-up.
+    assert!(p.updates > 0 && p.updates <= 60 / 3, "updates {}", p.updates);
+}
