@@ -129,8 +129,11 @@ fn main() -> Result<()> {
                     body.observation_hash
                 );
                 println!(
-                    "  action        v ≤ {} m/s, |ω| ≤ {} rad/s, period {} s",
-                    body.action.max_linear_mps, body.action.max_angular_radps, body.action.control_period_s
+                    "  action        v ≤ {} m/s, |ω| ≤ {} rad/s, period {} s, a decision every {} period(s)",
+                    body.action.max_linear_mps,
+                    body.action.max_angular_radps,
+                    body.action.control_period_s,
+                    body.action.action_repeat
                 );
                 println!(
                     "  layers        {}",

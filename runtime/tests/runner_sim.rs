@@ -64,10 +64,21 @@ fn run(
     stop_at_period: Option<u64>,
     max_duration_s: f64,
 ) -> (RunOutcome, Vec<(DriveCommand, Option<StopReason>)>) {
+    run_with(stall, stop_at_period, max_duration_s, 1, GovernorConfig::default())
+}
+
+fn run_with(
+    stall: Option<(u64, u64)>,
+    stop_at_period: Option<u64>,
+    max_duration_s: f64,
+    action_repeat: u32,
+    governor: GovernorConfig,
+) -> (RunOutcome, Vec<(DriveCommand, Option<StopReason>)>) {
     let world = slamnav_world::load_world("gallery").unwrap();
     let (camera, drive, truth, pinhole, robot_from_camera) =
         SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
-    let body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
+    let mut body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
+    body.action.action_repeat = action_repeat;
     let mut actor = FrozenActor::new(&body, "synthetic").unwrap();
     let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();
     pipeline.reset(Isometry3::identity(), Point3::new(30.0, 0.0, 0.0));
@@ -80,7 +91,7 @@ fn run(
             pipeline: &mut pipeline,
             actor: &mut actor,
             action: body.action,
-            governor: Governor::new(GovernorConfig::default()),
+            governor: Governor::new(governor),
             camera: &mut camera,
             drive: &mut drive,
             truth: Some(&truth),
@@ -133,4 +144,21 @@ fn lockstep_runs_reproduce() {
     let (_, a) = run(None, None, 4.0);
     let (_, b) = run(None, None, 4.0);
     assert_eq!(a, b);
+}
+
+#[test]
+fn a_policy_trained_with_held_actions_decides_every_k_periods() {
+    // No acceleration limit, so what is sent is the policy's command.
+    let free =
+        GovernorConfig { max_linear_accel_mps2: 1e6, max_angular_accel_radps2: 1e6, ..GovernorConfig::default() };
+    let commands = |repeat| {
+        let (_, sent) = run_with(None, None, 4.0, repeat, free);
+        sent.iter().filter(|(_, r)| r.is_none()).map(|(c, _)| *c).collect::<Vec<_>>()
+    };
+    let changes = |cs: &[DriveCommand]| cs.windows(2).filter(|w| w[0] != w[1]).count();
+    let (every, held) = (commands(1), commands(4));
+    assert!(held.len() >= 30, "the robot drives most of the 40 periods ({})", held.len());
+    // Changes only at decisions: at most one per four periods (the first may fall anywhere).
+    assert!(changes(&held) <= held.len() / 4 + 1, "{} changes in {} periods", changes(&held), held.len());
+    assert!(changes(&every) > changes(&held), "deciding every period changes the command more often");
 }

@@ -191,6 +191,10 @@ impl Runner<'_> {
         let mut max_rss = rss_mb();
         let mut next_status = 0.0;
         let mut periods = 0u64;
+        // The policy decides every `action_repeat` tracked periods and its command is held in
+        // between (the governor still runs every period).
+        let mut held: Option<DriveCommand> = None;
+        let mut hold_left = 0u32;
         let outcome = loop {
             let t0 = Instant::now();
             let time_s = periods as f64 * opts.period_s;
@@ -225,15 +229,26 @@ impl Runner<'_> {
                         path += (p.translation.vector - q.translation.vector).xy().norm();
                     }
                     last_pose = Some(p);
-                    let t_encode = Instant::now();
-                    let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
-                    let t_actor = Instant::now();
-                    command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
-                        let (v, om) = self.action.command(a);
-                        DriveCommand { linear_mps: v, angular_radps: om }
-                    });
-                    record(&mut encode_ms, periods, (t_actor - t_encode).as_secs_f64() * 1e3);
-                    record(&mut actor_ms, periods, t_actor.elapsed().as_secs_f64() * 1e3);
+                    if hold_left > 0 && held.is_some() {
+                        // Between decisions the policy's last command stands, as in training.
+                        hold_left -= 1;
+                        command = held;
+                    } else {
+                        let t_encode = Instant::now();
+                        let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
+                        let t_actor = Instant::now();
+                        command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
+                            let (v, om) = self.action.command(a);
+                            DriveCommand { linear_mps: v, angular_radps: om }
+                        });
+                        record(&mut encode_ms, periods, (t_actor - t_encode).as_secs_f64() * 1e3);
+                        record(&mut actor_ms, periods, t_actor.elapsed().as_secs_f64() * 1e3);
+                        held = command;
+                        hold_left = self.action.action_repeat.saturating_sub(1);
+                    }
+                } else {
+                    // Lost: the next tracked frame decides afresh.
+                    hold_left = 0;
                 }
             }
             let tracking = self.pipeline.tracker().state();

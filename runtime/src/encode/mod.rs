@@ -206,6 +206,23 @@ impl ObservationSpec {
     }
 }
 
+/// A full turn in diamond-angle units.
+const DIAMOND_TURN: f64 = 4.0;
+
+/// The "diamond angle" of (x, y) ≠ 0: a value in [0, 4) that grows monotonically with the angle
+/// counter-clockwise from +x (0 at +x, 1 at +y, 2 at −x, 3 at −y), from one division and no
+/// trigonometry — comparing it with the boundaries' own diamond angles bins exactly as atan2.
+#[inline]
+fn diamond(x: f64, y: f64) -> f64 {
+    if y >= 0.0 {
+        if x >= 0.0 { y / (x + y) } else { 1.0 - x / (-x + y) }
+    } else if x < 0.0 {
+        2.0 - y / (-x - y)
+    } else {
+        3.0 + x / (x - y)
+    }
+}
+
 /// One region's running sums.
 #[derive(Debug, Clone, Copy, Default)]
 struct Acc {
@@ -247,6 +264,8 @@ where
 /// A reusable encoder for one spec.
 pub struct Encoder {
     spec: ObservationSpec,
+    /// Sector boundaries k·(2π/sectors), k = 0..=sectors, as diamond angles (see [`diamond`]).
+    sector_bounds: Vec<f64>,
     t_of_region: Vec<Option<usize>>,
     acc_t: Vec<Acc>,
     acc_m: Vec<Acc>,
@@ -262,8 +281,14 @@ impl Encoder {
         for (slot, &r) in t.iter().enumerate() {
             t_of_region[r] = Some(slot);
         }
+        let w = std::f64::consts::TAU / spec.sectors as f64;
+        let mut sector_bounds: Vec<f64> =
+            (0..spec.sectors).map(|k| diamond((k as f64 * w).cos(), (k as f64 * w).sin())).collect();
+        sector_bounds[0] = 0.0;
+        sector_bounds.push(DIAMOND_TURN);
         Ok(Self {
             spec,
+            sector_bounds,
             t_of_region,
             acc_t: vec![Acc::default(); t.len()],
             acc_m: vec![Acc::default(); regions],
@@ -280,7 +305,26 @@ impl Encoder {
     }
 
     /// 0-based region of a robot-frame point, None beyond `max_range_m` or at the origin.
+    ///
+    /// The sector comes from the point's diamond angle against the sectors' precomputed
+    /// boundaries instead of an atan2 per point (this runs for every map point every period);
+    /// it agrees with [`Self::region_of_atan2`] except within rounding of a boundary.
     pub fn region_of(&self, p: &Point3<f64>) -> Option<usize> {
+        let r2 = p.x * p.x + p.y * p.y;
+        let max = self.spec.max_range_m;
+        if r2 > max * max || r2 == 0.0 {
+            return None;
+        }
+        let d = diamond(p.x, p.y);
+        let sector = (self.sector_bounds.partition_point(|&b| b <= d).saturating_sub(1)).min(self.spec.sectors - 1);
+        let ring_r = self.spec.ring_radius_m;
+        let ring = usize::from(r2 >= ring_r * ring_r);
+        Some(ring * self.spec.sectors + sector)
+    }
+
+    /// The textbook definition of [`Self::region_of`] (atan2 of every point): the reference
+    /// the fast path is tested and benchmarked against.
+    pub fn region_of_atan2(&self, p: &Point3<f64>) -> Option<usize> {
         let r = (p.x * p.x + p.y * p.y).sqrt();
         if r > self.spec.max_range_m || r == 0.0 {
             return None;

@@ -230,3 +230,31 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    /// The diamond-angle binning is atan2's, for every layout, away from rounding at a boundary.
+    #[test]
+    fn fast_binning_agrees_with_atan2(
+        sectors in prop::sample::select(vec![8usize, 12, 18]),
+        r in 0.01f64..9.0,
+        deg in 0.0f64..360.0,
+        z in -1.0f64..2.0,
+    ) {
+        let enc = Encoder::new(ObservationSpec::paper(sectors)).unwrap();
+        let w = 360.0 / sectors as f64;
+        let to_boundary = (deg / w - (deg / w).round()).abs() * w;
+        prop_assume!(to_boundary > 1e-9 && (r - enc.spec().ring_radius_m).abs() > 1e-9);
+        let p = polar(r, deg, z);
+        prop_assert_eq!(enc.region_of(&p), enc.region_of_atan2(&p));
+    }
+}
+
+#[test]
+fn fast_binning_on_the_axes_and_boundaries() {
+    let enc = Encoder::new(ObservationSpec::paper(12)).unwrap();
+    for (x, y) in [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0), (1.0, 1.0), (-1.0, -1.0), (2.0, -1e-12)] {
+        let p = Point3::new(x, y, 0.0);
+        assert_eq!(enc.region_of(&p), enc.region_of_atan2(&p), "({x}, {y})");
+    }
+    assert_eq!(enc.region_of(&Point3::new(0.0, 0.0, 1.0)), None, "on the robot's axis");
+}

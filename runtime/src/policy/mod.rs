@@ -22,8 +22,13 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub const POLICY_MAGIC: [u8; 8] = *b"SLAMNAVP";
-/// Version of the file layout and body schema this build reads and writes.
-pub const POLICY_FORMAT_VERSION: u32 = 1;
+/// Version of the file layout and body schema this build writes. Version 2 added
+/// [`ActionSpec::action_repeat`]; version-1 files are still read (as one decision per period).
+pub const POLICY_FORMAT_VERSION: u32 = 2;
+/// Oldest format version this build reads.
+pub const POLICY_OLDEST_READABLE_VERSION: u32 = 1;
+/// Largest accepted [`ActionSpec::action_repeat`].
+pub const MAX_ACTION_REPEAT: u32 = 50;
 const HEADER_BYTES: usize = 8 + 4 + 8;
 const CHECKSUM_BYTES: usize = 4;
 /// No real policy comes near this; a larger length field means a corrupt file.
@@ -35,8 +40,8 @@ pub enum PolicyError {
     Truncated { path: String, part: &'static str, need: u64, got: u64 },
     #[error("{path}: not a slamnav policy file (magic {found:?}, expected {expected:?})")]
     Magic { path: String, found: String, expected: String },
-    #[error("{path}: format version {found}, this build reads version {supported}")]
-    Version { path: String, found: u32, supported: u32 },
+    #[error("{path}: format version {found}, this build reads versions {oldest} to {supported}")]
+    Version { path: String, found: u32, oldest: u32, supported: u32 },
     #[error("{path}: checksum mismatch: stored {stored:08x}, computed {computed:08x} (file corrupted)")]
     Checksum { path: String, stored: u32, computed: u32 },
     #[error("{path}: {trailing} unexpected bytes after the checksum")]
@@ -77,6 +82,43 @@ pub struct ActionSpec {
     pub max_angular_radps: f64,
     /// The control period the policy was trained at, seconds.
     pub control_period_s: f64,
+    /// Control periods each action is held for: the policy decides every `action_repeat`
+    /// periods, as it did in training (the runtime holds its command in between).
+    pub action_repeat: u32,
+}
+
+/// Version-1 bodies: the same without [`ActionSpec::action_repeat`].
+#[derive(Serialize, Deserialize)]
+struct ActionSpecV1 {
+    max_linear_mps: f64,
+    max_angular_radps: f64,
+    control_period_s: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct PolicyBodyV1 {
+    observation: ObservationSpec,
+    observation_hash: u64,
+    action: ActionSpecV1,
+    layers: Vec<Layer>,
+    provenance: Provenance,
+}
+
+impl From<PolicyBodyV1> for PolicyBody {
+    fn from(v: PolicyBodyV1) -> Self {
+        Self {
+            observation: v.observation,
+            observation_hash: v.observation_hash,
+            action: ActionSpec {
+                max_linear_mps: v.action.max_linear_mps,
+                max_angular_radps: v.action.max_angular_radps,
+                control_period_s: v.action.control_period_s,
+                action_repeat: 1,
+            },
+            layers: v.layers,
+            provenance: v.provenance,
+        }
+    }
 }
 
 impl ActionSpec {
@@ -143,8 +185,13 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
         return Err(PolicyError::Truncated { path: p(), part: "header", need: HEADER_BYTES as u64, got });
     }
     let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-    if version != POLICY_FORMAT_VERSION {
-        return Err(PolicyError::Version { path: p(), found: version, supported: POLICY_FORMAT_VERSION });
+    if !(POLICY_OLDEST_READABLE_VERSION..=POLICY_FORMAT_VERSION).contains(&version) {
+        return Err(PolicyError::Version {
+            path: p(),
+            found: version,
+            oldest: POLICY_OLDEST_READABLE_VERSION,
+            supported: POLICY_FORMAT_VERSION,
+        });
     }
     let mut len8 = [0u8; 8];
     len8.copy_from_slice(&bytes[12..20]);
@@ -167,7 +214,20 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
     if stored != computed {
         return Err(PolicyError::Checksum { path: p(), stored, computed });
     }
-    postcard::from_bytes(payload).map_err(|e| PolicyError::Malformed { path: p(), reason: e.to_string() })
+    let malformed = |e: postcard::Error| PolicyError::Malformed { path: p(), reason: e.to_string() };
+    let body: PolicyBody = if version == 1 {
+        postcard::from_bytes::<PolicyBodyV1>(payload).map_err(malformed)?.into()
+    } else {
+        postcard::from_bytes(payload).map_err(malformed)?
+    };
+    if !(1..=MAX_ACTION_REPEAT).contains(&body.action.action_repeat) {
+        return Err(PolicyError::Invalid {
+            path: p(),
+            field: "action.action_repeat".into(),
+            reason: format!("must be 1–{MAX_ACTION_REPEAT}, got {}", body.action.action_repeat),
+        });
+    }
+    Ok(body)
 }
 
 /// Reads a `.policy` file.
@@ -254,7 +314,7 @@ pub fn synthetic_policy(spec: ObservationSpec, hidden: &[usize], seed: u64) -> P
     PolicyBody {
         observation: spec,
         observation_hash: spec.hash(),
-        action: ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1 },
+        action: ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1, action_repeat: 1 },
         layers,
         provenance: Provenance {
             method: "synthetic".into(),

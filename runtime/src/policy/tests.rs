@@ -49,6 +49,47 @@ fn file_round_trip() {
     assert_eq!(decode_policy(&bytes, "x.policy").unwrap(), b);
 }
 
+/// A file in the version-1 layout (no decision period), as earlier exporters wrote it.
+fn version_1_file(b: &PolicyBody) -> Vec<u8> {
+    let v1 = PolicyBodyV1 {
+        observation: b.observation,
+        observation_hash: b.observation_hash,
+        action: ActionSpecV1 {
+            max_linear_mps: b.action.max_linear_mps,
+            max_angular_radps: b.action.max_angular_radps,
+            control_period_s: b.action.control_period_s,
+        },
+        layers: b.layers.clone(),
+        provenance: b.provenance.clone(),
+    };
+    let payload = postcard::to_stdvec(&v1).unwrap();
+    let mut out = b"SLAMNAVP".to_vec();
+    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&payload);
+    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    out
+}
+
+#[test]
+fn version_1_files_load_as_one_decision_per_period() {
+    let mut b = body(ObservationSpec::paper(12), &[8], 3);
+    b.action.action_repeat = 5;
+    let v2 = decode_policy(&encode_policy(&b).unwrap(), "v2.policy").unwrap();
+    assert_eq!(v2.action.action_repeat, 5, "version 2 keeps the decision period");
+    let v1 = decode_policy(&version_1_file(&b), "v1.policy").unwrap();
+    assert_eq!(v1.action.action_repeat, 1, "version 1 had one decision per period");
+    assert_eq!((v1.layers, v1.provenance), (b.layers, b.provenance));
+}
+
+#[test]
+fn an_implausible_decision_period_is_refused() {
+    let mut b = body(ObservationSpec::paper(12), &[8], 4);
+    b.action.action_repeat = 0;
+    let e = decode_policy(&encode_policy(&b).unwrap(), "zero.policy").unwrap_err();
+    assert!(e.to_string().contains("action.action_repeat"), "{e}");
+}
+
 #[test]
 fn every_bad_file_is_refused_with_its_reason() {
     let b = body(ObservationSpec::paper(12), &[8], 2);
@@ -67,7 +108,7 @@ fn every_bad_file_is_refused_with_its_reason() {
     let mut newer = good.clone();
     newer[8..12].copy_from_slice(&7u32.to_le_bytes());
     let e = err(&newer);
-    assert!(matches!(e, PolicyError::Version { found: 7, supported: POLICY_FORMAT_VERSION, .. }), "{e}");
+    assert!(matches!(e, PolicyError::Version { found: 7, supported: POLICY_FORMAT_VERSION, oldest: 1, .. }), "{e}");
 
     let mut flipped = good.clone();
     let mid = 20 + (good.len() - 24) / 2;
@@ -152,7 +193,7 @@ fn actor_refuses_bad_layers_and_bad_input() {
 
 #[test]
 fn action_scaling_matches_training() {
-    let a = ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1 };
+    let a = ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1, action_repeat: 1 };
     assert_eq!(a.command([-1.0, 0.0]), (0.0, 0.0));
     assert_eq!(a.command([1.0, -1.0]), (0.06, -0.1));
     assert_eq!(a.command([3.0, 2.0]), (0.06, 0.1), "clamped");

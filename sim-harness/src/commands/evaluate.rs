@@ -38,6 +38,7 @@ pub fn run(
         control_period_s: policy.action.control_period_s,
         max_linear_mps: policy.action.max_linear_mps,
         max_angular_radps: policy.action.max_angular_radps,
+        action_repeat: policy.action.action_repeat,
         ..EpisodeConfig::default()
     };
     let t0 = std::time::Instant::now();

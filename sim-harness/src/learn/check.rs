@@ -16,6 +16,8 @@ pub fn pendulum_learner() -> Td3Config {
         actor_lr: 1e-3,
         critic_lr: 1e-3,
         gamma: 0.98,
+        // rl-zoo's TD3 has no saturation penalty.
+        preactivation_penalty: 0.0,
         ..Td3Config::default()
     }
 }

@@ -34,6 +34,7 @@ pub fn policy_body(
             max_linear_mps: method.episode.max_linear_mps,
             max_angular_radps: method.episode.max_angular_radps,
             control_period_s: method.episode.control_period_s,
+            action_repeat: method.episode.action_repeat,
         },
         layers,
         provenance: Provenance {

@@ -92,13 +92,21 @@ impl Actor {
     }
 
     pub fn forward(&self, observation: Tensor<2>) -> Tensor<2> {
+        self.forward_with_preactivation(observation).0
+    }
+
+    /// The action and the output layer's input to tanh (what a saturation penalty acts on).
+    pub fn forward_with_preactivation(&self, observation: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let last = self.layers.len().saturating_sub(1);
         let mut x = observation;
         for (i, layer) in self.layers.iter().enumerate() {
             x = layer.forward(x);
-            x = if i == last { x.tanh() } else { relu(x) };
+            if i == last {
+                return (x.clone().tanh(), x);
+            }
+            x = relu(x);
         }
-        x
+        (x.clone(), x)
     }
 
     pub fn weights(&self) -> Vec<DenseWeights> {

@@ -33,6 +33,11 @@ pub struct Td3Config {
     pub target_noise_clip: f64,
     /// Critic updates per actor (and target) update; 1 is DDPG.
     pub policy_delay: u32,
+    /// Weight of mean(u²) on the actor's pre-tanh outputs u in the actor loss. Without it the
+    /// actor can saturate (|u| ≫ 1) where tanh's gradient vanishes and never leave: on the
+    /// navigation task early critics rate "do not move" best, the linear-speed output pins at
+    /// −1 and stays there after the critic has learned better. 0 is plain TD3.
+    pub preactivation_penalty: f64,
 }
 
 impl Default for Td3Config {
@@ -49,6 +54,7 @@ impl Default for Td3Config {
             target_noise: 0.2,
             target_noise_clip: 0.5,
             policy_delay: 2,
+            preactivation_penalty: 0.01,
         }
     }
 }
@@ -74,6 +80,9 @@ impl Td3Config {
         }
         if self.batch_size == 0 || self.policy_delay == 0 {
             return Err(bad("batch_size", "batch_size and policy_delay must be ≥ 1".into()));
+        }
+        if !(self.preactivation_penalty.is_finite() && self.preactivation_penalty >= 0.0) {
+            return Err(bad("preactivation_penalty", format!("must be ≥ 0, got {}", self.preactivation_penalty)));
         }
         if !(self.target_noise >= 0.0 && self.target_noise_clip >= 0.0) {
             return Err(bad("target_noise", "noise and its clip must be ≥ 0".into()));
@@ -195,7 +204,11 @@ impl Td3 {
 
         let mut actor_loss_value = None;
         if self.updates.is_multiple_of(c.policy_delay as u64) {
-            let actor_loss = self.critics.q1.forward(obs.clone(), self.actor.forward(obs)).mean().neg();
+            let (action, pre) = self.actor.forward_with_preactivation(obs.clone());
+            let mut actor_loss = self.critics.q1.forward(obs, action).mean().neg();
+            if c.preactivation_penalty > 0.0 {
+                actor_loss = actor_loss.add(pre.square().mean().mul_scalar(c.preactivation_penalty as f32));
+            }
             actor_loss_value = Some(actor_loss.clone().detach().into_scalar::<f32>());
             let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
             self.actor = self.actor_opt.step(c.actor_lr, self.actor.clone(), grads);

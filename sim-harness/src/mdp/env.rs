@@ -42,8 +42,8 @@ pub struct EpisodeConfig {
     pub action_repeat: u32,
 }
 
-/// Largest accepted [`EpisodeConfig::action_repeat`] (5 s at the default period).
-pub const MAX_ACTION_REPEAT: u32 = 50;
+/// Largest accepted [`EpisodeConfig::action_repeat`]: what a policy file may carry.
+pub use slamnav_runtime::policy::MAX_ACTION_REPEAT;
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
