@@ -142,15 +142,36 @@ pub enum DriveSinkConfig {
     Log,
     /// ROS 2 Twist (CDR) on zenoh, as zenoh-bridge-ros2dds maps `/cmd_vel` (feature `zenoh`).
     Zenoh {
+        /// The topic: the zenoh key itself for zenoh-bridge-ros2dds (`cmd_vel`, or with a
+        /// namespace `tb3_1/cmd_vel`); with `key_style = "rmw-zenoh"` the ROS 2 topic name.
         #[serde(default = "default_cmd_vel_key")]
         key: String,
         /// Publish `TwistStamped` instead of `Twist` (newer TurtleBot3 stacks).
         #[serde(default)]
         stamped: bool,
+        /// `bridge` (zenoh-bridge-ros2dds: the key is the topic) or `rmw-zenoh` (ROS 2 nodes
+        /// on rmw_zenoh_cpp: typed key and the attachment rmw_zenoh reads).
+        #[serde(default)]
+        key_style: ZenohKeyStyle,
+        /// ROS_DOMAIN_ID, the key's first chunk with `key_style = "rmw-zenoh"`.
+        #[serde(default)]
+        domain_id: u32,
     },
     /// CAN frames of deploy/can/slamnav_drive.dbc via socketcan (feature `can`).
     Can { interface: String },
 }
+
+/// How drive commands are keyed on zenoh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZenohKeyStyle {
+    #[default]
+    Bridge,
+    RmwZenoh,
+}
+
+/// ROS_DOMAIN_ID's range.
+pub const MAX_ROS_DOMAIN_ID: u32 = 232;
 
 fn default_cmd_vel_key() -> String {
     "cmd_vel".into()
@@ -309,6 +330,14 @@ impl RuntimeConfig {
         }
         if self.drive == DriveSinkConfig::Sim && !matches!(self.camera, CameraSourceConfig::Sim { .. }) {
             return Err(bad("drive.sink", "\"sim\" needs camera.source = \"sim\"".into()));
+        }
+        if let DriveSinkConfig::Zenoh { key, domain_id, .. } = &self.drive {
+            if key.trim_matches('/').is_empty() || key.contains(['*', '$', '#', '?']) {
+                return Err(bad("drive.key", format!("\"{key}\" is not a topic name")));
+            }
+            if *domain_id > MAX_ROS_DOMAIN_ID {
+                return Err(bad("drive.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {domain_id}")));
+            }
         }
         let needs_zenoh = matches!(self.camera, CameraSourceConfig::Zenoh { .. })
             || matches!(self.drive, DriveSinkConfig::Zenoh { .. });

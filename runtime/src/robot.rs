@@ -178,9 +178,15 @@ fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> 
         DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::log::LogSink::new(std::io::stdout()))),
         DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
         #[cfg(feature = "zenoh")]
-        DriveSinkConfig::Zenoh { key, stamped } => {
+        DriveSinkConfig::Zenoh { key, stamped, key_style, domain_id } => {
+            use slamnav_runtime::config::ZenohKeyStyle;
+            use slamnav_runtime::io::zenoh::{DriveKey, ZenohDrive};
             let status_key = cfg.telemetry.status_key.as_deref();
-            Ok(Box::new(slamnav_runtime::io::zenoh::ZenohDrive::new(net.session(cfg)?, key, *stamped, status_key)?))
+            let key = match key_style {
+                ZenohKeyStyle::Bridge => DriveKey::Bridge(key.clone()),
+                ZenohKeyStyle::RmwZenoh => DriveKey::RmwZenoh { domain_id: *domain_id, topic: key.clone() },
+            };
+            Ok(Box::new(ZenohDrive::new(net.session(cfg)?, key, *stamped, status_key)?))
         }
         #[cfg(not(feature = "zenoh"))]
         DriveSinkConfig::Zenoh { .. } => bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature"),

@@ -17,7 +17,11 @@ fn shipped_configs_load() {
 }
 
 fn error_for(edit: impl Fn(String) -> String) -> String {
-    let text = edit(std::fs::read_to_string(configs().join("sim.toml")).unwrap());
+    error_in("sim.toml", edit)
+}
+
+fn error_in(config: &str, edit: impl Fn(String) -> String) -> String {
+    let text = edit(std::fs::read_to_string(configs().join(config)).unwrap());
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, text).unwrap();
@@ -43,6 +47,14 @@ fn bad_configs_name_the_key_and_reason() {
     assert!(m.contains("camera") && m.contains("webcam"), "{m}");
     let m = error_for(|t| t.replace("tolerance_m = 0.5\n", ""));
     assert!(m.contains("goal") && m.contains("tolerance_m"), "{m}");
+    let m = error_in("turtlebot.toml", |t| {
+        t.replace("key_style = \"bridge\"", "key_style = \"rmw-zenoh\"\ndomain_id = 300")
+    });
+    assert!(m.contains("drive.domain_id: must be 0–232, got 300"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));
+    assert!(m.contains("drive.key") && m.contains("not a topic name"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("key_style = \"bridge\"", "key_style = \"dds\""));
+    assert!(m.contains("drive") && m.contains("dds"), "{m}");
     let m = error_for(|t| t.replace("[loop]", "[loop\n"));
     let line =
         std::fs::read_to_string(configs().join("sim.toml")).unwrap().lines().position(|l| l == "[loop]").unwrap() + 1;

@@ -5,13 +5,71 @@
 use slamnav_runtime::config::ZenohConfig;
 use slamnav_runtime::control::governor::{DriveCommand, StopReason};
 use slamnav_runtime::io::DriveSink;
-use slamnav_runtime::io::wire::{Twist, from_cdr, to_cdr, twist};
-use slamnav_runtime::io::zenoh::{ZenohDrive, open_session};
+use slamnav_runtime::io::wire::{Twist, from_cdr, rmw_zenoh_key, to_cdr, twist};
+use slamnav_runtime::io::zenoh::{DriveKey, ZenohDrive, open_session};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A listening session and a client session connected to it on loopback.
+fn pair() -> (zenoh::Session, zenoh::Session) {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let listener = open_session(&ZenohConfig {
+        mode: "peer".into(),
+        connect: vec![],
+        listen: vec![endpoint.clone()],
+        multicast_scouting: false,
+    })
+    .unwrap();
+    let robot = open_session(&ZenohConfig {
+        mode: "client".into(),
+        connect: vec![endpoint],
+        listen: vec![],
+        multicast_scouting: false,
+    })
+    .unwrap();
+    (listener, robot)
+}
+
+#[test]
+fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
+    let (listener, robot) = pair();
+    let key = rmw_zenoh_key(7, "tb3/cmd_vel", false);
+    assert!(key.starts_with("7/tb3/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_"));
+    let subscriber = listener.declare_subscriber(key.as_str()).wait().unwrap();
+    let mut drive =
+        ZenohDrive::new(&robot, DriveKey::RmwZenoh { domain_id: 7, topic: "/tb3/cmd_vel".into() }, false, None)
+            .unwrap();
+    let cmd = DriveCommand { linear_mps: 0.04, angular_radps: 0.02 };
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut seen = Vec::new();
+    while seen.len() < 2 {
+        drive.send(cmd, None).unwrap();
+        if let Ok(Some(sample)) = subscriber.recv_timeout(Duration::from_millis(100)) {
+            assert_eq!(sample.key_expr().as_str(), key);
+            assert_eq!(sample.payload().to_bytes().to_vec(), to_cdr(&twist(0.04, 0.02)).unwrap());
+            let att = sample.attachment().expect("rmw_zenoh reads an attachment").to_bytes().to_vec();
+            let att = zenoh::bytes::ZBytes::from(att);
+            let mut d = zenoh_ext::ZDeserializer::new(&att);
+            assert_eq!(d.deserialize::<String>().unwrap(), "sequence_number");
+            let seq: i64 = d.deserialize().unwrap();
+            assert_eq!(d.deserialize::<String>().unwrap(), "source_timestamp");
+            let ts: i64 = d.deserialize().unwrap();
+            assert_eq!(d.deserialize::<String>().unwrap(), "source_gid");
+            let gid: Vec<u8> = d.deserialize().unwrap();
+            assert!(d.done(), "nothing after the gid");
+            assert_eq!(gid, robot.zid().to_le_bytes().to_vec(), "the GID is the publisher's session id");
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64;
+            assert!((now - ts).abs() < 5_000_000_000, "source timestamp is wall-clock ns");
+            seen.push(seq);
+        }
+        assert!(Instant::now() < deadline, "no sample within 10 s");
+    }
+    assert!(seen[0] >= 1 && seen[1] > seen[0], "sequence numbers count up: {seen:?}");
 }
 
 #[test]
@@ -33,7 +91,7 @@ fn twist_arrives_byte_exact() {
         multicast_scouting: false,
     })
     .unwrap();
-    let mut drive = ZenohDrive::new(&robot, "cmd_vel", false, None).unwrap();
+    let mut drive = ZenohDrive::new(&robot, DriveKey::Bridge("cmd_vel".into()), false, None).unwrap();
 
     let cmd = DriveCommand { linear_mps: 0.05, angular_radps: -0.08 };
     let want = to_cdr(&twist(0.05, -0.08)).unwrap();

@@ -152,6 +152,21 @@ pub fn from_cdr<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, WireE
         .map_err(|e| WireError::Cdr(e.to_string()))
 }
 
+/// rmw_zenoh's name of `geometry_msgs/msg/Twist` in key expressions, and its type hash (RIHS01:
+/// SHA-256 of the type description; the same for every ROS 2 distribution since Iron).
+pub const RMW_TWIST_TYPE: &str = "geometry_msgs::msg::dds_::Twist_";
+pub const RMW_TWIST_HASH: &str = "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a";
+pub const RMW_TWIST_STAMPED_TYPE: &str = "geometry_msgs::msg::dds_::TwistStamped_";
+pub const RMW_TWIST_STAMPED_HASH: &str = "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64";
+
+/// The key rmw_zenoh publishes a topic's messages on:
+/// `<domain>/<topic without the leading slash>/<type>/<type hash>`.
+pub fn rmw_zenoh_key(domain_id: u32, topic: &str, stamped: bool) -> String {
+    let (ty, hash) =
+        if stamped { (RMW_TWIST_STAMPED_TYPE, RMW_TWIST_STAMPED_HASH) } else { (RMW_TWIST_TYPE, RMW_TWIST_HASH) };
+    format!("{domain_id}/{}/{ty}/{hash}", topic.trim_matches('/'))
+}
+
 pub fn twist(linear_mps: f64, angular_radps: f64) -> Twist {
     Twist {
         linear: Vector3 { x: linear_mps, ..Default::default() },
@@ -162,6 +177,18 @@ pub fn twist(linear_mps: f64, angular_radps: f64) -> Twist {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rmw_zenoh_keys_carry_domain_topic_type_and_hash() {
+        assert_eq!(
+            rmw_zenoh_key(0, "/cmd_vel", false),
+            "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
+        );
+        assert_eq!(
+            rmw_zenoh_key(30, "tb3_1/cmd_vel", true),
+            "30/tb3_1/cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64"
+        );
+    }
 
     #[test]
     fn twist_is_52_bytes_of_cdr() {

@@ -28,6 +28,29 @@ pub fn open_session(cfg: &ZenohConfig) -> Result<zenoh::Session, IoError> {
     zenoh::open(c).wait().map_err(|e| unavailable("zenoh session", e))
 }
 
+/// Where drive commands go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DriveKey {
+    /// zenoh-bridge-ros2dds: the key is the topic (`cmd_vel`).
+    Bridge(String),
+    /// ROS 2 nodes on rmw_zenoh_cpp: the typed key of [`wire::rmw_zenoh_key`], and every
+    /// message carries the attachment rmw_zenoh reads (see [`rmw_zenoh_attachment`]).
+    RmwZenoh { domain_id: u32, topic: String },
+}
+
+/// rmw_zenoh's per-message attachment, in zenoh's own serialisation: "sequence_number", i64,
+/// "source_timestamp", i64 (ns since the Unix epoch), "source_gid", 16 bytes.
+pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, source_gid: &[u8; 16]) -> Vec<u8> {
+    let mut s = zenoh_ext::ZSerializer::new();
+    s.serialize("sequence_number");
+    s.serialize(sequence_number);
+    s.serialize("source_timestamp");
+    s.serialize(source_timestamp_ns);
+    s.serialize("source_gid");
+    s.serialize(source_gid);
+    s.finish().to_bytes().into_owned()
+}
+
 /// Publishes the governed command as `geometry_msgs/Twist` (or `TwistStamped`) in CDR.
 pub struct ZenohDrive {
     publisher: zenoh::pubsub::Publisher<'static>,
@@ -35,14 +58,25 @@ pub struct ZenohDrive {
     stamped: bool,
     key: String,
     start: std::time::Instant,
+    /// Set for rmw_zenoh: the publisher's GID (the session id) and the last sequence number.
+    rmw: Option<([u8; 16], i64)>,
 }
 
 impl ZenohDrive {
-    pub fn new(session: &zenoh::Session, key: &str, stamped: bool, status_key: Option<&str>) -> Result<Self, IoError> {
-        let publisher = session
-            .declare_publisher(key.to_string())
-            .wait()
-            .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
+    pub fn new(
+        session: &zenoh::Session,
+        key: DriveKey,
+        stamped: bool,
+        status_key: Option<&str>,
+    ) -> Result<Self, IoError> {
+        let (key, rmw) = match key {
+            DriveKey::Bridge(k) => (k, None),
+            DriveKey::RmwZenoh { domain_id, topic } => {
+                (wire::rmw_zenoh_key(domain_id, &topic, stamped), Some((session.zid().to_le_bytes(), 0)))
+            }
+        };
+        let publisher =
+            session.declare_publisher(key.clone()).wait().map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
         let status = match status_key {
             Some(k) => Some(
                 session
@@ -52,7 +86,7 @@ impl ZenohDrive {
             ),
             None => None,
         };
-        Ok(Self { publisher, status, stamped, key: key.into(), start: std::time::Instant::now() })
+        Ok(Self { publisher, status, stamped, key, start: std::time::Instant::now(), rmw })
     }
 }
 
@@ -67,7 +101,18 @@ impl DriveSink for ZenohDrive {
             wire::to_cdr(&t)
         }
         .map_err(|e| unavailable("Twist", e))?;
-        self.publisher.put(bytes).wait().map_err(|e| unavailable(&format!("zenoh key {}", self.key), e))
+        let put = self.publisher.put(bytes);
+        let put = match &mut self.rmw {
+            Some((gid, seq)) => {
+                *seq += 1;
+                let now_ns = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
+                put.attachment(rmw_zenoh_attachment(*seq, now_ns, gid))
+            }
+            None => put,
+        };
+        put.wait().map_err(|e| unavailable(&format!("zenoh key {}", self.key), e))
     }
 
     fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
