@@ -89,6 +89,26 @@ fn report_measures_every_table_and_caches_by_checkpoint() {
 }
 
 #[test]
+fn runs_of_one_method_with_other_settings_are_not_averaged() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = train_tiny(dir.path(), "ours-a", &tiny("ours-24", "full", "dynamic-rpe", 1));
+    let b = train_tiny(dir.path(), "ours-b", &tiny("ours-24", "full", "dynamic-rpe", 2));
+    let opts = ReportOptions {
+        runs: vec![a, b],
+        out: dir.path().join("results.md"),
+        images: None,
+        worlds: vec!["gallery".into()],
+        episodes: 1,
+        threads: 1,
+        notes: None,
+        command: "slamnav-sim report …".into(),
+    };
+    let page = run(&opts).unwrap();
+    assert!(page.contains("| Ours (24 regions) `ours-a` | 1 |"), "{page}");
+    assert!(page.contains("| Ours (24 regions) `ours-b` | 1 |"), "{page}");
+}
+
+#[test]
 fn a_run_with_a_held_action_counts_control_periods() {
     let dir = tempfile::tempdir().unwrap();
     let run_dir = train_tiny(dir.path(), "held", &tiny("ours-24", "full", "dynamic-rpe", 3));

@@ -144,10 +144,19 @@ impl RunResult {
     }
 }
 
-/// Runs of one method preset (several seeds), for mean and spread.
+/// Runs of one method preset with the same settings but for the seed, for mean and spread.
 struct Group<'a> {
     method: String,
+    /// The paper's label, with the first run's folder name when a method has several settings.
+    label: String,
     runs: Vec<&'a RunResult>,
+}
+
+/// Runs that differ only in their seed share this key.
+fn settings_key(m: &MethodConfig) -> String {
+    let mut unseeded = m.clone();
+    unseeded.training.seed = 0;
+    toml::to_string(&unseeded).unwrap_or_default()
 }
 
 impl Group<'_> {
@@ -208,7 +217,7 @@ fn outcome_table(out: &mut String, groups: &[&Group], world: &str) {
         let _ = writeln!(
             out,
             "| {} | {n} | {} | {} | {} | {} | {} |",
-            label(&g.method),
+            g.label,
             pct(g.stat(world, |s| Some(s.success_rate))),
             pct(g.stat(world, |s| Some(s.collision_rate))),
             pct(g.stat(world, |s| Some(s.slam_lost_rate))),
@@ -235,13 +244,28 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
         }
         runs.push(r);
     }
-    let mut by_method: BTreeMap<String, Vec<&RunResult>> = BTreeMap::new();
+    // Groups in the order their first run was given: that run's group represents its method in
+    // the tables of one method per row and in the margins.
+    let mut groups: Vec<Group> = Vec::new();
     for r in &runs {
-        by_method.entry(r.method.method.clone()).or_default().push(r);
+        let key = settings_key(&r.method);
+        match groups.iter_mut().find(|g| g.method == r.method.method && settings_key(&g.runs[0].method) == key) {
+            Some(g) => g.runs.push(r),
+            None => {
+                groups.push(Group { method: r.method.method.clone(), label: label(&r.method.method), runs: vec![r] })
+            }
+        }
     }
-    let groups: Vec<Group> = by_method.into_iter().map(|(method, runs)| Group { method, runs }).collect();
+    let names: Vec<String> = groups.iter().map(|g| g.method.clone()).collect();
+    for g in &mut groups {
+        if names.iter().filter(|m| **m == g.method).count() > 1 {
+            g.label = format!("{} `{}`", g.label, g.runs[0].name);
+        }
+    }
     let find = |m: &str| groups.iter().find(|g| g.method == m);
-    let pick = |names: &[&str]| -> Vec<&Group> { names.iter().filter_map(|n| find(n)).collect() };
+    let pick = |names: &[&str]| -> Vec<&Group> {
+        names.iter().flat_map(|n| groups.iter().filter(move |g| g.method == *n)).collect()
+    };
     let all: Vec<&Group> = groups.iter().collect();
     let world_list = opts.worlds.join(", ");
 
@@ -294,7 +318,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     let _ = writeln!(md, "|---|{}", "---|".repeat(opts.worlds.len()));
     for g in pick(&["ours-24", "fixed-threshold"]) {
         let cells: Vec<String> = opts.worlds.iter().map(|w| pct(g.stat(w, |s| Some(s.success_rate)))).collect();
-        let _ = writeln!(md, "| {} | {} |", label(&g.method), cells.join(" | "));
+        let _ = writeln!(md, "| {} | {} |", g.label.clone(), cells.join(" | "));
     }
     md.push('\n');
 
@@ -310,7 +334,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
             let _ = writeln!(
                 md,
                 "| {} | {w} | {} | {} |",
-                label(&g.method),
+                g.label.clone(),
                 metres(g.stat(w, |s| s.mean_final_loc_error_m)),
                 metres(g.stat(w, |s| s.mean_success_loc_error_m))
             );
@@ -458,7 +482,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
         let _ = writeln!(
             md,
             "- **{}** (`{}`): {:?} observation ({} regions), {pose}, reward: {reward}; decision every {} control period(s) of {} s.",
-            label(&g.method),
+            g.label.clone(),
             g.method,
             m.observation.variant,
             m.observation.regions,
