@@ -228,6 +228,21 @@ enum Command {
         #[arg(long, default_value = "success rate during training")]
         title: String,
     },
+    /// Which reward case (eq. 7) pays each control period, for a controller in a method's
+    /// environment: how often the RPE penalty fires standing still, driving greedily, or for a policy.
+    RewardAudit {
+        /// Method preset whose environment and reward are audited.
+        #[arg(long, default_value = "configs/train/ours-24.toml")]
+        config: PathBuf,
+        /// `still`, `greedy`, or a .policy file.
+        #[arg(long, default_value = "greedy")]
+        controller: String,
+        /// Episodes from the start of the preset world's evaluation set.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        #[arg(long)]
+        json: bool,
+    },
     /// Regenerate the results page from run folders: the paper's Tables 1–4, localisation
     /// errors, training curves (Figure 5) and trajectories (Figure 6), measured afresh.
     Report {
@@ -636,6 +651,53 @@ fn main() -> Result<()> {
             }
             if args.json {
                 print_json(&report)?;
+            }
+        }
+        Command::RewardAudit { config, controller, episodes, json } => {
+            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
+            let method = slamnav_sim::mdp::method::MethodConfig::load(&config)?;
+            let who = match controller.as_str() {
+                "still" => commands::reward_audit::AuditController::Still,
+                "greedy" => commands::reward_audit::AuditController::Greedy,
+                file => {
+                    let (_, actor) =
+                        slamnav_runtime::policy::load_actor(std::path::Path::new(file), &method.observation_spec())?;
+                    commands::reward_audit::AuditController::Policy(Box::new(actor))
+                }
+            };
+            let w = load_world(&method.world)?;
+            let set = commands::episodes::resolve(&w, None)?;
+            let n = episodes.min(set.episodes.len());
+            let r = commands::reward_audit::run(&method, who, &set.episodes[..n])?;
+            if json {
+                print_json(&r)?;
+            } else {
+                println!(
+                    "{} ({}) on '{}', {} episodes, {} periods:",
+                    controller, method.method, r.world, r.episodes, r.periods
+                );
+                for (name, t) in [
+                    ("arrive", r.arrive),
+                    ("collision", r.collision),
+                    ("pose", r.pose),
+                    ("lost", r.lost),
+                    ("approach", r.approach),
+                ] {
+                    println!(
+                        "  {name:<10} {:>7} periods ({:>5.2} %), reward {:>9.1}",
+                        t.periods,
+                        100.0 * t.share,
+                        t.reward
+                    );
+                }
+                println!(
+                    "  mean return {:.1}; per-period RPE p50 {:.2} mm, p90 {:.2} mm, p99 {:.2} mm, max {:.2} mm",
+                    r.mean_return,
+                    1e3 * r.rpe_m[0],
+                    1e3 * r.rpe_m[1],
+                    1e3 * r.rpe_m[2],
+                    1e3 * r.rpe_m[3]
+                );
             }
         }
         Command::Report { runs, out, images, worlds, episodes, threads, notes } => {

@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod record;
 pub mod render;
 pub mod report;
+pub mod reward_audit;
 pub mod rollout;
 pub mod worlds;
 
