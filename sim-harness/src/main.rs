@@ -565,7 +565,12 @@ fn main() -> Result<()> {
             if let Some(t) = total_steps {
                 run.method.training.total_steps = t;
             }
-            let mut reporter = progress::Bar::new(run.method.training.total_steps, quiet || json);
+            let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(signal, std::sync::Arc::clone(&interrupt))
+                    .context("installing the signal handler")?;
+            }
+            let mut reporter = progress::Bar::new(run.method.training.total_steps, quiet || json).stop_on(interrupt);
             let p = train(&run, session_steps, &mut reporter)?;
             reporter.finish();
             if json {

@@ -20,11 +20,18 @@ pub fn plain_bar(len: u64, hidden: bool) -> ProgressBar {
 pub struct Bar {
     bar: ProgressBar,
     last_eval: String,
+    /// Set by SIGINT/SIGTERM: the session checkpoints and ends.
+    stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Bar {
     pub fn new(total_steps: u64, hidden: bool) -> Self {
-        Self { bar: plain_bar(total_steps, hidden), last_eval: String::new() }
+        Self { bar: plain_bar(total_steps, hidden), last_eval: String::new(), stop: None }
+    }
+
+    pub fn stop_on(mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Self {
+        self.stop = Some(flag);
+        self
     }
 
     pub fn finish(&self) {
@@ -33,6 +40,10 @@ impl Bar {
 }
 
 impl Reporter for Bar {
+    fn should_stop(&mut self) -> bool {
+        self.stop.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+    }
+
     fn progress(&mut self, p: &Progress, recent_success: f64, critic_loss: f32, steps_per_s: f64) {
         self.bar.set_position(p.steps);
         self.bar.set_message(format!(

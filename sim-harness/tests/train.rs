@@ -77,3 +77,28 @@ fn a_run_resumes_exports_and_loads_in_the_runtime() {
     assert_eq!(early.steps, 80);
     assert!(verify(&early, &body, 100, 1).unwrap() > 1e-5);
 }
+
+/// Asks to stop after a number of steps, as the binary does after SIGINT.
+struct StopAfter(u32);
+
+impl slamnav_sim::learn::train::Reporter for StopAfter {
+    fn should_stop(&mut self) -> bool {
+        self.0 = self.0.saturating_sub(1);
+        self.0 == 0
+    }
+}
+
+#[test]
+fn an_interrupted_session_checkpoints_where_it_stopped() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let run_dir = dir.path().join("run");
+    let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+    let p = train(&run, None, &mut StopAfter(25)).unwrap();
+    assert_eq!((p.steps, p.finished), (50, false), "25 steps of two environments, then a checkpoint");
+    let saved = Run::open(&run_dir).unwrap().progress().unwrap().unwrap();
+    assert_eq!(saved.steps, 50, "the checkpoint holds the interrupted step, not the last interval");
+    let p2 = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap();
+    assert_eq!((p2.steps, p2.sessions, p2.finished), (240, 2, true));
+}

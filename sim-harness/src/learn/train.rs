@@ -182,6 +182,11 @@ pub struct EvalRow {
 pub trait Reporter {
     fn progress(&mut self, _p: &Progress, _recent_success: f64, _critic_loss: f32, _steps_per_s: f64) {}
     fn evaluated(&mut self, _row: &EvalRow) {}
+    /// Asked after every step: true ends the session with a checkpoint (the binary answers
+    /// true after SIGINT/SIGTERM, so an interrupted run loses nothing).
+    fn should_stop(&mut self) -> bool {
+        false
+    }
 }
 
 pub struct Quiet;
@@ -464,12 +469,16 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
             let _ = crate::learn::curves::draw_run(&run.dir);
         }
         let done = progress.steps >= tc.total_steps;
-        if progress.steps >= next_ckpt || done || progress.steps >= session_limit {
+        let interrupted = reporter.should_stop();
+        if progress.steps >= next_ckpt || done || progress.steps >= session_limit || interrupted {
             next_ckpt += tc.checkpoint_every_steps;
             progress.rng_state = rng.state();
             progress.wall_s = wall();
             progress.finished = done;
             save_checkpoint(run, &agent, &replay, &progress)?;
+        }
+        if interrupted {
+            break;
         }
     }
     Ok(progress)
