@@ -73,6 +73,10 @@ impl MethodConfig {
         {
             return Err(bad("reward.threshold_m", format!("must be > 0, got {threshold_m}")));
         }
+        let f = self.reward_constants.pose_floor_m;
+        if !(f.is_finite() && f >= 0.0) {
+            return Err(bad("reward_constants.pose_floor_m", format!("must be ≥ 0, got {f}")));
+        }
         let e = &self.episode;
         for (field, v) in [
             ("episode.control_period_s", e.control_period_s),

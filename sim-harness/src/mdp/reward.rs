@@ -34,6 +34,13 @@ pub struct RewardConfig {
     pub window: usize,
     pub alpha: f64,
     pub warmup: usize,
+    /// Lower bound on the dynamic threshold, metres per control period (0: eq. 9 as printed).
+    /// μ + ασ of a well-tracking robot's RPEs is its SLAM jitter, which the penalty then hits
+    /// at a steady rate whatever the robot does — at 0.1 s periods on env1 about 1 % of the
+    /// periods of a robot standing still (per-period RPE p50 1.3 mm, p99 10.5 mm) and 3 % of a
+    /// greedy drive (`slamnav-sim reward-audit`). A floor above the jitter keeps the penalty for
+    /// steps where tracking really degrades (docs/training.md, "Pose penalty").
+    pub pose_floor_m: f64,
     /// P-ATE: scale of the ATE difference and the fixed ATE limit, metres.
     pub ate_scale: f64,
     pub ate_limit_m: f64,
@@ -52,6 +59,7 @@ impl Default for RewardConfig {
             window: 50,
             alpha: 3.0,
             warmup: 10,
+            pose_floor_m: 0.0,
             ate_scale: 100.0,
             ate_limit_m: 0.15,
         }
@@ -167,7 +175,9 @@ impl Reward {
         let arrived = f.d_slam < c.arrive_slam_m && f.d_gt < c.arrive_gt_m;
         let approach = c.approach_scale * (f.d_slam_prev - f.d_slam);
         let pose_bad = match (self.kind, f.rpe_m) {
-            (RewardKind::DynamicRpe, Some(e)) => self.threshold.threshold().map(|t| e > t).unwrap_or(false),
+            (RewardKind::DynamicRpe, Some(e)) => {
+                self.threshold.threshold().map(|t| e > t.max(c.pose_floor_m)).unwrap_or(false)
+            }
             (RewardKind::FixedRpe { threshold_m }, Some(e)) => e > threshold_m,
             (RewardKind::Ate, _) => f.ate_m > c.ate_limit_m,
             _ => false,
@@ -195,7 +205,7 @@ impl Reward {
     /// The current dynamic threshold (None during warm-up or for other kinds).
     pub fn threshold(&self) -> Option<f64> {
         match self.kind {
-            RewardKind::DynamicRpe => self.threshold.threshold(),
+            RewardKind::DynamicRpe => self.threshold.threshold().map(|t| t.max(self.config.pose_floor_m)),
             RewardKind::FixedRpe { threshold_m } => Some(threshold_m),
             _ => None,
         }
@@ -255,6 +265,30 @@ mod tests {
         assert_eq!(r.step(&StepFacts { rpe_m: Some(0.5), slam_lost: true, ..facts() }).1, RewardCase::Pose);
         // lost without an RPE
         assert_eq!(r.step(&StepFacts { rpe_m: None, slam_lost: true, ..facts() }), (-5.0, RewardCase::Lost));
+    }
+
+    #[test]
+    fn a_floor_keeps_the_penalty_off_jitter() {
+        // δ_p = 5 mm from the window; a 1 cm floor lifts it, a 1 mm floor does not.
+        let floored = |floor: f64| {
+            let mut r =
+                Reward::new(RewardKind::DynamicRpe, RewardConfig { pose_floor_m: floor, ..RewardConfig::default() });
+            for i in 0..50 {
+                r.step(&StepFacts { rpe_m: Some(if i % 2 == 0 { 0.001 } else { 0.003 }), ..facts() });
+            }
+            r
+        };
+        let mut r = floored(0.01);
+        assert_eq!(r.threshold(), Some(0.01));
+        assert_eq!(
+            r.step(&StepFacts { rpe_m: Some(0.008), ..facts() }).1,
+            RewardCase::Approach,
+            "above μ+3σ, below the floor"
+        );
+        assert_eq!(r.step(&StepFacts { rpe_m: Some(0.011), ..facts() }).1, RewardCase::Pose);
+        let mut r = floored(0.001);
+        assert!((r.threshold().unwrap() - 0.005).abs() < 1e-12, "a floor below μ+3σ changes nothing");
+        assert_eq!(r.step(&StepFacts { rpe_m: Some(0.0051), ..facts() }).1, RewardCase::Pose);
     }
 
     #[test]
