@@ -394,11 +394,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     // Figure 5: the success rate during training, every run on one plot.
     let curve = images.join("results-training-success.png");
     let dirs: Vec<&Path> = runs.iter().map(|r| r.dir.as_path()).collect();
-    crate::learn::curves::draw_runs(
-        &dirs,
-        &curve,
-        &format!("success rate during training ({env1}, first episodes of the set)"),
-    )?;
+    crate::learn::curves::draw_runs(&dirs, &curve, &format!("success during training ({env1})"))?;
     let rel = |p: &Path| -> String {
         let base = opts.out.parent().unwrap_or_else(|| Path::new("."));
         p.strip_prefix(base).unwrap_or(p).display().to_string()

@@ -231,12 +231,16 @@ pub fn draw_run(dir: &Path) -> Result<(), SimError> {
 
 /// Success rate of several runs on one plot (the paper's Figure 5).
 pub fn draw_runs(dirs: &[&Path], out: &Path, title: &str) -> Result<(), SimError> {
+    let folder = |dir: &Path| dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    let methods: Vec<String> = dirs
+        .iter()
+        .map(|d| crate::learn::train::Run::open(d).map(|r| r.method.method).unwrap_or_else(|_| folder(d)))
+        .collect();
     let mut series = Vec::new();
-    for dir in dirs {
+    for (dir, method) in dirs.iter().zip(&methods) {
         let data = read_csv_columns(&dir.join("eval.csv"), "step", &["success_rate"])?;
-        let name = crate::learn::train::Run::open(dir)
-            .map(|r| r.method.method)
-            .unwrap_or_else(|_| dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default());
+        // Runs of the same method are told apart by their folder.
+        let name = if methods.iter().filter(|m| *m == method).count() > 1 { folder(dir) } else { method.clone() };
         series.push(Series { name, points: data.into_iter().next().unwrap_or_default() });
     }
     Chart {
