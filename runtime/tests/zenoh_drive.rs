@@ -74,23 +74,8 @@ fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
 
 #[test]
 fn twist_arrives_byte_exact() {
-    let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let listener = open_session(&ZenohConfig {
-        mode: "peer".into(),
-        connect: vec![],
-        listen: vec![endpoint.clone()],
-        multicast_scouting: false,
-    })
-    .unwrap();
+    let (listener, robot) = pair();
     let subscriber = listener.declare_subscriber("cmd_vel").wait().unwrap();
-    let robot = open_session(&ZenohConfig {
-        mode: "client".into(),
-        connect: vec![endpoint],
-        listen: vec![],
-        multicast_scouting: false,
-    })
-    .unwrap();
     let mut drive = ZenohDrive::new(&robot, DriveKey::Bridge("cmd_vel".into()), false, None).unwrap();
 
     let cmd = DriveCommand { linear_mps: 0.05, angular_radps: -0.08 };

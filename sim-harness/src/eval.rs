@@ -196,6 +196,26 @@ where
         .collect()
 }
 
+/// A frozen actor on `episodes` of `world` under `method`'s episode rules, encoder and pose
+/// source (training's periodic evaluation and the results page both measure this way).
+pub fn run_policy(
+    method: &crate::mdp::method::MethodConfig,
+    actor: &FrozenActor,
+    world: &str,
+    episodes: &[EpisodeSpec],
+    threads: usize,
+    keep_trajectories: bool,
+) -> Result<Vec<EpisodeRecord>, SimError> {
+    let m = crate::mdp::method::MethodConfig { world: world.into(), ..method.clone() };
+    run_set(
+        episodes,
+        threads,
+        keep_trajectories,
+        || m.environment(),
+        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
+    )
+}
+
 /// Draws every unsuccessful episode of `records` into `dir` as `episode-NNN-<outcome>.png`.
 pub fn plot_failures(
     dir: &std::path::Path,

@@ -158,13 +158,18 @@ pub struct PolicyBody {
 pub fn encode_policy(body: &PolicyBody) -> Result<Vec<u8>, PolicyError> {
     let payload = postcard::to_stdvec(body)
         .map_err(|e| PolicyError::Malformed { path: "<memory>".into(), reason: e.to_string() })?;
+    Ok(framed(POLICY_FORMAT_VERSION, &payload))
+}
+
+/// Header, body and checksum around an encoded body of format `version`.
+fn framed(version: u32, payload: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(HEADER_BYTES + payload.len() + CHECKSUM_BYTES);
     out.extend_from_slice(&POLICY_MAGIC);
-    out.extend_from_slice(&POLICY_FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&payload);
-    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    Ok(out)
+    out.extend_from_slice(payload);
+    out.extend_from_slice(&crc32fast::hash(payload).to_le_bytes());
+    out
 }
 
 /// Parses and checks a policy file's bytes; `path` only names the file in errors.

@@ -62,13 +62,7 @@ fn version_1_file(b: &PolicyBody) -> Vec<u8> {
         layers: b.layers.clone(),
         provenance: b.provenance.clone(),
     };
-    let payload = postcard::to_stdvec(&v1).unwrap();
-    let mut out = b"SLAMNAVP".to_vec();
-    out.extend_from_slice(&1u32.to_le_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&payload);
-    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    out
+    framed(1, &postcard::to_stdvec(&v1).unwrap())
 }
 
 #[test]

@@ -9,7 +9,7 @@
 //! rebuilt cheaply until a run trains further.
 
 use crate::SimError;
-use crate::eval::{self, Controller, EpisodeRecord, PolicyController, Summary};
+use crate::eval::{self, Summary};
 use crate::learn::export::{load_checkpoint_actor, policy_body};
 use crate::learn::train::Run;
 use crate::mdp::env::{Outcome, PoseSource};
@@ -30,6 +30,8 @@ const CACHE_DIR: &str = "report-eval";
 const TARGET_OURS_OVER_NP_SLAM: f64 = 0.16;
 const TARGET_NP_GT_OVER_OURS: f64 = 0.05;
 const TARGET_LOC_ERROR_RATIO: f64 = 1.0 / 3.0;
+/// "Dynamic ≫ pre-set threshold", read as at least the paper's smallest margin between methods.
+const TARGET_DYNAMIC_OVER_FIXED: f64 = TARGET_OURS_OVER_NP_SLAM;
 
 pub struct ReportOptions {
     pub runs: Vec<PathBuf>,
@@ -71,29 +73,6 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |source| SimError::Io { path: path.display().to_string(), source }
 }
 
-/// The method's environment on another world (same rules, encoder and pose source).
-fn method_on(method: &MethodConfig, world: &str) -> MethodConfig {
-    MethodConfig { world: world.into(), ..method.clone() }
-}
-
-fn evaluate(
-    method: &MethodConfig,
-    actor: &FrozenActor,
-    world: &str,
-    episodes: &[slamnav_world::EpisodeSpec],
-    threads: usize,
-    keep: bool,
-) -> Result<Vec<EpisodeRecord>, SimError> {
-    let m = method_on(method, world);
-    eval::run_set(
-        episodes,
-        threads,
-        keep,
-        || m.environment(),
-        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
-    )
-}
-
 impl RunResult {
     fn load(dir: &Path) -> Result<Self, SimError> {
         let run = Run::open(dir)?;
@@ -128,7 +107,7 @@ impl RunResult {
         let w = slamnav_world::load_world(world)?;
         let set = crate::commands::episodes::resolve(&w, None)?;
         let n = episodes.min(set.episodes.len());
-        let records = evaluate(&self.method, &self.actor, world, &set.episodes[..n], threads, false)?;
+        let records = eval::run_policy(&self.method, &self.actor, world, &set.episodes[..n], threads, false)?;
         let r = WorldResult {
             world: world.into(),
             step: self.steps,
@@ -318,7 +297,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     let _ = writeln!(md, "|---|{}", "---|".repeat(opts.worlds.len()));
     for g in pick(&["ours-24", "fixed-threshold"]) {
         let cells: Vec<String> = opts.worlds.iter().map(|w| pct(g.stat(w, |s| Some(s.success_rate)))).collect();
-        let _ = writeln!(md, "| {} | {} |", g.label.clone(), cells.join(" | "));
+        let _ = writeln!(md, "| {} | {} |", g.label, cells.join(" | "));
     }
     md.push('\n');
 
@@ -334,7 +313,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
             let _ = writeln!(
                 md,
                 "| {} | {w} | {} | {} |",
-                g.label.clone(),
+                g.label,
                 metres(g.stat(w, |s| s.mean_final_loc_error_m)),
                 metres(g.stat(w, |s| s.mean_success_loc_error_m))
             );
@@ -385,7 +364,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
                 "| dynamic ≫ pre-set threshold | {w} | much higher | {:.0} % vs {:.0} % | {} |",
                 100.0 * o,
                 100.0 * f,
-                verdict(o > f + TARGET_OURS_OVER_NP_SLAM)
+                verdict(o > f + TARGET_DYNAMIC_OVER_FIXED)
             );
         }
     }
@@ -430,8 +409,8 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
                 );
                 let _ = writeln!(md, "| episode | Ours | NP-SLAM |");
                 let _ = writeln!(md, "|---|---|---|");
-                let rec_o = evaluate(&ours.method, &ours.actor, &env1, &specs, opts.threads, true)?;
-                let rec_n = evaluate(&np.method, &np.actor, &env1, &specs, opts.threads, true)?;
+                let rec_o = eval::run_policy(&ours.method, &ours.actor, &env1, &specs, opts.threads, true)?;
+                let rec_n = eval::run_policy(&np.method, &np.actor, &env1, &specs, opts.threads, true)?;
                 for (k, &i) in chosen.iter().enumerate() {
                     let fo = images.join(format!("results-fig6-{env1}-{i:03}-ours.png"));
                     let fnp = images.join(format!("results-fig6-{env1}-{i:03}-np-slam.png"));
@@ -478,7 +457,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
         let _ = writeln!(
             md,
             "- **{}** (`{}`): {:?} observation ({} regions), {pose}, reward: {reward}; decision every {} control period(s) of {} s.",
-            g.label.clone(),
+            g.label,
             g.method,
             m.observation.variant,
             m.observation.regions,

@@ -68,15 +68,10 @@ pub fn run(
     m.episode.action_repeat = 1;
     let mut env = m.environment()?;
     let spec = m.observation_spec();
-    let name = match &controller {
-        AuditController::Still => "still".to_string(),
-        AuditController::Greedy => "greedy".to_string(),
-        AuditController::Policy(_) => "policy".to_string(),
-    };
-    let mut c: Box<dyn Controller> = match controller {
-        AuditController::Still => Box::new(Still),
-        AuditController::Greedy => Box::new(GreedyController::new(&spec, GreedyConfig::default())),
-        AuditController::Policy(actor) => Box::new(PolicyController(*actor)),
+    let (name, mut c): (&str, Box<dyn Controller>) = match controller {
+        AuditController::Still => ("still", Box::new(Still)),
+        AuditController::Greedy => ("greedy", Box::new(GreedyController::new(&spec, GreedyConfig::default()))),
+        AuditController::Policy(actor) => ("policy", Box::new(PolicyController(*actor))),
     };
     let mut totals = [CaseTotal::default(); 5];
     let mut rpes = Vec::new();
@@ -115,7 +110,7 @@ pub fn run(
     let q = |p: f64| rpes.get(((rpes.len().saturating_sub(1)) as f64 * p) as usize).copied().unwrap_or(0.0);
     Ok(AuditReport {
         world: method.world.clone(),
-        controller: name,
+        controller: name.into(),
         episodes: episodes.len(),
         periods,
         arrive: totals[0],

@@ -18,7 +18,7 @@
 //! schedule) continues.
 
 use crate::SimError;
-use crate::eval::{self, Controller, PolicyController, Summary};
+use crate::eval::{self, Summary};
 use crate::learn::export::policy_body;
 use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
@@ -290,13 +290,7 @@ pub fn evaluate_actor(
     let n = episodes.min(set.episodes.len());
     let body = policy_body(method, &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;
     let actor = FrozenActor::new(&body, "training evaluation")?;
-    let records = eval::run_set(
-        &set.episodes[..n],
-        threads,
-        false,
-        || method.environment(),
-        || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
-    )?;
+    let records = eval::run_policy(method, &actor, &method.world, &set.episodes[..n], threads, false)?;
     Ok(Summary::of(&records, method.episode.control_period_s))
 }
 

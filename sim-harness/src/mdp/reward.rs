@@ -175,10 +175,7 @@ impl Reward {
         let arrived = f.d_slam < c.arrive_slam_m && f.d_gt < c.arrive_gt_m;
         let approach = c.approach_scale * (f.d_slam_prev - f.d_slam);
         let pose_bad = match (self.kind, f.rpe_m) {
-            (RewardKind::DynamicRpe, Some(e)) => {
-                self.threshold.threshold().map(|t| e > t.max(c.pose_floor_m)).unwrap_or(false)
-            }
-            (RewardKind::FixedRpe { threshold_m }, Some(e)) => e > threshold_m,
+            (RewardKind::DynamicRpe | RewardKind::FixedRpe { .. }, Some(e)) => self.threshold().is_some_and(|t| e > t),
             (RewardKind::Ate, _) => f.ate_m > c.ate_limit_m,
             _ => false,
         };
