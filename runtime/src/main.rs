@@ -168,7 +168,7 @@ fn run_slam(
         lost_frames: lost,
         relocalisations: relocs,
         keyframes: tracker.map().keyframes.len(),
-        map_points: tracker.map().points.len(),
+        map_points: tracker.map().points().len(),
         ate_rmse_m: has_gt.then(|| ate_rmse(&pairs)),
         ate_rmse_aligned_m: if has_gt { ate_rmse_aligned(&pairs) } else { None },
         rpe_trans_rmse_m: has_gt.then(|| rpe_trans_rmse(&pairs)),

@@ -287,7 +287,7 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
         }
     );
     println!(
-        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB",
+        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
         s.frame_to_command.median_ms,
         s.frame_to_command.p99_ms,
         s.slam.median_ms,
@@ -295,7 +295,8 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
         s.encode.median_ms * 1e3,
         s.actor.median_ms * 1e3,
         s.first_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
-        s.max_rss_mb.map_or("-".into(), |m| format!("{m:.0}"))
+        s.max_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
+        s.max_map_points
     );
     if let Some(p) = summary_json {
         std::fs::write(p, serde_json::to_string_pretty(s)?).with_context(|| format!("writing {}", p.display()))?;

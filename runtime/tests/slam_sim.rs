@@ -177,7 +177,15 @@ fn map_stays_within_its_limits() {
         rig.track(&mut tracker);
         assert!(tracker.map().keyframes.len() <= 8, "frame {i}: {} keyframes", tracker.map().keyframes.len());
         // a keyframe insertion may add its points before the next culling
-        assert!(tracker.map().points.len() <= 1500 + 500, "frame {i}: {} points", tracker.map().points.len());
+        assert!(tracker.map().points().len() <= 1500 + 500, "frame {i}: {} points", tracker.map().points().len());
+        // The dense position array the encoder reads stays the tree's points through every
+        // insertion and eviction.
+        let key = |p: &nalgebra::Point3<f64>| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+        let mut dense: Vec<_> = tracker.map().positions().iter().map(key).collect();
+        let mut tree: Vec<_> = tracker.map().points().values().map(|p| key(p.position())).collect();
+        dense.sort_unstable();
+        tree.sort_unstable();
+        assert_eq!(dense, tree, "frame {i}: dense positions differ from the map's points");
     }
     assert!(tracker.map_points().count() > 100);
 }

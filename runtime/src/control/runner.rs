@@ -97,6 +97,8 @@ pub struct RunSummary {
     /// RSS at the second status line (after SLAM's first frames) and the largest seen, MB.
     pub first_rss_mb: Option<f64>,
     pub max_rss_mb: Option<f64>,
+    /// The most points SLAM's map held at once (what the encoder bins every period).
+    pub max_map_points: usize,
 }
 
 /// What one period did, for status lines and zenoh status messages.
@@ -189,6 +191,7 @@ impl Runner<'_> {
         let (mut f2c, mut slam_ms, mut overhead) =
             (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
         let mut max_rss = rss_mb();
+        let mut max_map_points = 0;
         let mut next_status = 0.0;
         let mut periods = 0u64;
         // The policy decides every `action_repeat` tracked periods and its command is held in
@@ -273,6 +276,7 @@ impl Runner<'_> {
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             let tracked_points = self.pipeline.tracker().tracked_points().count();
+            max_map_points = max_map_points.max(self.pipeline.tracker().map().points().len());
             let pose_xy_yaw = last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]);
             self.drive.heartbeat(&Heartbeat {
                 period: periods + 1,
@@ -400,6 +404,7 @@ impl Runner<'_> {
             actor: percentiles(&mut actor_ms),
             first_rss_mb: first_rss,
             max_rss_mb: max_opt(max_rss, rss_mb()),
+            max_map_points,
         })
     }
 }

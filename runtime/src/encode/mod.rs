@@ -208,19 +208,25 @@ impl ObservationSpec {
 
 /// A full turn in diamond-angle units.
 const DIAMOND_TURN: f64 = 4.0;
+/// Lookup-table bins per diamond-angle unit. A power of two, so that scaling a diamond angle
+/// to its bin is exact and monotone; 256 per unit (≈ 0.2° wide at worst) leaves at most one
+/// sector boundary per bin for any layout `validate` accepts (≤ 72 sectors, ≥ 5° each).
+const SECTOR_LUT_PER_UNIT: f64 = 256.0;
+const SECTOR_LUT_BINS: usize = (DIAMOND_TURN * SECTOR_LUT_PER_UNIT) as usize;
 
 /// The "diamond angle" of (x, y) ≠ 0: a value in [0, 4) that grows monotonically with the angle
 /// counter-clockwise from +x (0 at +x, 1 at +y, 2 at −x, 3 at −y), from one division and no
 /// trigonometry — comparing it with the boundaries' own diamond angles bins exactly as atan2.
 #[inline]
 fn diamond(x: f64, y: f64) -> f64 {
-    if y >= 0.0 {
-        if x >= 0.0 { y / (x + y) } else { 1.0 - x / (-x + y) }
-    } else if x < 0.0 {
-        2.0 - y / (-x - y)
-    } else {
-        3.0 + x / (x - y)
-    }
+    // Quadrant by quadrant: y/(x+y), 1 + |x|/(|x|+y), 2 + |y|/(|x|+|y|), 3 + x/(x+|y|); written
+    // with selects instead of branches, because map points come in no angular order and a
+    // mispredicted branch per point cost more than the division.
+    let (ax, ay) = (x.abs(), y.abs());
+    let odd_quadrant = (x < 0.0) != (y < 0.0);
+    let num = if odd_quadrant { ax } else { ay };
+    let offset = if y < 0.0 { 2.0 } else { 0.0 } + if odd_quadrant { 1.0 } else { 0.0 };
+    offset + num / (ax + ay)
 }
 
 /// One region's running sums.
@@ -232,6 +238,7 @@ struct Acc {
 }
 
 impl Acc {
+    #[inline]
     fn add(&mut self, p: &Point3<f64>) {
         self.n += 1.0;
         for k in 0..3 {
@@ -266,9 +273,16 @@ pub struct Encoder {
     spec: ObservationSpec,
     /// Sector boundaries k·(2π/sectors), k = 0..=sectors, as diamond angles (see [`diamond`]).
     sector_bounds: Vec<f64>,
+    /// Per lookup bin of the diamond angle, the last sector whose lower boundary lies in an
+    /// earlier bin: the point's sector is this one or the next (one comparison decides), which
+    /// replaces a branchy binary search per map point.
+    sector_lut: Vec<u8>,
     t_of_region: Vec<Option<usize>>,
     acc_t: Vec<Acc>,
     acc_m: Vec<Acc>,
+    /// Per-column depth minima of the scan rows; sized on the first frame (and again only if
+    /// the image width changes), so encoding allocates nothing per period.
+    column_min: Vec<f32>,
     dims: usize,
 }
 
@@ -286,12 +300,22 @@ impl Encoder {
             (0..spec.sectors).map(|k| diamond((k as f64 * w).cos(), (k as f64 * w).sin())).collect();
         sector_bounds[0] = 0.0;
         sector_bounds.push(DIAMOND_TURN);
+        let bin_of = |d: f64| ((d * SECTOR_LUT_PER_UNIT) as usize).min(SECTOR_LUT_BINS - 1);
+        let sector_lut = (0..SECTOR_LUT_BINS)
+            .map(|bin| {
+                let last = sector_bounds[..spec.sectors].iter().rposition(|&b| bin_of(b) < bin).unwrap_or(0);
+                // `validate` caps sectors at 72, so every index fits a byte.
+                last as u8
+            })
+            .collect();
         Ok(Self {
             spec,
             sector_bounds,
+            sector_lut,
             t_of_region,
             acc_t: vec![Acc::default(); t.len()],
             acc_m: vec![Acc::default(); regions],
+            column_min: Vec::new(),
             dims: spec.dims(),
         })
     }
@@ -309,17 +333,35 @@ impl Encoder {
     /// The sector comes from the point's diamond angle against the sectors' precomputed
     /// boundaries instead of an atan2 per point (this runs for every map point every period);
     /// it agrees with [`Self::region_of_atan2`] except within rounding of a boundary.
+    ///
+    /// `#[inline]` matters: `encode` is generic, so it is compiled in the calling crate, which
+    /// could not inline this (called for every map point) without it.
+    #[inline]
     pub fn region_of(&self, p: &Point3<f64>) -> Option<usize> {
         let r2 = p.x * p.x + p.y * p.y;
         let max = self.spec.max_range_m;
         if r2 > max * max || r2 == 0.0 {
             return None;
         }
-        let d = diamond(p.x, p.y);
-        let sector = (self.sector_bounds.partition_point(|&b| b <= d).saturating_sub(1)).min(self.spec.sectors - 1);
+        let sector = self.sector_of(diamond(p.x, p.y));
         let ring_r = self.spec.ring_radius_m;
         let ring = usize::from(r2 >= ring_r * ring_r);
         Some(ring * self.spec.sectors + sector)
+    }
+
+    /// Sector of a diamond angle: the lookup table narrows it to two, one comparison picks.
+    #[inline]
+    fn sector_of(&self, d: f64) -> usize {
+        let bin = ((d * SECTOR_LUT_PER_UNIT) as usize).min(SECTOR_LUT_BINS - 1);
+        let base = self.sector_lut[bin] as usize;
+        let sector = base + usize::from(self.sector_bounds[base + 1] <= d);
+        sector.min(self.spec.sectors - 1)
+    }
+
+    /// [`Self::sector_of`] by binary search over the boundaries: its test reference.
+    #[cfg(test)]
+    fn sector_by_search(&self, d: f64) -> usize {
+        (self.sector_bounds.partition_point(|&b| b <= d).saturating_sub(1)).min(self.spec.sectors - 1)
     }
 
     /// The textbook definition of [`Self::region_of`] (atan2 of every point): the reference
@@ -360,14 +402,19 @@ impl Encoder {
         if s.variant == Variant::Full {
             self.acc_t.iter_mut().for_each(|a| *a = Acc::default());
             self.acc_m.iter_mut().for_each(|a| *a = Acc::default());
+            // The rotation as a matrix: 9 multiplications per point instead of the quaternion's
+            // ≈ 30, over every map point every period.
+            let rotation = robot_from_world.rotation.to_rotation_matrix().into_inner();
+            let translation = robot_from_world.translation.vector;
+            let to_robot = |p: &Point3<f64>| Point3::from(rotation * p.coords + translation);
             for p in input.tracked {
-                let q = robot_from_world * p;
+                let q = to_robot(p);
                 if let Some(slot) = self.region_of(&q).and_then(|r| self.t_of_region[r]) {
                     self.acc_t[slot].add(&q);
                 }
             }
             for p in input.map {
-                let q = robot_from_world * p;
+                let q = to_robot(p);
                 if let Some(r) = self.region_of(&q) {
                     self.acc_m[r].add(&q);
                 }
@@ -384,21 +431,24 @@ impl Encoder {
         out[k] = (d / s.goal_range_ref_m).min(1.0) as f32;
         out[k + 1] = (g.y.atan2(g.x) / std::f64::consts::PI) as f32;
         k += 2;
-        // O_dep (eq. 5): rows m/2 .. 3m/4, column blocks of width n/bins, block minima.
+        // O_dep (eq. 5): rows m/2 .. 3m/4, column blocks of width n/bins, block minima. Row by
+        // row into per-column minima first: an element-wise min the compiler vectorises (a
+        // float min-reduction per block it may not reorder, so it would not).
         let (w, h) = (input.depth_width, input.depth_height);
         let (a, b) = (h / 2, (3 * h) / 4);
+        let max = s.depth_max_m as f32;
+        self.column_min.clear();
+        self.column_min.resize(w, max);
+        for row in input.depth_m[a * w..b * w].chunks_exact(w) {
+            for (m, &z) in self.column_min.iter_mut().zip(row) {
+                // Invalid (0, negative, NaN) and +inf read as the maximum range.
+                let v = if z > 0.0 && z < max { z } else { max };
+                *m = if v < *m { v } else { *m };
+            }
+        }
         for bin in 0..s.depth_bins {
             let (c0, c1) = (bin * w / s.depth_bins, (bin + 1) * w / s.depth_bins);
-            // Branch-free block minimum (vectorises): invalid (0, negative, NaN) and +inf read
-            // as the maximum range.
-            let max = s.depth_max_m as f32;
-            let mut m = max;
-            for row in a..b {
-                for &z in &input.depth_m[row * w + c0..row * w + c1] {
-                    let v = if z > 0.0 && z < max { z } else { max };
-                    m = if v < m { v } else { m };
-                }
-            }
+            let m = self.column_min[c0..c1].iter().fold(max, |m, &v| m.min(v));
             out[k + bin] = m / max;
         }
         k += s.depth_bins;

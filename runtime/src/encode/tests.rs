@@ -258,3 +258,19 @@ fn fast_binning_on_the_axes_and_boundaries() {
     }
     assert_eq!(enc.region_of(&Point3::new(0.0, 0.0, 1.0)), None, "on the robot's axis");
 }
+
+/// The lookup table picks exactly the sector a binary search over the boundaries picks, for
+/// every layout `validate` accepts, at every boundary and between them.
+#[test]
+fn sector_lookup_table_equals_binary_search() {
+    for sectors in 4..=72 {
+        let enc = Encoder::new(ObservationSpec::paper(sectors)).unwrap();
+        let mut probes: Vec<f64> = (0..40_000).map(|i| i as f64 * DIAMOND_TURN / 40_000.0).collect();
+        for &b in &enc.sector_bounds {
+            probes.extend([b, b.next_down(), b.next_up()]);
+        }
+        for d in probes.into_iter().filter(|d| (0.0..DIAMOND_TURN).contains(d)) {
+            assert_eq!(enc.sector_of(d), enc.sector_by_search(d), "{sectors} sectors, diamond angle {d}");
+        }
+    }
+}

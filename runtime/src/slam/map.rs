@@ -12,7 +12,11 @@ pub type KeyFrameId = u64;
 #[derive(Debug, Clone)]
 pub struct MapPoint {
     pub id: PointId,
-    pub position: Point3<f64>,
+    /// World frame, metres. Fixed at creation; a change must go through the map, which keeps
+    /// a dense copy of every position (see [`Map::positions`]).
+    position: Point3<f64>,
+    /// Index of this point in the map's dense position array.
+    slot: usize,
     /// The observation descriptor with the least median distance to the others.
     pub descriptor: Descriptor,
     /// Keyframe → keypoint index.
@@ -32,6 +36,10 @@ pub struct MapPoint {
 }
 
 impl MapPoint {
+    pub fn position(&self) -> &Point3<f64> {
+        &self.position
+    }
+
     pub fn found_ratio(&self) -> f64 {
         self.found as f64 / self.visible.max(1) as f64
     }
@@ -77,7 +85,7 @@ impl KeyFrame {
         self.points
             .iter()
             .flatten()
-            .filter(|id| map.points.get(id).map(|p| p.observations.len() >= min_obs).unwrap_or(false))
+            .filter(|id| map.point(**id).map(|p| p.observations.len() >= min_obs).unwrap_or(false))
             .count()
     }
 }
@@ -97,10 +105,18 @@ impl Default for MapLimits {
 }
 
 /// Keyframes and points, keyed by id (ordered maps: deterministic iteration).
+///
+/// Points are added and removed only through the map's methods, which also keep every
+/// position in one dense array: the state encoder bins all of them every control period, and
+/// walking 30 000 large records in a tree cost it more than the binning.
 #[derive(Debug, Clone, Default)]
 pub struct Map {
     pub keyframes: BTreeMap<KeyFrameId, KeyFrame>,
-    pub points: BTreeMap<PointId, MapPoint>,
+    points: BTreeMap<PointId, MapPoint>,
+    /// `positions[i]` is the position of point `position_ids[i]`; order is that of insertion,
+    /// with removals filled from the end (deterministic for a given sequence of edits).
+    positions: Vec<Point3<f64>>,
+    position_ids: Vec<PointId>,
     next_point: PointId,
     next_keyframe: KeyFrameId,
 }
@@ -108,6 +124,24 @@ pub struct Map {
 impl Map {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    pub fn points(&self) -> &BTreeMap<PointId, MapPoint> {
+        &self.points
+    }
+
+    pub fn point(&self, id: PointId) -> Option<&MapPoint> {
+        self.points.get(&id)
+    }
+
+    /// A point's statistics to update (its position stays the map's to change).
+    pub fn point_mut(&mut self, id: PointId) -> Option<&mut MapPoint> {
+        self.points.get_mut(&id)
+    }
+
+    /// Every stored point's position, densely (the paper's M), in no particular order.
+    pub fn positions(&self) -> &[Point3<f64>] {
+        &self.positions
     }
 
     pub fn next_keyframe_id(&mut self) -> KeyFrameId {
@@ -134,11 +168,15 @@ impl Map {
         let min_distance = max_distance / scale_factors[scale_factors.len() - 1] as f64;
         let mut observations = BTreeMap::new();
         observations.insert(kf, idx);
+        let slot = self.positions.len();
+        self.positions.push(position);
+        self.position_ids.push(id);
         self.points.insert(
             id,
             MapPoint {
                 id,
                 position,
+                slot,
                 descriptor,
                 observations,
                 normal: (position - centre) / dist.max(1e-9),
@@ -250,7 +288,7 @@ impl Map {
 
     /// Removes a point and every reference to it.
     pub fn erase_point(&mut self, pid: PointId) {
-        if let Some(p) = self.points.remove(&pid) {
+        if let Some(p) = self.remove_point(pid) {
             for (kf, idx) in p.observations {
                 if let Some(k) = self.keyframes.get_mut(&kf)
                     && k.points.get(idx).copied().flatten() == Some(pid)
@@ -259,6 +297,19 @@ impl Map {
                 }
             }
         }
+    }
+
+    /// Takes a point out of the tree and the dense array (the last dense entry fills the gap).
+    fn remove_point(&mut self, pid: PointId) -> Option<MapPoint> {
+        let p = self.points.remove(&pid)?;
+        self.positions.swap_remove(p.slot);
+        self.position_ids.swap_remove(p.slot);
+        if let Some(&moved) = self.position_ids.get(p.slot)
+            && let Some(m) = self.points.get_mut(&moved)
+        {
+            m.slot = p.slot;
+        }
+        Some(p)
     }
 
     /// Removes a keyframe, its observations, and the points it leaves with no observation.
@@ -273,7 +324,7 @@ impl Map {
                 None => false,
             };
             if orphan {
-                self.points.remove(pid);
+                self.remove_point(*pid);
             }
         }
         for other in k.covisibility.keys() {

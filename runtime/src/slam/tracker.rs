@@ -229,12 +229,12 @@ impl Tracker {
             .into_iter()
             .flat_map(|f| f.points.iter().zip(&f.outlier))
             .filter(|(p, o)| p.is_some() && !**o)
-            .filter_map(|(p, _)| p.and_then(|id| self.map.points.get(&id)).map(|mp| &mp.position))
+            .filter_map(|(p, _)| p.and_then(|id| self.map.point(id)).map(|mp| mp.position()))
     }
 
     /// Positions of all stored map points — the paper's M.
     pub fn map_points(&self) -> impl Iterator<Item = &Point3<f64>> + '_ {
-        self.map.points.values().map(|p| &p.position)
+        self.map.positions().iter()
     }
 
     /// Forgets the map and starts over (next frame initialises).
@@ -359,10 +359,10 @@ impl Tracker {
         let mut obs = Vec::new();
         let mut idx = Vec::new();
         for (i, p) in frame.points.iter().enumerate() {
-            if let Some(mp) = p.and_then(|id| self.map.points.get(&id)) {
+            if let Some(mp) = p.and_then(|id| self.map.point(id)) {
                 let k = &frame.keypoints[i];
                 obs.push(PoseObservation {
-                    point: mp.position,
+                    point: *mp.position(),
                     u: k.x as f64,
                     v: k.y as f64,
                     u_right: frame.u_right[i] as f64,
@@ -468,7 +468,7 @@ impl Tracker {
         let Some(frame) = self.current.as_ref() else { return };
         let mut seen_by: Vec<KeyFrameId> = Vec::new();
         for pid in frame.points.iter().flatten() {
-            if let Some(p) = self.map.points.get(pid) {
+            if let Some(p) = self.map.point(*pid) {
                 seen_by.extend(p.observations.keys());
             }
         }
@@ -525,8 +525,8 @@ impl Tracker {
         // from less than 60° off its mean viewing direction.
         let mut visible: Vec<(PointId, u8)> = Vec::new();
         for pid in &candidates {
-            let Some(p) = self.map.points.get(pid) else { continue };
-            let pc = pose * p.position;
+            let Some(p) = self.map.point(*pid) else { continue };
+            let pc = pose * p.position();
             if pc.z <= 0.0 {
                 continue;
             }
@@ -534,18 +534,18 @@ impl Tracker {
             if !self.camera.in_image(uv.x, uv.y) {
                 continue;
             }
-            let dist = (p.position - centre).norm();
+            let dist = (p.position() - centre).norm();
             if dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance {
                 continue;
             }
-            if (p.position - centre).dot(&p.normal) < 0.5 * dist {
+            if (p.position() - centre).dot(&p.normal) < 0.5 * dist {
                 continue;
             }
             let level = p.predict_level(dist, self.config.orb.scale_factor as f64, self.scale_factors.len());
             visible.push((*pid, level));
         }
         for (pid, _) in &visible {
-            if let Some(p) = self.map.points.get_mut(pid) {
+            if let Some(p) = self.map.point_mut(*pid) {
                 p.visible += 1;
             }
         }
@@ -566,7 +566,7 @@ impl Tracker {
         // Statistics for culling.
         if let Some(frame) = self.current.as_ref() {
             for pid in frame.points.iter().flatten() {
-                if let Some(p) = self.map.points.get_mut(pid) {
+                if let Some(p) = self.map.point_mut(*pid) {
                     p.found += 1;
                     p.last_frame_seen = frame_id;
                 }
@@ -673,7 +673,7 @@ impl Tracker {
         self.map.enforce_limits(&self.config.limits, &centre, &keep);
         if let Some(frame) = self.current.as_mut() {
             for p in frame.points.iter_mut() {
-                if p.map(|id| !self.map.points.contains_key(&id)).unwrap_or(false) {
+                if p.map(|id| self.map.point(id).is_none()).unwrap_or(false) {
                     *p = None;
                 }
             }
@@ -798,7 +798,7 @@ impl Tracker {
     fn cull_recent_points(&mut self, current_kf: KeyFrameId) {
         let mut still_recent = Vec::new();
         for pid in std::mem::take(&mut self.recent_points) {
-            let Some(p) = self.map.points.get(&pid) else { continue };
+            let Some(p) = self.map.point(pid) else { continue };
             let age = current_kf.saturating_sub(p.first_keyframe);
             if p.found_ratio() < 0.25 || (age >= 2 && p.observations.len() <= 2) {
                 self.map.erase_point(pid);
@@ -840,7 +840,7 @@ impl Tracker {
                 .iter()
                 .filter_map(|&(q, t)| {
                     let pid = kf.points[t]?;
-                    let world = self.map.points.get(&pid)?.position;
+                    let world = *self.map.point(pid)?.position();
                     Some((q, pid, frame_points[q]?, world))
                 })
                 .collect();
@@ -933,8 +933,8 @@ fn project_and_match(
     // best match per keypoint: (distance, point, previous keypoint)
     let mut best: Vec<Option<(u32, PointId, Option<usize>)>> = vec![None; frame.len()];
     for (pid, level, prev) in source {
-        let Some(p) = map.points.get(&pid) else { continue };
-        let pc = pose * p.position;
+        let Some(p) = map.point(pid) else { continue };
+        let pc = pose * p.position();
         if pc.z <= 0.0 {
             continue;
         }

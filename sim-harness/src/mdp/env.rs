@@ -359,7 +359,7 @@ impl NavEnv {
                 rpe_m: step_rpe,
                 ate_m: ate,
                 tracked_points: self.pipeline.tracker().tracked_points().count(),
-                map_points: self.pipeline.tracker().map().points.len(),
+                map_points: self.pipeline.tracker().map().points().len(),
                 step: self.steps,
             },
         }
