@@ -5,7 +5,7 @@
 use nalgebra::{Isometry2, Isometry3, Vector2};
 use slamnav_runtime::slam::image::GrayImage;
 use slamnav_runtime::slam::map::MapLimits;
-use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingResult, TrackingState};
+use slamnav_runtime::slam::{PinholeCamera, RelocSolver, Tracker, TrackerConfig, TrackingResult, TrackingState};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World, load_world};
 
 const DT: f64 = 1.0 / 30.0;
@@ -115,11 +115,18 @@ fn plain_corridor_loses_tracking_instead_of_lying() {
     }
 }
 
-/// Blind frames make it Lost; back at a mapped place it relocalises to the right pose.
+/// Blind frames make it Lost; back at a mapped place it relocalises to the right pose, with
+/// either hypothesis solver.
 #[test]
 fn relocalises_on_a_revisited_place() {
+    for solver in [RelocSolver::Pnp, RelocSolver::Rigid] {
+        relocalises_with(solver);
+    }
+}
+
+fn relocalises_with(solver: RelocSolver) {
     let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
-    let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+    let mut tracker = Tracker::new(rig.camera, TrackerConfig { reloc_solver: solver, ..TrackerConfig::for_image(320) });
     for i in 0..60 {
         if i > 0 {
             rig.drive(0.3, 0.0);
@@ -140,12 +147,12 @@ fn relocalises_on_a_revisited_place() {
         let (r, truth) = rig.track(&mut tracker);
         if r.relocalised {
             let e = error_m(&r, &truth).expect("pose after relocalisation");
-            assert!(e < 0.05, "relocalised {e:.3} m off");
+            assert!(e < 0.05, "{solver:?}: relocalised {e:.3} m off");
             relocalised = Some(i);
             break;
         }
     }
-    assert!(relocalised.is_some(), "no relocalisation at a mapped place");
+    assert!(relocalised.is_some(), "{solver:?}: no relocalisation at a mapped place");
 }
 
 #[test]

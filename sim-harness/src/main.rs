@@ -33,6 +33,54 @@ impl CameraArgs {
     }
 }
 
+/// What `baseline` and `eval` share: which episodes of which world, at which camera size, on
+/// how many threads, and where the pictures go.
+#[derive(clap::Args)]
+struct EvalSetArgs {
+    #[arg(long)]
+    world: String,
+    /// Episodes from the start of the set (at most its length).
+    #[arg(long, default_value_t = 100)]
+    episodes: usize,
+    /// Evaluation set file (default: the world's committed set).
+    #[arg(long)]
+    set: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Draw every unsuccessful episode's trajectories into this folder (PNG).
+    #[arg(long)]
+    plots: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// [`EvalSetArgs`] checked and loaded.
+struct EvalSet {
+    world: slamnav_world::World,
+    camera: CameraConfig,
+    set: commands::episodes::EvaluationSet,
+    /// How many of the set's episodes to run.
+    count: usize,
+    threads: usize,
+}
+
+impl EvalSetArgs {
+    fn load(&self) -> Result<EvalSet> {
+        anyhow::ensure!(self.episodes > 0, "--episodes must be at least 1");
+        let camera = CameraArgs { width: self.width, height: self.height }.camera()?;
+        let world = load_world(&self.world)?;
+        let set = commands::episodes::resolve(&world, self.set.as_deref())?;
+        let count = self.episodes.min(set.episodes.len());
+        let threads = self.threads.unwrap_or_else(default_threads).max(1);
+        Ok(EvalSet { world, camera, set, count, threads })
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Render one RGB-D frame: rgb.png, depth.png (16-bit mm) and map.png.
@@ -120,56 +168,23 @@ enum Command {
     },
     /// The greedy go-to-goal controller on a world's fixed evaluation set, on the true or the SLAM pose.
     Baseline {
-        #[arg(long)]
-        world: String,
         #[arg(long, value_enum)]
         controller: BaselineController,
-        /// Episodes from the start of the set (at most its length).
-        #[arg(long, default_value_t = 100)]
-        episodes: usize,
-        /// Evaluation set file (default: the world's committed set).
-        #[arg(long)]
-        set: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        #[arg(long, default_value_t = 320)]
-        width: u32,
-        #[arg(long, default_value_t = 240)]
-        height: u32,
+        #[command(flatten)]
+        run: EvalSetArgs,
         /// Also write every episode's record to this JSON file.
         #[arg(long)]
         detail_out: Option<PathBuf>,
-        /// Draw every unsuccessful episode's trajectories into this folder (PNG).
-        #[arg(long)]
-        plots: Option<PathBuf>,
-        #[arg(long)]
-        json: bool,
     },
     /// Evaluate a .policy on a world's fixed evaluation set (success, collision, lost, diverged, timeout, eq. 10).
     Eval {
         #[arg(long)]
         policy: PathBuf,
-        #[arg(long)]
-        world: String,
-        #[arg(long, default_value_t = 100)]
-        episodes: usize,
-        #[arg(long)]
-        set: Option<PathBuf>,
         /// The pose the policy sees: slam (the method, NP-SLAM) or ground-truth (NP-GT).
         #[arg(long, value_enum, default_value = "slam")]
         pose_source: PoseArg,
-        #[arg(long)]
-        threads: Option<usize>,
-        #[arg(long, default_value_t = 320)]
-        width: u32,
-        #[arg(long, default_value_t = 240)]
-        height: u32,
-        /// Draw every unsuccessful episode's trajectories into this folder (PNG).
-        #[arg(long)]
-        plots: Option<PathBuf>,
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        run: EvalSetArgs,
     },
     /// Train a method preset with TD3 into a run folder (resumable).
     Train {
@@ -457,17 +472,13 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Baseline { world, controller, episodes, set, threads, width, height, detail_out, plots, json } => {
-            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
-            let camera = CameraArgs { width, height }.camera()?;
-            let w = load_world(&world)?;
-            let set = commands::episodes::resolve(&w, set.as_deref())?;
-            let n = episodes.min(set.episodes.len());
+        Command::Baseline { controller, run, detail_out } => {
+            let EvalSet { world: w, camera, set, count: n, threads } = run.load()?;
+            let (plots, json) = (run.plots, run.json);
             let source = match controller {
                 BaselineController::GreedyGt => PoseSource::GroundTruth,
                 BaselineController::GreedySlam => PoseSource::Slam,
             };
-            let threads = threads.unwrap_or_else(default_threads).max(1);
             let r = commands::baseline::run(w.clone(), camera, source, &set.episodes[..n], threads, plots.is_some())?;
             if let Some(dir) = &plots {
                 slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.episodes_detail)?;
@@ -502,18 +513,14 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Eval { policy, world, episodes, set, pose_source, threads, width, height, plots, json } => {
-            anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
-            let camera = CameraArgs { width, height }.camera()?;
+        Command::Eval { policy, pose_source, run } => {
+            let EvalSet { world: w, camera, set, count: n, threads } = run.load()?;
+            let (plots, json) = (run.plots, run.json);
             let body = slamnav_runtime::policy::read_policy(&policy)?;
-            let w = load_world(&world)?;
-            let set = commands::episodes::resolve(&w, set.as_deref())?;
-            let n = episodes.min(set.episodes.len());
             let source = match pose_source {
                 PoseArg::Slam => PoseSource::Slam,
                 PoseArg::GroundTruth => PoseSource::GroundTruth,
             };
-            let threads = threads.unwrap_or_else(default_threads).max(1);
             let name = policy.display().to_string();
             let r = commands::evaluate::run(
                 &body,

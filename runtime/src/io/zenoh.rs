@@ -5,6 +5,7 @@ use super::wire::{self, Header, Time, TwistStamped};
 use super::{CameraSource, DriveSink, Frame, Heartbeat, IoError};
 use crate::config::ZenohConfig;
 use crate::control::governor::{DriveCommand, StopReason};
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -187,13 +188,19 @@ impl ZenohCamera {
             .declare_subscriber(key.to_string())
             .callback(move |sample| {
                 let payload = sample.payload();
-                let ok = wire::check_rgbd(&payload.to_bytes(), width, height).is_ok();
-                if !ok {
+                let bytes = payload.to_bytes();
+                if wire::check_rgbd(&bytes, width, height).is_err() {
                     cb.malformed.fetch_add(1, Ordering::Relaxed);
                     return;
                 }
+                // A payload that arrived in fragments was just joined into one buffer: keep that
+                // buffer, so that decoding borrows it instead of joining the fragments again.
+                let latest = match bytes {
+                    Cow::Borrowed(_) => payload.clone(),
+                    Cow::Owned(joined) => zenoh::bytes::ZBytes::from(joined),
+                };
                 if let Ok(mut inbox) = cb.inbox.lock() {
-                    inbox.latest = Some(payload.clone());
+                    inbox.latest = Some(latest);
                     cb.arrived.notify_all();
                 }
             })

@@ -37,18 +37,19 @@ impl GrayImage {
         }
         let fx = sw as f32 / dw as f32;
         let fy = sh as f32 / dh as f32;
-        // Column taps and weights (8-bit fixed point), computed once per call.
-        let xs: Vec<(usize, usize, u32)> = (0..dw)
+        // Column taps and weights (8-bit fixed point), computed once per call. The right tap is
+        // always the left one + 1: the blended row carries one replicated pixel past its end,
+        // so one two-element slice (one bounds check) serves both.
+        let xs: Vec<(usize, u32)> = (0..dw)
             .map(|x| {
                 let s = ((x as f32 + 0.5) * fx - 0.5).max(0.0);
                 let x0 = (s as usize).min(sw - 1);
-                let x1 = (x0 + 1).min(sw - 1);
-                (x0, x1, ((s - x0 as f32) * 256.0) as u32)
+                (x0, ((s - x0 as f32) * 256.0) as u32)
             })
             .collect();
         // Separable: blend the two source rows element-wise (vectorises), then gather along x
         // from that one blended row.
-        let mut blended = vec![0u16; sw];
+        let mut blended = vec![0u16; sw + 1];
         for y in 0..dh {
             let s = ((y as f32 + 0.5) * fy - 0.5).max(0.0);
             let y0 = (s as usize).min(sh - 1);
@@ -58,9 +59,11 @@ impl GrayImage {
             for ((b, &a0), &a1) in blended.iter_mut().zip(r0).zip(r1) {
                 *b = a0 as u16 * (256 - wy) + a1 as u16 * wy;
             }
+            blended[sw] = blended[sw - 1];
             let out = &mut self.data[y * dw..(y + 1) * dw];
-            for (o, &(x0, x1, wx)) in out.iter_mut().zip(&xs) {
-                let v = blended[x0] as u32 * (256 - wx) + blended[x1] as u32 * wx;
+            for (o, &(x0, wx)) in out.iter_mut().zip(&xs) {
+                let pair = &blended[x0..x0 + 2];
+                let v = pair[0] as u32 * (256 - wx) + pair[1] as u32 * wx;
                 *o = ((v + (1 << 15)) >> 16) as u8;
             }
         }

@@ -13,8 +13,9 @@ pub mod orb;
 /// OpenCV's `cv::ORB` as an alternative extractor backend and a cross-check.
 #[cfg(feature = "opencv")]
 pub mod orb_opencv;
+pub mod pnp;
 pub(crate) mod rng;
 pub mod tracker;
 
 pub use camera::PinholeCamera;
-pub use tracker::{StageTimes, Tracker, TrackerConfig, TrackingResult, TrackingState};
+pub use tracker::{RelocSolver, StageTimes, Tracker, TrackerConfig, TrackingResult, TrackingState};

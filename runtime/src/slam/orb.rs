@@ -82,9 +82,9 @@ pub struct OrbExtractor {
     umax: Vec<i32>,
     /// The pattern rotated to the centre of each orientation bin, as (dx, dy) offsets.
     rotated: Vec<[[(i8, i8); 2]; 256]>,
-    /// The same as image offsets for the level width they were last computed for.
-    offsets: Vec<[[i32; 2]; 256]>,
-    offsets_width: usize,
+    /// Per pyramid level: the width the offsets were computed for, and the rotated patterns
+    /// as pixel offsets in an image of that width.
+    offsets: Vec<(usize, Vec<[[i32; 2]; 256]>)>,
 }
 
 impl OrbExtractor {
@@ -118,7 +118,6 @@ impl OrbExtractor {
             umax,
             rotated: rotate_pattern(&brief_pattern()),
             offsets: Vec::new(),
-            offsets_width: 0,
         }
     }
 
@@ -188,13 +187,13 @@ impl OrbExtractor {
                 &mut self.blur_tmp,
                 &mut self.blurred,
             );
-            self.prepare_offsets(self.blurred.width);
+            self.prepare_offsets(level, self.blurred.width);
             let img = &self.pyramid[level];
             let scale = self.scales[level];
             for c in selected {
                 let angle = ic_angle(img, c.x as i32, c.y as i32, &self.umax);
                 let bin = angle_bin(angle);
-                descriptors.push(describe(&self.blurred, c.x as usize, c.y as usize, &self.offsets[bin]));
+                descriptors.push(describe(&self.blurred, c.x as usize, c.y as usize, &self.offsets[level].1[bin]));
                 // Level pixel centres map to level 0 with the resize's centre alignment.
                 keypoints.push(KeyPoint {
                     x: (c.x as f32 + 0.5) * scale - 0.5,
@@ -207,17 +206,24 @@ impl OrbExtractor {
         }
     }
 
-    fn prepare_offsets(&mut self, width: usize) {
-        if self.offsets_width == width && !self.offsets.is_empty() {
+    /// The rotated patterns as pixel offsets for `level`'s width, computed once per level and
+    /// image size (each level has its own width; recomputing them per level and frame cost
+    /// ≈ 3 % of an extraction).
+    fn prepare_offsets(&mut self, level: usize, width: usize) {
+        if self.offsets.len() != self.scales.len() {
+            self.offsets = vec![(0, Vec::new()); self.scales.len()];
+        }
+        let (cached_width, offsets) = &mut self.offsets[level];
+        if *cached_width == width && !offsets.is_empty() {
             return;
         }
         let w = width as i32;
-        self.offsets = self
+        *offsets = self
             .rotated
             .iter()
             .map(|pat| std::array::from_fn(|i| pat[i].map(|(dx, dy)| dy as i32 * w + dx as i32)))
             .collect();
-        self.offsets_width = width;
+        *cached_width = width;
     }
 
     /// FAST at the high threshold everywhere, then at the low threshold in cells that found
@@ -258,22 +264,25 @@ impl OrbExtractor {
 }
 
 /// Intensity-centroid orientation over a radius-15 disk.
+///
+/// Row pairs ±v are read as slices so that the inner sums run without bounds checks and
+/// vectorise (this runs for every kept keypoint: ≈ 700 pixels each, 1000 times a frame).
 fn ic_angle(img: &GrayImage, x: i32, y: i32, umax: &[i32]) -> f32 {
-    let w = img.width as i32;
-    let at = |dx: i32, dy: i32| img.data[((y + dy) * w + x + dx) as usize] as i32;
-    let (mut m01, mut m10) = (0i32, 0i32);
-    for u in -HALF_PATCH..=HALF_PATCH {
-        m10 += u * at(u, 0);
-    }
-    for v in 1..=HALF_PATCH {
-        let d = umax[v as usize];
-        let mut vsum = 0;
-        for u in -d..=d {
-            let (plus, minus) = (at(u, v), at(u, -v));
-            vsum += plus - minus;
-            m10 += u * (plus + minus);
+    let (x, y, w) = (x as usize, y as usize, img.width);
+    let hp = HALF_PATCH as usize;
+    let row = |yy: usize, d: usize| &img.data[yy * w + x - d..=yy * w + x + d];
+    let mut m10: i32 = row(y, hp).iter().zip(-HALF_PATCH..).map(|(&p, u)| u * p as i32).sum();
+    let mut m01 = 0i32;
+    for (v, &d) in umax.iter().enumerate().take(hp + 1).skip(1) {
+        let d = d as usize;
+        let (plus, minus) = (row(y + v, d), row(y - v, d));
+        let (mut vsum, mut moment) = (0i32, 0i32);
+        for ((&p, &m), u) in plus.iter().zip(minus).zip(-(d as i32)..) {
+            vsum += p as i32 - m as i32;
+            moment += u * (p as i32 + m as i32);
         }
-        m01 += v * vsum;
+        m10 += moment;
+        m01 += v as i32 * vsum;
     }
     (m01 as f32).atan2(m10 as f32)
 }
@@ -506,7 +515,7 @@ mod tests {
         let mut ex2 = OrbExtractor::new(OrbConfig::default());
         let (mut tmp, mut blurred) = (Vec::new(), GrayImage::new(0, 0));
         rot.gaussian_blur_into(&mut tmp, &mut blurred);
-        ex2.prepare_offsets(400);
+        ex2.prepare_offsets(0, 400);
         let mut close = 0;
         for (k, d) in ka.iter().zip(&da) {
             let (x, y) = (399 - k.y as i32, k.x as i32);
@@ -516,7 +525,7 @@ mod tests {
                 turn -= std::f32::consts::TAU;
             }
             assert!(turn.abs() < 1e-3, "orientation turns with the image: off by {turn}");
-            if hamming(d, &describe(&blurred, x as usize, y as usize, &ex2.offsets[angle_bin(angle)])) <= 25 {
+            if hamming(d, &describe(&blurred, x as usize, y as usize, &ex2.offsets[0].1[angle_bin(angle)])) <= 25 {
                 close += 1;
             }
         }
@@ -538,5 +547,24 @@ mod tests {
         assert!(k.is_empty());
         ex.extract(&GrayImage::new(10, 10), &mut k, &mut d);
         assert!(k.is_empty());
+    }
+
+    /// The slice-based centroid equals the textbook per-pixel sums over the disk.
+    #[test]
+    fn orientation_equals_the_per_pixel_definition() {
+        let img = textured(96, 80, 7);
+        let ex = OrbExtractor::new(OrbConfig::default());
+        for (x, y) in [(20, 20), (48, 40), (75, 59), (33, 61)] {
+            let at = |dx: i32, dy: i32| img.at((x + dx) as usize, (y + dy) as usize) as i64;
+            let (mut m01, mut m10) = (0i64, 0i64);
+            for v in -HALF_PATCH..=HALF_PATCH {
+                let d = ex.umax[v.unsigned_abs() as usize];
+                for u in -d..=d {
+                    m10 += u as i64 * at(u, v);
+                    m01 += v as i64 * at(u, v);
+                }
+            }
+            assert_eq!(ic_angle(&img, x, y, &ex.umax), (m01 as f32).atan2(m10 as f32), "at ({x}, {y})");
+        }
     }
 }

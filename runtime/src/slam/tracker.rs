@@ -10,12 +10,30 @@ use super::map::{KeyFrame, KeyFrameId, Map, MapLimits, PointId};
 use super::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
 use super::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
 use super::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
+use super::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
 use super::rng::SplitMix64;
 use crate::Error;
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
+
+/// Matches to a candidate keyframe that relocalisation needs before it tries a pose
+/// (ORB-SLAM2: 15).
+const MIN_RELOC_MATCHES: usize = 15;
+
+/// How relocalisation forms its pose hypotheses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RelocSolver {
+    /// SQPnP inside RANSAC over every match, ORB-SLAM2's PnP RANSAC: needs no depth at the
+    /// keypoint, so matches beyond the sensor's range count.
+    #[default]
+    Pnp,
+    /// A 3-point rigid alignment inside RANSAC over the matches with depth (RGB-D gives 3-D to
+    /// 3-D correspondences): cheaper, blind beyond the depth range.
+    Rigid,
+}
 
 /// Tracker settings; defaults are ORB-SLAM2's RGB-D values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -59,6 +77,8 @@ pub struct TrackerConfig {
     /// (a robot cannot teleport; repeated texture can fool descriptor matching).
     pub max_speed_mps: f64,
     pub reloc_slack_m: f64,
+    /// How relocalisation forms pose hypotheses from a candidate keyframe's matches.
+    pub reloc_solver: RelocSolver,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
     /// range); 0 disables triangulation.
     pub triangulation_neighbours: usize,
@@ -85,6 +105,7 @@ impl Default for TrackerConfig {
             disparity_sigma_px: 0.5,
             max_speed_mps: 1.0,
             reloc_slack_m: 0.3,
+            reloc_solver: RelocSolver::Pnp,
             pose: PoseOptConfig::default(),
             limits: MapLimits::default(),
         }
@@ -809,9 +830,9 @@ impl Tracker {
         self.recent_points = still_recent;
     }
 
-    /// Relocalisation: match against keyframes near the last good pose, RANSAC a rigid
-    /// alignment of the depth-bearing matches (RGB-D gives 3-D to 3-D correspondences), then
-    /// optimise the pose and require ORB-SLAM2's 50 inliers after a guided search.
+    /// Relocalisation: match against keyframes near the last good pose, RANSAC a pose
+    /// hypothesis (`reloc_solver`: PnP over every match, or a rigid alignment of the matches with
+    /// depth), then optimise the pose and require ORB-SLAM2's 50 inliers after a guided search.
     fn relocalise(&mut self, times: &mut StageTimes) -> bool {
         let t = Instant::now();
         let Some(frame) = self.current.as_ref() else { return false };
@@ -826,7 +847,8 @@ impl Tracker {
                 (z > 0.0).then(|| self.camera.unproject(frame.keypoints[i].x as f64, frame.keypoints[i].y as f64, z))
             })
             .collect();
-        let mut rng = SplitMix64::new(frame.id);
+        let frame_id = frame.id;
+        let mut rng = SplitMix64::new(frame_id);
         for &(_, kid) in kfs.iter().take(self.config.reloc_candidates) {
             let Some(kf) = self.map.keyframes.get(&kid) else { continue };
             let train_idx: Vec<usize> = (0..kf.points.len()).filter(|&i| kf.points[i].is_some()).collect();
@@ -836,21 +858,45 @@ impl Tracker {
                 .map(|(q, t)| (q, train_idx[t]))
                 .collect();
             rotation_consistent(&mut pairs, &keypoints, &kf.keypoints);
-            let corr: Vec<(usize, PointId, Point3<f64>, Point3<f64>)> = pairs
+            // (keypoint, map point, its position) for every match to a point still in the map
+            let matched: Vec<(usize, PointId, Point3<f64>)> = pairs
                 .iter()
                 .filter_map(|&(q, t)| {
                     let pid = kf.points[t]?;
-                    let world = *self.map.point(pid)?.position();
-                    Some((q, pid, frame_points[q]?, world))
+                    Some((q, pid, *self.map.point(pid)?.position()))
                 })
                 .collect();
-            if corr.len() < 15 {
-                continue;
-            }
-            let Some(camera_from_world) = ransac_rigid(&corr, &mut rng) else { continue };
+            let hypothesis = match self.config.reloc_solver {
+                RelocSolver::Pnp => {
+                    if matched.len() < MIN_RELOC_MATCHES {
+                        continue;
+                    }
+                    let m: Vec<PnpMatch> = matched
+                        .iter()
+                        .map(|&(q, _, world)| {
+                            let k = &keypoints[q];
+                            PnpMatch { world, pixel: Point2::new(k.x as f64, k.y as f64), level: k.level }
+                        })
+                        .collect();
+                    let seed = frame_id.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ kid;
+                    ransac_pnp(&self.camera, &m, &self.inv_sigma2, &PnpRansacConfig::default(), seed).map(|s| {
+                        let keep = matched.iter().zip(&s.inliers).filter(|(_, i)| **i).map(|(c, _)| (c.0, c.1));
+                        (s.camera_from_world, keep.collect::<Vec<_>>())
+                    })
+                }
+                RelocSolver::Rigid => {
+                    let corr: Vec<(usize, PointId, Point3<f64>, Point3<f64>)> =
+                        matched.iter().filter_map(|&(q, pid, world)| Some((q, pid, frame_points[q]?, world))).collect();
+                    if corr.len() < MIN_RELOC_MATCHES {
+                        continue;
+                    }
+                    ransac_rigid(&corr, &mut rng).map(|pose| (pose, corr.iter().map(|c| (c.0, c.1)).collect()))
+                }
+            };
+            let Some((camera_from_world, assigned)) = hypothesis else { continue };
             let Some(frame) = self.current.as_mut() else { return false };
             frame.points.iter_mut().for_each(|p| *p = None);
-            for &(q, pid, ..) in &corr {
+            for &(q, pid) in &assigned {
                 frame.points[q] = Some(pid);
             }
             frame.camera_from_world = Some(camera_from_world);
