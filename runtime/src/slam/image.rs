@@ -63,7 +63,9 @@ impl GrayImage {
             let out = &mut self.data[y * dw..(y + 1) * dw];
             for (o, &(x0, wx)) in out.iter_mut().zip(&xs) {
                 let pair = &blended[x0..x0 + 2];
-                let v = pair[0] as u32 * (256 - wx) + pair[1] as u32 * wx;
+                // a·(256 − w) + b·w with one multiplication
+                let (a, b) = (pair[0] as i32, pair[1] as i32);
+                let v = (a << 8) + (b - a) * wx as i32;
                 *o = ((v + (1 << 15)) >> 16) as u8;
             }
         }
@@ -172,6 +174,40 @@ mod tests {
         for x in 5..95 {
             let want = ((x as f32 + 0.5) * 1.2 - 0.5) * 2.0;
             assert!((dst.at(x, 4) as f32 - want).abs() <= 1.0, "x {x}: {} vs {want}", dst.at(x, 4));
+        }
+    }
+
+    /// The separable resize (blended rows, one padded gather) is bit-identical to the plain
+    /// two-tap definition.
+    #[test]
+    fn resize_equals_the_two_tap_definition() {
+        let mut seed = 12345u64;
+        for (sw, sh, dw, dh) in [(640, 480, 533, 400), (533, 400, 444, 333), (31, 17, 26, 14), (9, 9, 8, 8)] {
+            let data: Vec<u8> = (0..sw * sh)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (seed >> 56) as u8
+                })
+                .collect();
+            let src = GrayImage::from_vec(sw, sh, data).unwrap();
+            let mut fast = GrayImage::new(dw, dh);
+            fast.resize_from(&src);
+            let (fx, fy) = (sw as f32 / dw as f32, sh as f32 / dh as f32);
+            for y in 0..dh {
+                let s = ((y as f32 + 0.5) * fy - 0.5).max(0.0);
+                let y0 = (s as usize).min(sh - 1);
+                let y1 = (y0 + 1).min(sh - 1);
+                let wy = ((s - y0 as f32) * 256.0) as u32;
+                for x in 0..dw {
+                    let s = ((x as f32 + 0.5) * fx - 0.5).max(0.0);
+                    let x0 = (s as usize).min(sw - 1);
+                    let x1 = (x0 + 1).min(sw - 1);
+                    let wx = ((s - x0 as f32) * 256.0) as u32;
+                    let col = |x: usize| src.at(x, y0) as u32 * (256 - wy) + src.at(x, y1) as u32 * wy;
+                    let v = col(x0) * (256 - wx) + col(x1) * wx;
+                    assert_eq!(fast.at(x, y), ((v + (1 << 15)) >> 16) as u8, "{sw}x{sh} -> {dw}x{dh} at ({x}, {y})");
+                }
+            }
         }
     }
 }
