@@ -30,39 +30,28 @@ fn bench(c: &mut Criterion) {
     let depth = vec![2.5f32; WIDTH * HEIGHT];
     let pose = Isometry3::new(Vector3::new(1.0, -0.5, 0.0), Vector3::new(0.0, 0.0, 0.7));
     let mut out = vec![0.0f32; enc.dims()];
-    c.bench_function("encode 24 regions, 20k map points, 640x480 depth", |b| {
-        b.iter(|| {
-            let input = EncoderInput {
-                world_from_robot: pose,
-                goal: Point3::new(3.0, 2.0, 0.0),
-                tracked: tracked.iter(),
-                map: map.iter(),
-                depth_m: &depth,
-                depth_width: WIDTH,
-                depth_height: HEIGHT,
-                last_command: (0.03, 0.05),
-            };
-            enc.encode(input, &mut out).unwrap();
-            black_box(&out);
-        })
-    });
-    // The same without map points: what the depth scan, the goal and T cost on their own.
-    c.bench_function("encode 24 regions, no map points, 640x480 depth", |b| {
-        b.iter(|| {
-            let input = EncoderInput {
-                world_from_robot: pose,
-                goal: Point3::new(3.0, 2.0, 0.0),
-                tracked: tracked.iter(),
-                map: [].iter(),
-                depth_m: &depth,
-                depth_width: WIDTH,
-                depth_height: HEIGHT,
-                last_command: (0.03, 0.05),
-            };
-            enc.encode(input, &mut out).unwrap();
-            black_box(&out);
-        })
-    });
+    // With the map, and without it: what the depth scan, the goal and T cost on their own.
+    for (name, map_points) in [
+        ("encode 24 regions, 20k map points, 640x480 depth", &map[..]),
+        ("encode 24 regions, no map points, 640x480 depth", &[][..]),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                let input = EncoderInput {
+                    world_from_robot: pose,
+                    goal: Point3::new(3.0, 2.0, 0.0),
+                    tracked: tracked.iter(),
+                    map: map_points.iter(),
+                    depth_m: &depth,
+                    depth_width: WIDTH,
+                    depth_height: HEIGHT,
+                    last_command: (0.03, 0.05),
+                };
+                enc.encode(input, &mut out).unwrap();
+                black_box(&out);
+            })
+        });
+    }
     let robot_from_world = pose.inverse();
     let local: Vec<Point3<f64>> = map.iter().map(|p| robot_from_world * p).collect();
     let mut group = c.benchmark_group("region of 20k points");

@@ -841,7 +841,9 @@ impl Tracker {
         let mut kfs: Vec<(f64, KeyFrameId)> =
             self.map.keyframes.values().map(|k| ((k.centre() - centre).norm(), k.id)).collect();
         kfs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let frame_points: Vec<Option<Point3<f64>>> = (0..frame.len())
+        // Camera-frame points of the keypoints with depth: only the rigid solver reads them.
+        let rigid = self.config.reloc_solver == RelocSolver::Rigid;
+        let frame_points: Vec<Option<Point3<f64>>> = (0..if rigid { frame.len() } else { 0 })
             .map(|i| {
                 let z = frame.depth[i] as f64;
                 (z > 0.0).then(|| self.camera.unproject(frame.keypoints[i].x as f64, frame.keypoints[i].y as f64, z))
