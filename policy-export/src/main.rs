@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use slamnav_runtime::policy::{PolicyBody, read_policy, write_policy};
-use slamnav_sim::learn::export::{load_checkpoint_actor, policy_body, verify};
+use slamnav_sim::learn::export::{load_checkpoint_actor, verify};
 use std::path::PathBuf;
 
 /// Largest |Δ| between checkpoint and policy that `verify` accepts.
@@ -86,8 +86,7 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Export { checkpoint, out, verify: also_verify } => {
             let ckpt = load_checkpoint_actor(&checkpoint)?;
-            let body =
-                policy_body(&ckpt.method, &ckpt.weights, ckpt.steps, ckpt.wall_s, ckpt.config_hash, &ckpt.source)?;
+            let body = ckpt.policy_body()?;
             // Refuse to write a file the runtime could not load.
             slamnav_runtime::policy::FrozenActor::new(&body, &out.display().to_string())?;
             write_policy(&out, &body).with_context(|| format!("writing {}", out.display()))?;

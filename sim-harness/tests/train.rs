@@ -3,7 +3,7 @@
 //! against the checkpoint and loads in the runtime.
 
 use slamnav_runtime::policy::{load_actor, write_policy};
-use slamnav_sim::learn::export::{load_checkpoint_actor, policy_body, verify};
+use slamnav_sim::learn::export::{load_checkpoint_actor, verify};
 use slamnav_sim::learn::train::{Quiet, Run, train};
 use slamnav_sim::mdp::method::MethodConfig;
 
@@ -33,16 +33,23 @@ critic_hidden = [32, 32]
 batch_size = 16
 "#;
 
+/// The tiny run with observation standardisation on: its statistics are fitted once, kept over a
+/// resume, and folded into the exported actor.
+fn tiny_normalised() -> String {
+    TINY.replace("[training]\n", "[training]\nnormalize_observations = true\n")
+}
+
 #[test]
 fn a_run_resumes_exports_and_loads_in_the_runtime() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("tiny.toml");
-    std::fs::write(&cfg, TINY).unwrap();
+    std::fs::write(&cfg, tiny_normalised()).unwrap();
     let run_dir = dir.path().join("run");
     let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
     // First session stops early, as a killed process would (at its last checkpoint).
     let p1 = train(&run, Some(120), &mut Quiet).unwrap();
     assert_eq!((p1.steps, p1.sessions, p1.finished), (120, 1, false));
+    let fitted = load_checkpoint_actor(&run_dir).unwrap().normalizer.expect("fitted after the warm-up");
     assert!(Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).is_err(), "never overwrites a run");
 
     let run = Run::open(&run_dir).unwrap();
@@ -61,8 +68,8 @@ fn a_run_resumes_exports_and_loads_in_the_runtime() {
 
     let ckpt = load_checkpoint_actor(&run_dir).unwrap();
     assert_eq!(ckpt.steps, 240);
-    let body =
-        policy_body(&ckpt.method, &ckpt.weights, ckpt.steps, ckpt.wall_s, ckpt.config_hash, &ckpt.source).unwrap();
+    assert_eq!(ckpt.normalizer.as_ref(), Some(&fitted), "a resumed run keeps its statistics");
+    let body = ckpt.policy_body().unwrap();
     let policy = dir.path().join("tiny.policy");
     write_policy(&policy, &body).unwrap();
     let worst = verify(&ckpt, &body, 1000, 1).unwrap();

@@ -10,7 +10,7 @@
 
 use crate::SimError;
 use crate::eval::{self, Summary};
-use crate::learn::export::{load_checkpoint_actor, policy_body};
+use crate::learn::export::load_checkpoint_actor;
 use crate::learn::train::Run;
 use crate::mdp::env::{Outcome, PoseSource};
 use crate::mdp::method::MethodConfig;
@@ -80,7 +80,7 @@ impl RunResult {
         let progress = run
             .progress()?
             .ok_or_else(|| SimError::Invalid(format!("{}: no checkpoint yet (train it first)", dir.display())))?;
-        let body = policy_body(&ckpt.method, &ckpt.weights, ckpt.steps, ckpt.wall_s, ckpt.config_hash, &ckpt.source)?;
+        let body = ckpt.policy_body()?;
         let actor = FrozenActor::new(&body, &dir.display().to_string())?;
         let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
         Ok(Self {

@@ -14,12 +14,20 @@ fn le_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-pub fn write_safetensors(path: &Path, layers: &[(String, DenseWeights)]) -> Result<(), SimError> {
+/// Writes dense layers (as `<name>.weight` / `<name>.bias`) and plain named vectors.
+pub fn write_safetensors(
+    path: &Path,
+    layers: &[(String, DenseWeights)],
+    vectors: &[(String, Vec<f32>)],
+) -> Result<(), SimError> {
     let bad = |e: safetensors::SafeTensorError| SimError::Invalid(format!("{}: {e}", path.display()));
     let mut buffers: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     for (name, w) in layers {
         buffers.push((format!("{name}.weight"), vec![w.inputs, w.outputs], le_bytes(&w.weight)));
         buffers.push((format!("{name}.bias"), vec![w.outputs], le_bytes(&w.bias)));
+    }
+    for (name, v) in vectors {
+        buffers.push((name.clone(), vec![v.len()], le_bytes(v)));
     }
     let views = buffers
         .iter()

@@ -2,12 +2,15 @@
 
 use crate::SimError;
 use crate::learn::nets::DenseWeights;
+use crate::learn::normalize::ObsNormalizer;
 use crate::mdp::method::MethodConfig;
 use slamnav_runtime::policy::{ActionSpec, Activation, Layer, PolicyBody, Provenance};
 
-/// The policy body for `weights` (hidden ReLU layers, tanh output) trained with `method`.
+/// The policy body for `weights` (hidden ReLU layers, tanh output) trained with `method`; a
+/// normaliser becomes a leading linear layer (see `learn::normalize`).
 pub fn policy_body(
     method: &MethodConfig,
+    normalizer: Option<&ObsNormalizer>,
     weights: &[DenseWeights],
     training_steps: u64,
     training_wall_s: f64,
@@ -16,17 +19,17 @@ pub fn policy_body(
 ) -> Result<PolicyBody, SimError> {
     let spec = method.observation_spec();
     let last = weights.len().checked_sub(1).ok_or_else(|| SimError::Invalid("actor has no layers".into()))?;
-    let layers = weights
-        .iter()
-        .enumerate()
-        .map(|(i, w)| Layer {
-            inputs: w.inputs as u32,
-            outputs: w.outputs as u32,
-            activation: if i == last { Activation::Tanh } else { Activation::Relu },
-            weight: w.weight.clone(),
-            bias: w.bias.clone(),
-        })
-        .collect();
+    let layer = |w: &DenseWeights, activation| Layer {
+        inputs: w.inputs as u32,
+        outputs: w.outputs as u32,
+        activation,
+        weight: w.weight.clone(),
+        bias: w.bias.clone(),
+    };
+    let standardise = normalizer.map(|n| layer(&n.as_layer(), Activation::Linear));
+    let network =
+        weights.iter().enumerate().map(|(i, w)| layer(w, if i == last { Activation::Tanh } else { Activation::Relu }));
+    let layers = standardise.into_iter().chain(network).collect();
     Ok(PolicyBody {
         observation: spec,
         observation_hash: spec.hash(),
@@ -48,11 +51,21 @@ pub fn policy_body(
     })
 }
 
+impl CheckpointActor {
+    /// The frozen policy body of this checkpoint.
+    pub fn policy_body(&self) -> Result<PolicyBody, SimError> {
+        let n = self.normalizer.as_ref();
+        policy_body(&self.method, n, &self.weights, self.steps, self.wall_s, self.config_hash, &self.source)
+    }
+}
+
 /// A checkpoint found from a path: the run's method, the actor and the training counters.
 pub struct CheckpointActor {
     pub method: MethodConfig,
     pub config_hash: u64,
+    /// The actor's layers as trained (on standardised inputs when `normalizer` is set).
     pub weights: Vec<DenseWeights>,
+    pub normalizer: Option<ObsNormalizer>,
     pub steps: u64,
     pub wall_s: f64,
     pub source: String,
@@ -79,7 +92,10 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
     let method = MethodConfig::load(&config_path)?;
     let text = std::fs::read_to_string(&config_path)
         .map_err(|source| SimError::Io { path: config_path.display().to_string(), source })?;
-    let weights = layers(&read_safetensors(&networks)?, "actor")?;
+    let tensors = read_safetensors(&networks)?;
+    let weights = layers(&tensors, "actor")?;
+    let normalizer = ObsNormalizer::from_tensors(&tensors, method.observation_spec().dims())
+        .map_err(|e| SimError::Invalid(format!("{}: {e}", networks.display())))?;
     // Steps: the checkpoint's progress.json, else the snapshot folder's name.
     let progress: Option<crate::learn::train::Progress> =
         std::fs::read_to_string(dir.join("progress.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
@@ -99,15 +115,16 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
         method,
         config_hash: crate::learn::train::fnv1a(text.as_bytes()),
         weights,
+        normalizer,
         steps,
         wall_s,
         source,
     })
 }
 
-/// Max |Δ| between the checkpoint's actor run by the training framework and the frozen actor
-/// of `body`, over `samples` observations drawn uniformly from [−1, 1.5] per value (a superset
-/// of the encoder's ranges).
+/// Max |Δ| between the checkpoint's actor run by the training framework (on standardised
+/// inputs, when it was trained so) and the frozen actor of `body` (on raw inputs), over `samples`
+/// observations drawn uniformly from [−1, 1.5] per value (a superset of the encoder's ranges).
 pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u64) -> Result<f64, SimError> {
     use burn::tensor::{Device, Tensor, TensorData};
     let device = Device::flex();
@@ -116,8 +133,12 @@ pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u
     let dims = frozen.input_dims();
     let mut rng = slamnav_world::rng::SplitMix64::new(seed);
     let obs: Vec<f32> = (0..samples * dims).map(|_| rng.uniform(-1.0, 1.5) as f32).collect();
+    let mut net_input = obs.clone();
+    if let Some(n) = &ckpt.normalizer {
+        n.apply(&mut net_input);
+    }
     let reference = net
-        .forward(Tensor::<2>::from_data(TensorData::new(obs.clone(), [samples, dims]), &device))
+        .forward(Tensor::<2>::from_data(TensorData::new(net_input, [samples, dims]), &device))
         .into_data()
         .try_to_vec::<f32>()
         .map_err(|e| SimError::Invalid(format!("reading the network output: {e:?}")))?;

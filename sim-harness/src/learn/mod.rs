@@ -7,6 +7,7 @@ pub mod checkpoint;
 pub mod curves;
 pub mod export;
 pub mod nets;
+pub mod normalize;
 pub mod pendulum;
 pub mod replay;
 pub mod td3;

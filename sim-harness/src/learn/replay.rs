@@ -54,6 +54,11 @@ impl ReplayBuffer {
         self.len
     }
 
+    /// The stored observations, row-major (in ring order, not time order).
+    pub fn observations(&self) -> &[f32] {
+        &self.observations[..self.len * self.obs_dims]
+    }
+
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

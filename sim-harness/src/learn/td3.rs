@@ -3,6 +3,7 @@
 
 use crate::SimError;
 use crate::learn::nets::{Actor, Critic, DenseWeights, TwinCritic};
+use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::Batch;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -112,6 +113,8 @@ pub struct Td3 {
     critic_opt: ModuleOptimizer,
     updates: u64,
     rng: SplitMix64,
+    /// Input standardisation applied before every network; `None` feeds raw observations.
+    normalizer: Option<ObsNormalizer>,
 }
 
 fn tensor2(data: &[f32], rows: usize, cols: usize, device: &Device) -> Tensor<2> {
@@ -146,6 +149,7 @@ impl Td3 {
             critics_target,
             updates: 0,
             rng: SplitMix64::derive(seed, 0x7D3),
+            normalizer: None,
         }
     }
 
@@ -157,9 +161,38 @@ impl Td3 {
         self.updates
     }
 
+    pub fn normalizer(&self) -> Option<&ObsNormalizer> {
+        self.normalizer.as_ref()
+    }
+
+    /// Fixes the input standardisation of every network from here on (see `learn::normalize`).
+    pub fn set_normalizer(&mut self, normalizer: ObsNormalizer) -> Result<(), SimError> {
+        if normalizer.dims() != self.obs_dims {
+            return Err(SimError::Invalid(format!(
+                "observation normaliser has {} features, the networks {} inputs",
+                normalizer.dims(),
+                self.obs_dims
+            )));
+        }
+        self.normalizer = Some(normalizer);
+        Ok(())
+    }
+
+    /// The networks' view of raw observations (a copy, standardised when a normaliser is set).
+    fn input(&self, raw: &[f32], rows: usize) -> Tensor<2> {
+        match &self.normalizer {
+            Some(n) => {
+                let mut x = raw.to_vec();
+                n.apply(&mut x);
+                Tensor::<2>::from_data(TensorData::new(x, [rows, self.obs_dims]), &self.device)
+            }
+            None => tensor2(raw, rows, self.obs_dims, &self.device),
+        }
+    }
+
     /// Deterministic actions for `rows` observations (row-major), in [−1, 1].
     pub fn act(&self, observations: &[f32], rows: usize) -> Vec<f32> {
-        let x = tensor2(observations, rows, self.obs_dims, &self.device);
+        let x = self.input(observations, rows);
         self.actor
             .forward(x)
             .detach()
@@ -171,11 +204,11 @@ impl Td3 {
     /// One gradient step of the critics, and of the actor and targets every `policy_delay`.
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let c = &self.config;
-        let (b, o, a) = (batch.size, self.obs_dims, self.act_dims);
+        let (b, a) = (batch.size, self.act_dims);
         let dev = &self.device;
-        let obs = tensor2(&batch.observations, b, o, dev);
+        let obs = self.input(&batch.observations, b);
         let act = tensor2(&batch.actions, b, a, dev);
-        let next_obs = tensor2(&batch.next_observations, b, o, dev);
+        let next_obs = self.input(&batch.next_observations, b);
         let reward = tensor2(&batch.rewards, b, 1, dev);
         let not_done = tensor2(&batch.terminals.iter().map(|t| 1.0 - t).collect::<Vec<_>>(), b, 1, dev);
 
@@ -227,6 +260,7 @@ impl Td3 {
         UpdateStats { critic_loss: critic_loss_value, actor_loss: actor_loss_value, mean_q }
     }
 
+    /// The actor's layers as trained (on standardised inputs when a normaliser is set).
     pub fn actor_weights(&self) -> Vec<DenseWeights> {
         self.actor.weights()
     }
@@ -245,7 +279,12 @@ impl Td3 {
         add("q2", self.critics.q2.weights());
         add("q1_target", self.critics_target.q1.weights());
         add("q2_target", self.critics_target.q2.weights());
-        crate::learn::checkpoint::write_safetensors(&dir.join(crate::learn::checkpoint::NETWORKS_FILE), &named)?;
+        let vectors = self.normalizer.as_ref().map(|n| n.tensors().to_vec()).unwrap_or_default();
+        crate::learn::checkpoint::write_safetensors(
+            &dir.join(crate::learn::checkpoint::NETWORKS_FILE),
+            &named,
+            &vectors,
+        )?;
         let opt_err = |e: burn::store::RecordError| SimError::Invalid(format!("saving optimizer state: {e}"));
         self.actor_opt.save(dir.join("actor_optimizer.bpk")).map_err(opt_err)?;
         self.critic_opt.save(dir.join("critic_optimizer.bpk")).map_err(opt_err)?;
@@ -287,6 +326,8 @@ impl Td3 {
             q2: Critic::from_weights(&group("q2_target")?, &dev, "q2_target"),
         }
         .no_grad();
+        t.normalizer = ObsNormalizer::from_tensors(&tensors, obs_dims)
+            .map_err(|e| SimError::Invalid(format!("{}: {e}", dir.display())))?;
         let opt_err =
             |e: burn::store::RecordError| SimError::Invalid(format!("{}: optimizer state: {e}", dir.display()));
         t.actor_opt = AdamConfig::new().init().load(dir.join("actor_optimizer.bpk")).map_err(opt_err)?;
@@ -353,6 +394,32 @@ mod tests {
                 assert!((x - y).abs() < 1e-6, "resumed training diverged: {x} vs {y}");
             }
         }
+    }
+
+    #[test]
+    fn a_normaliser_is_saved_loaded_and_applied_to_every_input() {
+        let replay = filled_replay();
+        let mut agent = Td3::new(small(), 4, 2, 11);
+        let rows: Vec<f32> = (0..40).map(|k| (k % 7) as f32 * 0.1 + (k % 4) as f32).collect();
+        agent.set_normalizer(ObsNormalizer::fit(&rows, 4, 0.05).unwrap()).unwrap();
+        train(&mut agent, &replay, &mut SplitMix64::new(5), 4);
+        let dir = tempfile::tempdir().unwrap();
+        agent.save(dir.path()).unwrap();
+        let loaded = Td3::load(small(), 4, 2, dir.path()).unwrap();
+        assert_eq!(loaded.normalizer(), agent.normalizer());
+
+        let raw = [0.3f32, 1.2, -0.4, 2.5, 0.0, 0.7, 0.1, 3.0];
+        let mut standardised = raw;
+        loaded.normalizer().unwrap().apply(&mut standardised);
+        let device = Device::flex();
+        let net = Actor::from_weights(&loaded.actor_weights(), &device, "net");
+        let on_std = net.forward(tensor2(&standardised, 2, 4, &device)).into_data().try_to_vec::<f32>().unwrap();
+        let on_raw = net.forward(tensor2(&raw, 2, 4, &device)).into_data().try_to_vec::<f32>().unwrap();
+        for (a, b) in agent.act(&raw, 2).iter().zip(&on_std) {
+            assert!((a - b).abs() < 1e-6, "agent {a} vs the network on standardised inputs {b}");
+        }
+        assert!(on_raw.iter().zip(&on_std).any(|(a, b)| (a - b).abs() > 1e-3), "the normaliser changes the input");
+        assert!(agent.set_normalizer(ObsNormalizer::fit(&rows[..30], 3, 0.05).unwrap()).is_err());
     }
 
     #[test]

@@ -20,6 +20,7 @@
 use crate::SimError;
 use crate::eval::{self, Summary};
 use crate::learn::export::policy_body;
+use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
 use crate::mdp::env::Outcome;
@@ -40,6 +41,9 @@ const ACTION_DIMS: usize = 2;
 const RECENT_EPISODES: usize = 50;
 /// Learner updates between train.csv rows.
 const LOG_EVERY_UPDATES: u64 = 200;
+/// A value whose warm-up spread is below this is scaled by at most 1 / 0.05 = 20 (encoder units,
+/// most of which span [0, 1]).
+const DEFAULT_OBSERVATION_STD_FLOOR: f64 = 0.05;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -66,6 +70,12 @@ pub struct TrainingConfig {
     /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
     /// the fixed set (the full 1–5 m band).
     pub goal_curriculum: Option<GoalCurriculum>,
+    /// Standardise each observation value for the networks, with statistics fitted on the
+    /// warm-up experience and then frozen (`learn::normalize`); export writes them as a
+    /// leading linear layer, so the robot's encoder and policy format are unchanged.
+    pub normalize_observations: bool,
+    /// Smallest standard deviation an observation value is divided by (encoder units).
+    pub observation_std_floor: f64,
     pub learner: Td3Config,
 }
 
@@ -106,6 +116,8 @@ impl Default for TrainingConfig {
             eval_every_steps: 25_000,
             eval_episodes: 20,
             goal_curriculum: None,
+            normalize_observations: false,
+            observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
             learner: Td3Config::default(),
         }
     }
@@ -142,6 +154,9 @@ impl TrainingConfig {
                     format!("must be in ({}, {}] m, got {}", full.min_goal_m, full.max_goal_m, c.start_max_goal_m),
                 ));
             }
+        }
+        if !(self.observation_std_floor.is_finite() && self.observation_std_floor > 0.0) {
+            return Err(bad("observation_std_floor", format!("must be > 0, got {}", self.observation_std_floor)));
         }
         if self.checkpoint_every_steps == 0 || self.eval_every_steps == 0 || self.eval_episodes == 0 {
             return Err(bad("checkpoint_every_steps", "intervals and eval_episodes must be ≥ 1".into()));
@@ -288,7 +303,8 @@ pub fn evaluate_actor(
     let world = slamnav_world::load_world(&method.world)?;
     let set = crate::commands::episodes::resolve(&world, None)?;
     let n = episodes.min(set.episodes.len());
-    let body = policy_body(method, &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;
+    let body =
+        policy_body(method, agent.normalizer(), &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;
     let actor = FrozenActor::new(&body, "training evaluation")?;
     let records = eval::run_policy(method, &actor, &method.world, &set.episodes[..n], threads, false)?;
     Ok(Summary::of(&records, method.episode.control_period_s))
@@ -402,6 +418,10 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
         }
         // Learn.
         if progress.steps >= tc.warmup_steps && replay.len() >= tc.learner.batch_size {
+            if tc.normalize_observations && agent.normalizer().is_none() {
+                let fitted = ObsNormalizer::fit(replay.observations(), obs_dims, tc.observation_std_floor)?;
+                agent.set_normalizer(fitted)?;
+            }
             update_credit += tc.updates_per_step * n as f64;
             while update_credit >= 1.0 {
                 update_credit -= 1.0;
