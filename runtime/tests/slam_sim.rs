@@ -181,7 +181,7 @@ fn map_stays_within_its_limits() {
         if i > 0 {
             rig.drive(0.2, 0.5);
         }
-        rig.track(&mut tracker);
+        let (result, _) = rig.track(&mut tracker);
         assert!(tracker.map().keyframes.len() <= 8, "frame {i}: {} keyframes", tracker.map().keyframes.len());
         // a keyframe insertion may add its points before the next culling
         assert!(tracker.map().points().len() <= 1500 + 500, "frame {i}: {} points", tracker.map().points().len());
@@ -193,6 +193,22 @@ fn map_stays_within_its_limits() {
         dense.sort_unstable();
         tree.sort_unstable();
         assert_eq!(dense, tree, "frame {i}: dense positions differ from the map's points");
+        // The tracked set T the encoder reads is made of stored points, one per inlier at most
+        // (gathered inside `track`, so an eviction there cannot leave a stale position).
+        let tracked: Vec<_> = tracker.tracked_points().map(key).collect();
+        assert!(
+            tracked.len() <= result.tracked,
+            "frame {i}: {} tracked positions, {} inliers",
+            tracked.len(),
+            result.tracked
+        );
+        assert!(
+            tracked.iter().all(|k| dense.binary_search(k).is_ok()),
+            "frame {i}: a tracked position is not in the map"
+        );
+        if result.state == TrackingState::Ok {
+            assert!(tracked.len() >= 10, "frame {i}: tracking Ok with {} tracked positions", tracked.len());
+        }
     }
     assert!(tracker.map_points().count() > 100);
 }

@@ -1,9 +1,12 @@
 //! The embedded simulator as camera, robot and ground truth (crate feature `sim`): the default
 //! platform, so the runtime runs end to end on any machine.
 //!
-//! The camera renders the robot's current pose; the drive integrates the robot over one
-//! control period per command. Both share one state, so a period is: frame → command →
-//! motion, as on a robot whose camera and base run at the control rate.
+//! The drive latches each command; the camera first moves the robot through the control period
+//! the last command covered, then renders the pose it reached. Both share one state, so a
+//! period is: frame → command → motion, as on a robot whose camera and base run at the control
+//! rate. The motion is integrated on the camera's side because that is where a real robot's
+//! time passes: on the robot a `send` is a message, and the simulator's physics (a collision
+//! query against the world per step) must not count as the loop's own work.
 
 use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
 use crate::control::governor::{DriveCommand, StopReason};
@@ -23,6 +26,19 @@ struct State {
     time_s: f64,
     frame_index: u64,
     collided: bool,
+    /// The command sent in the last period, not yet executed.
+    pending: Option<DriveCommand>,
+}
+
+impl State {
+    /// Executes the pending command over one control period.
+    fn advance(&mut self) {
+        if let Some(c) = self.pending.take() {
+            let moved = self.robot.step(&self.world, c.linear_mps, c.angular_radps, self.period_s);
+            self.collided |= moved.collided;
+            self.time_s += self.period_s;
+        }
+    }
 }
 
 /// Builds the three handles onto one simulated robot.
@@ -55,6 +71,7 @@ impl SimPlatform {
             time_s: 0.0,
             frame_index: noise_seed.wrapping_mul(1_000_003),
             collided: false,
+            pending: None,
         }));
         (
             SimCamera(state.clone()),
@@ -74,6 +91,7 @@ impl CameraSource for SimCamera {
     fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
         let mut s = self.0.borrow_mut();
         let st = &mut *s;
+        st.advance();
         if frame.width() != st.image.width as usize || frame.height() != st.image.height as usize {
             *frame = Frame::new(st.image.width as usize, st.image.height as usize);
         }
@@ -92,11 +110,8 @@ impl CameraSource for SimCamera {
 impl DriveSink for SimDrive {
     fn send(&mut self, c: DriveCommand, _stop: Option<StopReason>) -> Result<(), IoError> {
         let mut s = self.0.borrow_mut();
-        let st = &mut *s;
-        let period = st.period_s;
-        let moved = st.robot.step(&st.world, c.linear_mps, c.angular_radps, period);
-        st.collided |= moved.collided;
-        st.time_s += period;
+        // A command not yet executed is replaced, as a base replaces its set-point.
+        s.pending = Some(c);
         Ok(())
     }
 }

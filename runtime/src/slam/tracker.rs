@@ -187,6 +187,10 @@ pub struct Tracker {
     scratch: Vec<u32>,
     last_sigma: f64,
     last_good_time: Option<f64>,
+    /// Positions of the last frame's inlier map points, gathered at the end of `track` while
+    /// the map is hot in cache: the encoder reads them every period, and a map lookup per
+    /// tracked point there costs it a cache miss each.
+    tracked_positions: Vec<Point3<f64>>,
 }
 
 impl Tracker {
@@ -217,6 +221,7 @@ impl Tracker {
             descs: Vec::new(),
             scratch: Vec::new(),
             last_sigma: f64::INFINITY,
+            tracked_positions: Vec::new(),
             last_good_time: None,
         }
     }
@@ -245,12 +250,16 @@ impl Tracker {
 
     /// Positions of the map points matched (as inliers) in the last frame — the paper's T.
     pub fn tracked_points(&self) -> impl Iterator<Item = &Point3<f64>> + '_ {
-        let frame = self.current.as_ref();
-        frame
-            .into_iter()
-            .flat_map(|f| f.points.iter().zip(&f.outlier))
-            .filter(|(p, o)| p.is_some() && !**o)
-            .filter_map(|(p, _)| p.and_then(|id| self.map.point(id)).map(|mp| mp.position()))
+        self.tracked_positions.iter()
+    }
+
+    /// Refills `tracked_positions` from the current frame (no allocation once it has grown).
+    fn gather_tracked_positions(&mut self) {
+        self.tracked_positions.clear();
+        let Some(frame) = self.current.as_ref() else { return };
+        let inliers = frame.points.iter().zip(&frame.outlier).filter(|(p, o)| p.is_some() && !**o);
+        let positions = inliers.filter_map(|(p, _)| p.and_then(|id| self.map.point(id)).map(|mp| *mp.position()));
+        self.tracked_positions.extend(positions);
     }
 
     /// Positions of all stored map points — the paper's M.
@@ -345,6 +354,7 @@ impl Tracker {
             self.last_good_centre = Some(p.inverse() * Point3::origin());
             self.last_good_time = Some(timestamp);
         }
+        self.gather_tracked_positions();
         let tracked = self.current.as_ref().map(inliers).unwrap_or(0);
         let keypoints = self.current.as_ref().map(|f| f.len()).unwrap_or(0);
         // A frame that was not tracked must not seed the next motion model.
