@@ -287,11 +287,12 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
         }
     );
     println!(
-        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
+        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median, {:.0} µs in decision periods (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
         s.frame_to_command.median_ms,
         s.frame_to_command.p99_ms,
         s.slam.median_ms,
         s.loop_overhead.median_ms * 1e3,
+        s.decision_overhead.median_ms * 1e3,
         s.encode.median_ms * 1e3,
         s.actor.median_ms * 1e3,
         s.first_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),

@@ -90,8 +90,12 @@ pub struct RunSummary {
     /// Frame in → command out (SLAM + encode + actor + governor + send).
     pub frame_to_command: Percentiles,
     pub slam: Percentiles,
-    /// The loop's own work outside SLAM: encode + actor + governor + send.
+    /// The loop's own work outside SLAM: encode + actor + governor + send, every period with
+    /// a frame.
     pub loop_overhead: Percentiles,
+    /// The same over the periods in which the policy decided: with `action_repeat` > 1 most
+    /// periods only hold the last command, and this is the figure that includes the actor.
+    pub decision_overhead: Percentiles,
     pub encode: Percentiles,
     pub actor: Percentiles,
     /// RSS at the second status line (after SLAM's first frames) and the largest seen, MB.
@@ -188,8 +192,9 @@ impl Runner<'_> {
         let mut deadline_misses = 0;
         let (mut encode_ms, mut actor_ms) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
         let mut first_rss: Option<f64> = None;
-        let (mut f2c, mut slam_ms, mut overhead) =
-            (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
+        let (mut f2c, mut slam_ms, mut overhead, mut decision_overhead) =
+            (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
+        let mut decisions = 0u64;
         let mut max_rss = rss_mb();
         let mut max_map_points = 0;
         let mut next_status = 0.0;
@@ -223,6 +228,7 @@ impl Runner<'_> {
             let mut pose = None;
             let mut command = None;
             let mut slam_time = 0.0;
+            let mut decided = false;
             if got {
                 last_frame_at = Some(clock(periods));
                 pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
@@ -248,6 +254,7 @@ impl Runner<'_> {
                         record(&mut actor_ms, periods, t_actor.elapsed().as_secs_f64() * 1e3);
                         held = command;
                         hold_left = self.action.action_repeat.saturating_sub(1);
+                        decided = true;
                     }
                 } else {
                     // Lost: the next tracked frame decides afresh.
@@ -305,7 +312,12 @@ impl Runner<'_> {
             if got {
                 record(&mut f2c, periods, (t_sent - t_frame).as_secs_f64() * 1e3);
                 record(&mut slam_ms, periods, slam_time * 1e3);
-                record(&mut overhead, periods, ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3);
+                let own = ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3;
+                record(&mut overhead, periods, own);
+                if decided {
+                    record(&mut decision_overhead, decisions, own);
+                    decisions += 1;
+                }
             }
             periods += 1;
             let elapsed = work_start.elapsed();
@@ -400,6 +412,7 @@ impl Runner<'_> {
             frame_to_command: percentiles(&mut f2c),
             slam: percentiles(&mut slam_ms),
             loop_overhead: percentiles(&mut overhead),
+            decision_overhead: percentiles(&mut decision_overhead),
             encode: percentiles(&mut encode_ms),
             actor: percentiles(&mut actor_ms),
             first_rss_mb: first_rss,
