@@ -108,4 +108,11 @@ fn an_interrupted_session_checkpoints_where_it_stopped() {
     assert_eq!(saved.steps, 50, "the checkpoint holds the interrupted step, not the last interval");
     let p2 = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap();
     assert_eq!((p2.steps, p2.sessions, p2.finished), (240, 2, true));
+
+    // Networks trained on raw observations cannot be switched to standardised ones mid-run.
+    let config = run_dir.join("config.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(&config, text.replace("normalize_observations = false", "normalize_observations = true")).unwrap();
+    let e = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap_err().to_string();
+    assert!(e.contains("normalize_observations") && e.contains("new run"), "{e}");
 }

@@ -445,6 +445,10 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     for g in &all {
         let m = &g.runs[0].method;
         let reward = match m.reward {
+            RewardKind::DynamicRpe if m.reward_constants.pose_floor_m > 0.0 => format!(
+                "RPE with the dynamic threshold (eq. 7–9), floored at {} m (a deviation from eq. 9)",
+                m.reward_constants.pose_floor_m
+            ),
             RewardKind::DynamicRpe => "RPE with the dynamic threshold (eq. 7–9)".to_string(),
             RewardKind::FixedRpe { threshold_m } => format!("RPE with a pre-set threshold of {threshold_m} m"),
             RewardKind::Ate => "ATE difference (P-ATE)".into(),

@@ -51,14 +51,6 @@ pub fn policy_body(
     })
 }
 
-impl CheckpointActor {
-    /// The frozen policy body of this checkpoint.
-    pub fn policy_body(&self) -> Result<PolicyBody, SimError> {
-        let n = self.normalizer.as_ref();
-        policy_body(&self.method, n, &self.weights, self.steps, self.wall_s, self.config_hash, &self.source)
-    }
-}
-
 /// A checkpoint found from a path: the run's method, the actor and the training counters.
 pub struct CheckpointActor {
     pub method: MethodConfig,
@@ -69,6 +61,14 @@ pub struct CheckpointActor {
     pub steps: u64,
     pub wall_s: f64,
     pub source: String,
+}
+
+impl CheckpointActor {
+    /// The frozen policy body of this checkpoint.
+    pub fn policy_body(&self) -> Result<PolicyBody, SimError> {
+        let n = self.normalizer.as_ref();
+        policy_body(&self.method, n, &self.weights, self.steps, self.wall_s, self.config_hash, &self.source)
+    }
 }
 
 /// Accepts a run folder (its latest checkpoint), its `checkpoint/`, or a `checkpoints/step-N/`

@@ -344,6 +344,13 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
             ReplayBuffer::new(obs_dims, ACTION_DIMS, tc.buffer_capacity),
         )
     };
+    if tc.normalize_observations && agent.normalizer().is_none() && agent.updates() > 0 {
+        return Err(SimError::Invalid(format!(
+            "{file}: training.normalize_observations is on, but this run has trained {} updates on raw \
+             observations: start a new run to train with it",
+            agent.updates()
+        )));
+    }
     let mut rng = SplitMix64::new(progress.rng_state);
     // Each session draws fresh episode seeds (restarted episodes are new episodes).
     let env_seed = tc.seed.wrapping_add(u64::from(progress.sessions).wrapping_mul(0x9E37_79B9));
