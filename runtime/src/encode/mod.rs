@@ -214,6 +214,12 @@ const DIAMOND_TURN: f64 = 4.0;
 const SECTOR_LUT_PER_UNIT: f64 = 256.0;
 const SECTOR_LUT_BINS: usize = (DIAMOND_TURN * SECTOR_LUT_PER_UNIT) as usize;
 
+/// The lookup bin of a diamond angle: one definition for building the table and reading it.
+#[inline]
+fn lut_bin(d: f64) -> usize {
+    ((d * SECTOR_LUT_PER_UNIT) as usize).min(SECTOR_LUT_BINS - 1)
+}
+
 /// The "diamond angle" of (x, y) ≠ 0: a value in [0, 4) that grows monotonically with the angle
 /// counter-clockwise from +x (0 at +x, 1 at +y, 2 at −x, 3 at −y), from one division and no
 /// trigonometry — comparing it with the boundaries' own diamond angles bins exactly as atan2.
@@ -300,10 +306,9 @@ impl Encoder {
             (0..spec.sectors).map(|k| diamond((k as f64 * w).cos(), (k as f64 * w).sin())).collect();
         sector_bounds[0] = 0.0;
         sector_bounds.push(DIAMOND_TURN);
-        let bin_of = |d: f64| ((d * SECTOR_LUT_PER_UNIT) as usize).min(SECTOR_LUT_BINS - 1);
         let sector_lut = (0..SECTOR_LUT_BINS)
             .map(|bin| {
-                let last = sector_bounds[..spec.sectors].iter().rposition(|&b| bin_of(b) < bin).unwrap_or(0);
+                let last = sector_bounds[..spec.sectors].iter().rposition(|&b| lut_bin(b) < bin).unwrap_or(0);
                 // `validate` caps sectors at 72, so every index fits a byte.
                 last as u8
             })
@@ -352,8 +357,7 @@ impl Encoder {
     /// Sector of a diamond angle: the lookup table narrows it to two, one comparison picks.
     #[inline]
     fn sector_of(&self, d: f64) -> usize {
-        let bin = ((d * SECTOR_LUT_PER_UNIT) as usize).min(SECTOR_LUT_BINS - 1);
-        let base = self.sector_lut[bin] as usize;
+        let base = self.sector_lut[lut_bin(d)] as usize;
         let sector = base + usize::from(self.sector_bounds[base + 1] <= d);
         sector.min(self.spec.sectors - 1)
     }

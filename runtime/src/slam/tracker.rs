@@ -257,8 +257,7 @@ impl Tracker {
     fn gather_tracked_positions(&mut self) {
         self.tracked_positions.clear();
         let Some(frame) = self.current.as_ref() else { return };
-        let inliers = frame.points.iter().zip(&frame.outlier).filter(|(p, o)| p.is_some() && !**o);
-        let positions = inliers.filter_map(|(p, _)| p.and_then(|id| self.map.point(id)).map(|mp| *mp.position()));
+        let positions = inlier_points(frame).filter_map(|id| self.map.point(id)).map(|mp| *mp.position());
         self.tracked_positions.extend(positions);
     }
 
@@ -963,8 +962,13 @@ fn ransac_rigid(corr: &[(usize, PointId, Point3<f64>, Point3<f64>)], rng: &mut S
     rigid_align(&src, &dst).or(Some(t))
 }
 
+/// The map points the frame matched and the pose optimisation kept.
+fn inlier_points(frame: &Frame) -> impl Iterator<Item = PointId> + '_ {
+    frame.points.iter().zip(&frame.outlier).filter(|(_, o)| !**o).filter_map(|(p, _)| *p)
+}
+
 fn inliers(frame: &Frame) -> usize {
-    frame.points.iter().zip(&frame.outlier).filter(|(p, o)| p.is_some() && !**o).count()
+    inlier_points(frame).count()
 }
 
 fn ms(t: Instant) -> f64 {
