@@ -180,14 +180,11 @@ impl Td3 {
 
     /// The networks' view of raw observations (a copy, standardised when a normaliser is set).
     fn input(&self, raw: &[f32], rows: usize) -> Tensor<2> {
-        match &self.normalizer {
-            Some(n) => {
-                let mut x = raw.to_vec();
-                n.apply(&mut x);
-                Tensor::<2>::from_data(TensorData::new(x, [rows, self.obs_dims]), &self.device)
-            }
-            None => tensor2(raw, rows, self.obs_dims, &self.device),
+        let mut x = raw.to_vec();
+        if let Some(n) = &self.normalizer {
+            n.apply(&mut x);
         }
+        Tensor::<2>::from_data(TensorData::new(x, [rows, self.obs_dims]), &self.device)
     }
 
     /// Deterministic actions for `rows` observations (row-major), in [−1, 1].
