@@ -203,6 +203,10 @@ enum Command {
         /// Override training.total_steps.
         #[arg(long)]
         total_steps: Option<u64>,
+        /// Override training.seed of a new run (recorded in its config.toml; seeds of one preset
+        /// are averaged, with their spread, by `report`).
+        #[arg(long, conflicts_with = "resume")]
+        seed: Option<u64>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -281,6 +285,9 @@ enum Command {
         /// Markdown with the interpretation, included under "Reading".
         #[arg(long)]
         notes: Option<PathBuf>,
+        /// Compare every run at one budget: its first snapshot at or after this many steps.
+        #[arg(long)]
+        at_steps: Option<u64>,
     },
     /// Be the robot for a runtime across zenoh (hardware-in-the-loop): publish RgbdFrames, take
     /// the ROS 2 Twist on cmd_vel, integrate, judge the episode, optionally inject faults.
@@ -557,12 +564,15 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Train { config, out, resume, session_steps, total_steps, quiet, json } => {
+        Command::Train { config, out, resume, session_steps, total_steps, seed, quiet, json } => {
             use slamnav_sim::learn::train::{Run, train};
             let run = match (&resume, &config) {
                 (Some(dir), _) => Run::open(dir)?,
                 (None, Some(cfg)) => {
-                    let method = slamnav_sim::mdp::method::MethodConfig::load(cfg)?;
+                    let mut method = slamnav_sim::mdp::method::MethodConfig::load(cfg)?;
+                    if let Some(s) = seed {
+                        method.training.seed = s;
+                    }
                     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&method.method));
                     Run::create(&dir, method)?
                 }
@@ -712,7 +722,7 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Report { runs, out, images, worlds, episodes, threads, notes } => {
+        Command::Report { runs, out, images, worlds, episodes, threads, notes, at_steps } => {
             anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
             anyhow::ensure!(!worlds.is_empty(), "--worlds: give at least one world");
             let command = std::iter::once("slamnav-sim".to_string())
@@ -728,6 +738,7 @@ fn main() -> Result<()> {
                 threads: threads.unwrap_or_else(default_threads).max(1),
                 notes,
                 command,
+                at_steps,
             };
             commands::report::run(&opts)?;
             println!("results -> {}", out.display());

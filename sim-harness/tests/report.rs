@@ -65,6 +65,7 @@ fn report_measures_every_table_and_caches_by_checkpoint() {
         threads: 2,
         notes: Some(notes),
         command: "slamnav-sim report …".into(),
+        at_steps: None,
     };
     let page = run(&opts).unwrap();
     assert_eq!(std::fs::read_to_string(&out).unwrap(), page);
@@ -102,6 +103,7 @@ fn runs_of_one_method_with_other_settings_are_not_averaged() {
         threads: 1,
         notes: None,
         command: "slamnav-sim report …".into(),
+        at_steps: None,
     };
     let page = run(&opts).unwrap();
     assert!(page.contains("| Ours (24 regions) `ours-a` | 1 |"), "{page}");
@@ -119,4 +121,40 @@ fn a_run_with_a_held_action_counts_control_periods() {
     assert!(p.episodes >= 2, "episodes {}", p.episodes);
     // Updates count decisions: 0.5 per decision after the 20-period warm-up.
     assert!(p.updates > 0 && p.updates <= 60 / 3, "updates {}", p.updates);
+}
+
+#[test]
+fn at_steps_compares_runs_at_one_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        tiny("ours-24", "full", "dynamic-rpe", 1).replace("checkpoint_every_steps = 60", "checkpoint_every_steps = 30");
+    let ours = train_tiny(dir.path(), "ours", &text);
+    let mut opts = ReportOptions {
+        runs: vec![ours.clone()],
+        out: dir.path().join("results.md"),
+        images: None,
+        worlds: vec!["gallery".into()],
+        episodes: 1,
+        threads: 1,
+        notes: None,
+        command: "slamnav-sim report …".into(),
+        at_steps: Some(25),
+    };
+    let page = run(&opts).unwrap();
+    // The first snapshot at or after 25 steps is the 30-step one, not the 60-step end.
+    let snapshot: u64 = std::fs::read_dir(ours.join("checkpoints"))
+        .unwrap()
+        .filter_map(|e| {
+            e.unwrap().file_name().to_str().and_then(|n| n.strip_prefix("step-")).and_then(|n| n.parse().ok())
+        })
+        .filter(|&s| s >= 25)
+        .min()
+        .unwrap();
+    assert!(snapshot < 60, "a mid-run snapshot exists: {snapshot}");
+    assert!(page.contains(&format!("| `ours` | ours-24 | gallery | 0 | {snapshot} |")), "{page}");
+    assert!(page.contains("at or after 25 environment steps"), "the page says which budget");
+    assert!(ours.join(format!("report-eval/gallery-1-step{snapshot}.json")).exists());
+    opts.at_steps = Some(1000);
+    let err = run(&opts).unwrap_err().to_string();
+    assert!(err.contains("no snapshot at or after 1000 steps"), "{err}");
 }

@@ -45,6 +45,10 @@ pub struct ReportOptions {
     pub notes: Option<PathBuf>,
     /// The command line, printed on the page.
     pub command: String,
+    /// Evaluate every run at its first snapshot at or after this many environment steps, so
+    /// runs trained for different lengths are compared at one budget (default: each run's latest
+    /// checkpoint).
+    pub at_steps: Option<u64>,
 }
 
 /// One run's evaluation on one world.
@@ -63,8 +67,10 @@ pub struct RunResult {
     pub name: String,
     pub method: MethodConfig,
     pub steps: u64,
-    pub wall_s: f64,
-    pub sessions: u32,
+    /// Wall time of training up to `steps` (None where the training log does not cover it).
+    pub wall_s: Option<f64>,
+    /// Training sessions, known for the latest checkpoint only (a snapshot does not record it).
+    pub sessions: Option<u32>,
     pub results: BTreeMap<String, WorldResult>,
     actor: FrozenActor,
 }
@@ -74,12 +80,18 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
 }
 
 impl RunResult {
-    fn load(dir: &Path) -> Result<Self, SimError> {
+    fn load(dir: &Path, at_steps: Option<u64>) -> Result<Self, SimError> {
         let run = Run::open(dir)?;
-        let ckpt = load_checkpoint_actor(dir)?;
         let progress = run
             .progress()?
             .ok_or_else(|| SimError::Invalid(format!("{}: no checkpoint yet (train it first)", dir.display())))?;
+        let (ckpt, steps, wall_s, sessions) = match at_steps {
+            None => (load_checkpoint_actor(dir)?, progress.steps, Some(progress.wall_s), Some(progress.sessions)),
+            Some(budget) => {
+                let (step, snapshot) = snapshot_at(dir, budget)?;
+                (load_checkpoint_actor(&snapshot)?, step, wall_at(dir, step), None)
+            }
+        };
         let body = ckpt.policy_body()?;
         let actor = FrozenActor::new(&body, &dir.display().to_string())?;
         let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
@@ -87,9 +99,9 @@ impl RunResult {
             dir: dir.to_path_buf(),
             name,
             method: run.method,
-            steps: progress.steps,
-            wall_s: progress.wall_s,
-            sessions: progress.sessions,
+            steps,
+            wall_s,
+            sessions,
             results: BTreeMap::new(),
             actor,
         })
@@ -120,6 +132,41 @@ impl RunResult {
         std::fs::write(&cache, text).map_err(io(&cache))?;
         self.results.insert(world.into(), r);
         Ok(())
+    }
+}
+
+/// The run's first snapshot (`checkpoints/step-N/`) with N ≥ `budget`: the trainer snapshots just
+/// after crossing each interval, so this is the network that had `budget` steps of experience.
+fn snapshot_at(dir: &Path, budget: u64) -> Result<(u64, PathBuf), SimError> {
+    let folder = dir.join("checkpoints");
+    let entries = std::fs::read_dir(&folder).map_err(io(&folder))?;
+    let mut steps: Vec<u64> = entries
+        .filter_map(Result::ok)
+        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_prefix("step-")).and_then(|n| n.parse().ok()))
+        .collect();
+    steps.sort_unstable();
+    match steps.iter().find(|&&s| s >= budget) {
+        Some(&s) => Ok((s, folder.join(format!("step-{s:09}")))),
+        None => Err(SimError::Invalid(format!(
+            "{}: no snapshot at or after {budget} steps (latest: {}); train it further or lower --at-steps",
+            folder.display(),
+            steps.last().map_or_else(|| "none".to_string(), u64::to_string)
+        ))),
+    }
+}
+
+/// Wall time at `step`, from the last training-log row at or before it (None without a log).
+fn wall_at(dir: &Path, step: u64) -> Option<f64> {
+    let rows = crate::learn::curves::read_csv_columns(&dir.join("train.csv"), "step", &["wall_s"]).ok()?;
+    rows.into_iter().next()?.into_iter().filter(|&(s, _)| s <= step as f64).map(|(_, w)| w).next_back()
+}
+
+/// The worlds a method's tables use: the region layouts are compared on the training world only
+/// (the paper's Table 1); every other method is also tested on the unseen worlds (Tables 3, 4).
+fn worlds_for<'a>(method: &str, worlds: &'a [String]) -> &'a [String] {
+    match method {
+        "ours-16" | "ours-36" => &worlds[..worlds.len().min(1)],
+        _ => worlds,
     }
 }
 
@@ -217,8 +264,8 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     std::fs::create_dir_all(&images).map_err(io(&images))?;
     let mut runs = Vec::new();
     for dir in &opts.runs {
-        let mut r = RunResult::load(dir)?;
-        for world in &opts.worlds {
+        let mut r = RunResult::load(dir, opts.at_steps)?;
+        for world in worlds_for(&r.method.method, &opts.worlds) {
             r.evaluate_world(world, opts.episodes, opts.threads)?;
         }
         runs.push(r);
@@ -250,13 +297,17 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
 
     let mut md = String::new();
     let _ = writeln!(md, "# Results: the paper's evaluation in our worlds\n");
+    let which = match opts.at_steps {
+        None => "Each run's latest checkpoint".to_string(),
+        Some(n) => format!("Each run's first snapshot at or after {n} environment steps (one budget for all)"),
+    };
     let _ = writeln!(
         md,
         "Generated by `slamnav-sim report`; every number below is measured from the run folders it names. \
-         Each run's latest checkpoint is frozen into the runtime's actor and evaluated on the first {} \
-         episodes of each world's committed evaluation set ({world_list}), with the run's own episode \
-         rules and pose source. Rates are shares of episodes; with several runs of one method the cell \
-         is the mean and (min–max) over runs.\n",
+         {which} is frozen into the runtime's actor and evaluated on the first {} \
+         episodes of each world's committed evaluation set ({world_list}; the region layouts on the first \
+         only), with the run's own episode rules and pose source. Rates are shares of episodes; with \
+         several runs of one method the cell is the mean and (min–max) over runs.\n",
         opts.episodes
     );
     let _ = writeln!(md, "```\n{}\n```\n", opts.command);
@@ -267,14 +318,14 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     for r in &runs {
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} | {:.2} h | {} |",
+            "| `{}` | {} | {} | {} | {} | {} | {} |",
             r.name,
             r.method.method,
             r.method.world,
             r.method.training.seed,
             r.steps,
-            r.wall_s / 3600.0,
-            r.sessions
+            r.wall_s.map_or_else(|| "—".to_string(), |w| format!("{:.2} h", w / 3600.0)),
+            r.sessions.map_or_else(|| "—".to_string(), |n| n.to_string())
         );
     }
     md.push('\n');
@@ -286,7 +337,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     outcome_table(&mut md, &pick(&["np-gt", "np-slam", "ours-24", "p-ate"]), &env1);
     for world in opts.worlds.iter().skip(1) {
         let _ = writeln!(md, "## Table 3 — methods on {world} (not trained on)\n");
-        outcome_table(&mut md, &pick(&["np-gt", "np-slam", "ours-24"]), world);
+        outcome_table(&mut md, &pick(&["np-gt", "np-slam", "ours-24", "p-ate"]), world);
     }
     let _ = writeln!(md, "## Table 4 — dynamic against pre-set RPE threshold\n");
     let _ = writeln!(
@@ -373,7 +424,8 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     // Figure 5: the success rate during training, every run on one plot.
     let curve = images.join("results-training-success.png");
     let dirs: Vec<&Path> = runs.iter().map(|r| r.dir.as_path()).collect();
-    crate::learn::curves::draw_runs(&dirs, &curve, &format!("success during training ({env1})"))?;
+    let until = opts.at_steps.map(|_| runs.iter().map(|r| r.steps).max().unwrap_or(0));
+    crate::learn::curves::draw_runs_until(&dirs, until, &curve, &format!("success during training ({env1})"))?;
     let rel = |p: &Path| -> String {
         let base = opts.out.parent().unwrap_or_else(|| Path::new("."));
         p.strip_prefix(base).unwrap_or(p).display().to_string()

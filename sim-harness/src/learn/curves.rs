@@ -231,6 +231,12 @@ pub fn draw_run(dir: &Path) -> Result<(), SimError> {
 
 /// Success rate of several runs on one plot (the paper's Figure 5).
 pub fn draw_runs(dirs: &[&Path], out: &Path, title: &str) -> Result<(), SimError> {
+    draw_runs_until(dirs, None, out, title)
+}
+
+/// As [`draw_runs`], with each curve cut at `until` environment steps when given (a comparison at
+/// one budget should not show what some runs learned after it).
+pub fn draw_runs_until(dirs: &[&Path], until: Option<u64>, out: &Path, title: &str) -> Result<(), SimError> {
     let folder = |dir: &Path| dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     let methods: Vec<String> = dirs
         .iter()
@@ -241,7 +247,11 @@ pub fn draw_runs(dirs: &[&Path], out: &Path, title: &str) -> Result<(), SimError
         let data = read_csv_columns(&dir.join("eval.csv"), "step", &["success_rate"])?;
         // Runs of the same method are told apart by their folder.
         let name = if methods.iter().filter(|m| *m == method).count() > 1 { folder(dir) } else { method.clone() };
-        series.push(Series { name, points: data.into_iter().next().unwrap_or_default() });
+        let mut points = data.into_iter().next().unwrap_or_default();
+        if let Some(cap) = until {
+            points.retain(|&(step, _)| step <= cap as f64);
+        }
+        series.push(Series { name, points });
     }
     Chart {
         title: title.into(),
