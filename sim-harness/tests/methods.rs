@@ -42,6 +42,16 @@ fn every_preset_loads_and_builds_an_environment() {
 }
 
 #[test]
+fn the_ddpg_variant_differs_from_ours_24_only_in_the_learner() {
+    let ours = preset("ours-24");
+    let mut ddpg = preset("ours-24-ddpg");
+    let l = &ddpg.training.learner;
+    assert!(!l.twin_critics && l.target_noise == 0.0 && l.policy_delay == 1, "plain DDPG: {l:?}");
+    ddpg.training.learner = ours.training.learner.clone();
+    assert_eq!(toml::to_string(&ddpg).unwrap(), toml::to_string(&ours).unwrap());
+}
+
+#[test]
 fn bad_presets_name_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let good = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train/ours-24.toml"))
