@@ -52,6 +52,16 @@ fn the_ddpg_variant_differs_from_ours_24_only_in_the_learner() {
 }
 
 #[test]
+fn the_reward_diagnosis_is_np_slam_with_the_method_s_reward() {
+    let np = preset("np-slam");
+    let mut diag = preset("np-slam-rpe");
+    assert_eq!(diag.reward, RewardKind::DynamicRpe);
+    assert_eq!(diag.observation_spec().hash(), np.observation_spec().hash(), "the naive state");
+    diag.reward = np.reward.clone();
+    assert_eq!(toml::to_string(&diag).unwrap(), toml::to_string(&np).unwrap());
+}
+
+#[test]
 fn bad_presets_name_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let good = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train/ours-24.toml"))
