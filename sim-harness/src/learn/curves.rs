@@ -3,7 +3,7 @@
 
 use crate::SimError;
 use std::path::Path;
-use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Rect, Stroke, Transform};
+use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash, Transform};
 
 const WIDTH_PX: u32 = 760;
 const HEIGHT_PX: u32 = 440;
@@ -12,6 +12,8 @@ const MARGIN_RIGHT_PX: f32 = 170.0;
 const MARGIN_TOP_PX: f32 = 40.0;
 const MARGIN_BOTTOM_PX: f32 = 56.0;
 const GLYPH_PX: f32 = 8.0;
+/// Dash and gap of the lines that reuse a colour (series beyond the palette's length), pixels.
+const DASH_PX: [f32; 2] = [7.0, 4.0];
 /// Colour-blind-safe palette (Okabe–Ito).
 const PALETTE: [[u8; 3]; 8] = [
     [0, 114, 178],
@@ -151,9 +153,12 @@ impl Chart {
         text(&mut pix, &self.x_label, (pl + pr - text_width(&self.x_label, 1.0)) / 2.0, pb + 30.0, 1.0, dark);
         text(&mut pix, &self.y_label, 8.0, pt - 16.0, 1.0, dark);
         // Series and legend.
-        let wide = Stroke { width: 2.0, ..Stroke::default() };
+        let solid = Stroke { width: 2.0, ..Stroke::default() };
+        let dashed = Stroke { dash: StrokeDash::new(DASH_PX.to_vec(), 0.0), ..solid.clone() };
         for (k, s) in self.series.iter().enumerate() {
             let rgb = PALETTE[k % PALETTE.len()];
+            // A colour's second use is dashed, so that every series stays distinguishable.
+            let wide = if k < PALETTE.len() { &solid } else { &dashed };
             let mut path = PathBuilder::new();
             for (i, &(x, y)) in s.points.iter().enumerate() {
                 let (px, py) = (sx(x), sy(y.clamp(y0, y1)));
@@ -167,10 +172,10 @@ impl Chart {
                 }
             }
             if let Some(p) = path.finish() {
-                pix.stroke_path(&p, &paint(rgb), &wide, Transform::identity(), None);
+                pix.stroke_path(&p, &paint(rgb), wide, Transform::identity(), None);
             }
             let ly = pt + 8.0 + k as f32 * 18.0;
-            line(&mut pix, (pr + 12.0, ly + 4.0), (pr + 32.0, ly + 4.0), rgb, &wide);
+            line(&mut pix, (pr + 12.0, ly + 4.0), (pr + 32.0, ly + 4.0), rgb, wide);
             text(&mut pix, &s.name, pr + 38.0, ly, 1.0, dark);
         }
         Ok(pix)
@@ -280,6 +285,31 @@ mod tests {
         let [r, g, b] = PALETTE[0];
         let coloured = pix.pixels().iter().filter(|p| p.red() == r && p.green() == g && p.blue() == b).count();
         assert!(coloured > 200, "the line is drawn ({coloured} px)");
+    }
+
+    #[test]
+    fn a_reused_colour_is_dashed() {
+        // The same diagonal drawn as the first series and as the first reuse of its colour.
+        let pixels_of = |k: usize| {
+            let series = (0..=k)
+                .map(|i| Series {
+                    name: format!("s{i}"),
+                    points: if i == k { vec![(0.0, 0.0), (10.0, 1.0)] } else { vec![] },
+                })
+                .collect();
+            let chart = Chart {
+                title: "t".into(),
+                x_label: "x".into(),
+                y_label: "y".into(),
+                y_range: Some((0.0, 1.0)),
+                series,
+            };
+            let pix = chart.render().unwrap();
+            let [r, g, b] = PALETTE[0];
+            pix.pixels().iter().filter(|p| p.red() == r && p.green() == g && p.blue() == b).count()
+        };
+        let (solid, dashed) = (pixels_of(0), pixels_of(PALETTE.len()));
+        assert!(dashed > 100 && (dashed as f64) < 0.8 * solid as f64, "solid {solid} px, dashed {dashed} px");
     }
 
     #[test]
