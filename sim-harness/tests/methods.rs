@@ -57,7 +57,7 @@ fn the_reward_diagnosis_is_np_slam_with_the_method_s_reward() {
     let mut diag = preset("np-slam-rpe");
     assert_eq!(diag.reward, RewardKind::DynamicRpe);
     assert_eq!(diag.observation_spec().hash(), np.observation_spec().hash(), "the naive state");
-    diag.reward = np.reward.clone();
+    diag.reward = np.reward;
     assert_eq!(toml::to_string(&diag).unwrap(), toml::to_string(&np).unwrap());
 }
 
