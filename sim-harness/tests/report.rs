@@ -38,6 +38,21 @@ batch_size = 8
     )
 }
 
+/// Options for a report on the gallery world; each test overrides what it checks.
+fn options(runs: Vec<std::path::PathBuf>, out: std::path::PathBuf, episodes: usize) -> ReportOptions {
+    ReportOptions {
+        runs,
+        out,
+        images: None,
+        worlds: vec!["gallery".into()],
+        episodes,
+        threads: 1,
+        notes: None,
+        command: "slamnav-sim report …".into(),
+        at_steps: None,
+    }
+}
+
 fn train_tiny(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
     let cfg = dir.join(format!("{name}.toml"));
     std::fs::write(&cfg, text).unwrap();
@@ -56,17 +71,8 @@ fn report_measures_every_table_and_caches_by_checkpoint() {
     std::fs::write(&notes, "A human reading.\n").unwrap();
     let out = dir.path().join("docs/results.md");
     std::fs::create_dir_all(out.parent().unwrap()).unwrap();
-    let opts = ReportOptions {
-        runs: vec![ours.clone(), np.clone()],
-        out: out.clone(),
-        images: None,
-        worlds: vec!["gallery".into()],
-        episodes: 2,
-        threads: 2,
-        notes: Some(notes),
-        command: "slamnav-sim report …".into(),
-        at_steps: None,
-    };
+    let opts =
+        ReportOptions { threads: 2, notes: Some(notes), ..options(vec![ours.clone(), np.clone()], out.clone(), 2) };
     let page = run(&opts).unwrap();
     assert_eq!(std::fs::read_to_string(&out).unwrap(), page);
     for heading in
@@ -94,17 +100,7 @@ fn runs_of_one_method_with_other_settings_are_not_averaged() {
     let dir = tempfile::tempdir().unwrap();
     let a = train_tiny(dir.path(), "ours-a", &tiny("ours-24", "full", "dynamic-rpe", 1));
     let b = train_tiny(dir.path(), "ours-b", &tiny("ours-24", "full", "dynamic-rpe", 2));
-    let opts = ReportOptions {
-        runs: vec![a, b],
-        out: dir.path().join("results.md"),
-        images: None,
-        worlds: vec!["gallery".into()],
-        episodes: 1,
-        threads: 1,
-        notes: None,
-        command: "slamnav-sim report …".into(),
-        at_steps: None,
-    };
+    let opts = options(vec![a, b], dir.path().join("results.md"), 1);
     let page = run(&opts).unwrap();
     assert!(page.contains("| Ours (24 regions) `ours-a` | 1 |"), "{page}");
     assert!(page.contains("| Ours (24 regions) `ours-b` | 1 |"), "{page}");
@@ -129,27 +125,11 @@ fn at_steps_compares_runs_at_one_snapshot() {
     let text =
         tiny("ours-24", "full", "dynamic-rpe", 1).replace("checkpoint_every_steps = 60", "checkpoint_every_steps = 30");
     let ours = train_tiny(dir.path(), "ours", &text);
-    let mut opts = ReportOptions {
-        runs: vec![ours.clone()],
-        out: dir.path().join("results.md"),
-        images: None,
-        worlds: vec!["gallery".into()],
-        episodes: 1,
-        threads: 1,
-        notes: None,
-        command: "slamnav-sim report …".into(),
-        at_steps: Some(25),
-    };
+    let mut opts =
+        ReportOptions { at_steps: Some(25), ..options(vec![ours.clone()], dir.path().join("results.md"), 1) };
     let page = run(&opts).unwrap();
     // The first snapshot at or after 25 steps is the 30-step one, not the 60-step end.
-    let snapshot: u64 = std::fs::read_dir(ours.join("checkpoints"))
-        .unwrap()
-        .filter_map(|e| {
-            e.unwrap().file_name().to_str().and_then(|n| n.strip_prefix("step-")).and_then(|n| n.parse().ok())
-        })
-        .filter(|&s| s >= 25)
-        .min()
-        .unwrap();
+    let snapshot = Run::open(&ours).unwrap().snapshots().unwrap().into_iter().find(|&s| s >= 25).unwrap();
     assert!(snapshot < 60, "a mid-run snapshot exists: {snapshot}");
     assert!(page.contains(&format!("| `ours` | ours-24 | gallery | 0 | {snapshot} |")), "{page}");
     assert!(page.contains("at or after 25 environment steps"), "the page says which budget");

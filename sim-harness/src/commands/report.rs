@@ -88,7 +88,7 @@ impl RunResult {
         let (ckpt, steps, wall_s, sessions) = match at_steps {
             None => (load_checkpoint_actor(dir)?, progress.steps, Some(progress.wall_s), Some(progress.sessions)),
             Some(budget) => {
-                let (step, snapshot) = snapshot_at(dir, budget)?;
+                let (step, snapshot) = snapshot_at(&run, budget)?;
                 (load_checkpoint_actor(&snapshot)?, step, wall_at(dir, step), None)
             }
         };
@@ -135,21 +135,15 @@ impl RunResult {
     }
 }
 
-/// The run's first snapshot (`checkpoints/step-N/`) with N ≥ `budget`: the trainer snapshots just
-/// after crossing each interval, so this is the network that had `budget` steps of experience.
-fn snapshot_at(dir: &Path, budget: u64) -> Result<(u64, PathBuf), SimError> {
-    let folder = dir.join("checkpoints");
-    let entries = std::fs::read_dir(&folder).map_err(io(&folder))?;
-    let mut steps: Vec<u64> = entries
-        .filter_map(Result::ok)
-        .filter_map(|e| e.file_name().to_str().and_then(|n| n.strip_prefix("step-")).and_then(|n| n.parse().ok()))
-        .collect();
-    steps.sort_unstable();
+/// The run's first snapshot with N ≥ `budget` steps: the trainer snapshots just after crossing
+/// each interval, so this is the network that had `budget` steps of experience.
+fn snapshot_at(run: &Run, budget: u64) -> Result<(u64, PathBuf), SimError> {
+    let steps = run.snapshots()?;
     match steps.iter().find(|&&s| s >= budget) {
-        Some(&s) => Ok((s, folder.join(format!("step-{s:09}")))),
+        Some(&s) => Ok((s, run.snapshot_dir(s))),
         None => Err(SimError::Invalid(format!(
             "{}: no snapshot at or after {budget} steps (latest: {}); train it further or lower --at-steps",
-            folder.display(),
+            run.dir.display(),
             steps.last().map_or_else(|| "none".to_string(), u64::to_string)
         ))),
     }

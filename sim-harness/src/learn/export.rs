@@ -103,7 +103,7 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
         Some(p) => (p.steps, p.wall_s),
         None => {
             let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            (name.strip_prefix("step-").and_then(|s| s.parse().ok()).unwrap_or(0), 0.0)
+            (crate::learn::train::snapshot_steps(&name).unwrap_or(0), 0.0)
         }
     };
     let source = format!(

@@ -222,6 +222,15 @@ pub struct Run {
     pub config_text: String,
 }
 
+/// Snapshots of a run's networks, one per checkpoint: `checkpoints/step-N/`.
+const SNAPSHOTS_DIR: &str = "checkpoints";
+const SNAPSHOT_PREFIX: &str = "step-";
+
+/// The environment steps a snapshot folder's name records (`step-000050007` → 50 007).
+pub fn snapshot_steps(folder_name: &str) -> Option<u64> {
+    folder_name.strip_prefix(SNAPSHOT_PREFIX).and_then(|n| n.parse().ok())
+}
+
 impl Run {
     /// A new run folder (refuses to overwrite one that has a checkpoint).
     pub fn create(dir: &Path, method: MethodConfig) -> Result<Self, SimError> {
@@ -256,6 +265,24 @@ impl Run {
         }
         let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
         serde_json::from_str(&text).map(Some).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
+    }
+
+    /// The folder of the snapshot taken at `steps`.
+    pub fn snapshot_dir(&self, steps: u64) -> PathBuf {
+        self.dir.join(SNAPSHOTS_DIR).join(format!("{SNAPSHOT_PREFIX}{steps:09}"))
+    }
+
+    /// The steps of every snapshot the run holds, ascending (none before the first checkpoint).
+    pub fn snapshots(&self) -> Result<Vec<u64>, SimError> {
+        let folder = self.dir.join(SNAPSHOTS_DIR);
+        if !folder.exists() {
+            return Ok(Vec::new());
+        }
+        let entries = std::fs::read_dir(&folder).map_err(io_err(&folder))?;
+        let mut steps: Vec<u64> =
+            entries.filter_map(Result::ok).filter_map(|e| e.file_name().to_str().and_then(snapshot_steps)).collect();
+        steps.sort_unstable();
+        Ok(steps)
     }
 }
 
@@ -527,7 +554,7 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     }
     std::fs::rename(&tmp, &ckpt).map_err(io_err(&ckpt))?;
     let _ = std::fs::remove_dir_all(&old);
-    let snap = run.dir.join("checkpoints").join(format!("step-{:09}", progress.steps));
+    let snap = run.snapshot_dir(progress.steps);
     std::fs::create_dir_all(&snap).map_err(io_err(&snap))?;
     let net = crate::learn::checkpoint::NETWORKS_FILE;
     std::fs::copy(ckpt.join(net), snap.join(net)).map_err(io_err(&snap))?;
