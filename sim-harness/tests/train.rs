@@ -116,3 +116,27 @@ fn an_interrupted_session_checkpoints_where_it_stopped() {
     let e = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap_err().to_string();
     assert!(e.contains("normalize_observations") && e.contains("new run"), "{e}");
 }
+
+#[test]
+fn a_training_time_limit_shortens_training_episodes_only() {
+    let episodes = |limit: Option<u32>| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = dir.path().join("tiny.toml");
+        let mut text = TINY.replace("max_steps = 40", "max_steps = 400");
+        if let Some(l) = limit {
+            text = text.replace("[training]\n", &format!("[training]\nmax_episode_steps = {l}\n"));
+        }
+        std::fs::write(&cfg, text).unwrap();
+        let run = Run::create(&dir.path().join("run"), MethodConfig::load(&cfg).unwrap()).unwrap();
+        train(&run, None, &mut Quiet).unwrap().episodes
+    };
+    let limited = episodes(Some(20));
+    assert!(limited >= 12, "120 steps per environment in ≤ 20-step episodes: {limited}");
+    assert!(limited > episodes(None), "the limit is what ends them");
+
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("zero.toml");
+    std::fs::write(&cfg, TINY.replace("[training]\n", "[training]\nmax_episode_steps = 0\n")).unwrap();
+    let e = MethodConfig::load(&cfg).and_then(|m| Run::create(&dir.path().join("run"), m)).map(|_| ()).unwrap_err();
+    assert!(e.to_string().contains("training.max_episode_steps"), "{e}");
+}

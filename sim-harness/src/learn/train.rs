@@ -70,6 +70,13 @@ pub struct TrainingConfig {
     /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
     /// the fixed set (the full 1–5 m band).
     pub goal_curriculum: Option<GoalCurriculum>,
+    /// Time limit of training episodes, control periods; `episode.max_steps` when absent.
+    /// Evaluations keep `episode.max_steps` (the paper's 3000). A policy that has learned to
+    /// creep spends 3000 periods per episode, so a 50 k-step run sees few dozen starts and
+    /// goals; a shorter limit (truncated, not terminal: the critic still bootstraps) shows it
+    /// more of them for the same budget.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_episode_steps: Option<u32>,
     /// Standardise each observation value for the networks, with statistics fitted on the
     /// warm-up experience and then frozen (`learn::normalize`); export writes them as a
     /// leading linear layer, so the robot's encoder and policy format are unchanged.
@@ -116,6 +123,7 @@ impl Default for TrainingConfig {
             eval_every_steps: 25_000,
             eval_episodes: 20,
             goal_curriculum: None,
+            max_episode_steps: None,
             normalize_observations: false,
             observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
             learner: Td3Config::default(),
@@ -154,6 +162,9 @@ impl TrainingConfig {
                     format!("must be in ({}, {}] m, got {}", full.min_goal_m, full.max_goal_m, c.start_max_goal_m),
                 ));
             }
+        }
+        if self.max_episode_steps == Some(0) {
+            return Err(bad("max_episode_steps", "must be ≥ 1 control period".into()));
         }
         if !(self.observation_std_floor.is_finite() && self.observation_std_floor > 0.0) {
             return Err(bad("observation_std_floor", format!("must be > 0, got {}", self.observation_std_floor)));
@@ -385,7 +396,11 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
         Some(c) => std::sync::Arc::new(move |step| c.sampler_at(step)),
         None => fixed_schedule(),
     };
-    let mut envs = VecEnv::new(tc.envs, env_seed, progress.steps, schedule, |_| m.environment())?;
+    let mut training_method = m.clone();
+    if let Some(limit) = tc.max_episode_steps {
+        training_method.episode.max_steps = limit;
+    }
+    let mut envs = VecEnv::new(tc.envs, env_seed, progress.steps, schedule, |_| training_method.environment())?;
     let mut obs = envs.initial_observations();
     let n = envs.len();
     let mut batch = Batch::default();
