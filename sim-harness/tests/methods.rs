@@ -62,6 +62,37 @@ fn the_reward_diagnosis_is_np_slam_with_the_method_s_reward() {
 }
 
 #[test]
+fn the_state_diagnosis_is_ours_24_with_np_slam_s_reward() {
+    let ours = preset("ours-24");
+    let mut diag = preset("ours-24-naive-reward");
+    assert_eq!(diag.reward, preset("np-slam").reward);
+    assert_eq!(diag.observation_spec().hash(), ours.observation_spec().hash(), "the method's state");
+    diag.reward = ours.reward;
+    assert_eq!(toml::to_string(&diag).unwrap(), toml::to_string(&ours).unwrap());
+}
+
+#[test]
+fn the_pose_penalty_variants_differ_from_ours_24_only_in_r_pose() {
+    let ours = preset("ours-24");
+    for (name, r_pose) in [("ours-24-pose-small", -1.0), ("ours-24-no-pose", 0.0)] {
+        let mut variant = preset(name);
+        assert_eq!(variant.reward_constants.pose, r_pose, "{name}");
+        variant.reward_constants.pose = ours.reward_constants.pose;
+        assert_eq!(toml::to_string(&variant).unwrap(), toml::to_string(&ours).unwrap(), "{name}");
+    }
+}
+
+#[test]
+fn the_short_episode_variant_differs_from_ours_24_only_in_the_training_time_limit() {
+    let ours = preset("ours-24");
+    let mut short = preset("ours-24-short-episodes");
+    assert_eq!(short.training.max_episode_steps, Some(1000));
+    assert_eq!(short.episode.max_steps, 3000, "evaluations keep the paper's limit");
+    short.training.max_episode_steps = None;
+    assert_eq!(toml::to_string(&short).unwrap(), toml::to_string(&ours).unwrap());
+}
+
+#[test]
 fn bad_presets_name_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let good = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train/ours-24.toml"))
