@@ -41,55 +41,63 @@ fn every_preset_loads_and_builds_an_environment() {
     assert_ne!(preset("np-gt").observation_spec().hash(), preset("ours-24").observation_spec().hash());
 }
 
+/// Checks that preset `variant` is preset `base` plus one change: `undo` asserts the change and
+/// puts `base`'s value back, after which the two must serialise identically.
+fn differs_only_in(base: &str, variant: &str, undo: impl FnOnce(&mut MethodConfig, &MethodConfig)) {
+    let base_cfg = preset(base);
+    let mut variant_cfg = preset(variant);
+    undo(&mut variant_cfg, &base_cfg);
+    assert_eq!(
+        toml::to_string(&variant_cfg).unwrap(),
+        toml::to_string(&base_cfg).unwrap(),
+        "{variant} differs from {base} in more than the one change"
+    );
+}
+
 #[test]
 fn the_ddpg_variant_differs_from_ours_24_only_in_the_learner() {
-    let ours = preset("ours-24");
-    let mut ddpg = preset("ours-24-ddpg");
-    let l = &ddpg.training.learner;
-    assert!(!l.twin_critics && l.target_noise == 0.0 && l.policy_delay == 1, "plain DDPG: {l:?}");
-    ddpg.training.learner = ours.training.learner.clone();
-    assert_eq!(toml::to_string(&ddpg).unwrap(), toml::to_string(&ours).unwrap());
+    differs_only_in("ours-24", "ours-24-ddpg", |ddpg, ours| {
+        let l = &ddpg.training.learner;
+        assert!(!l.twin_critics && l.target_noise == 0.0 && l.policy_delay == 1, "plain DDPG: {l:?}");
+        ddpg.training.learner = ours.training.learner.clone();
+    });
 }
 
 #[test]
 fn the_reward_diagnosis_is_np_slam_with_the_method_s_reward() {
-    let np = preset("np-slam");
-    let mut diag = preset("np-slam-rpe");
-    assert_eq!(diag.reward, RewardKind::DynamicRpe);
-    assert_eq!(diag.observation_spec().hash(), np.observation_spec().hash(), "the naive state");
-    diag.reward = np.reward;
-    assert_eq!(toml::to_string(&diag).unwrap(), toml::to_string(&np).unwrap());
+    differs_only_in("np-slam", "np-slam-rpe", |diag, np| {
+        assert_eq!(diag.reward, RewardKind::DynamicRpe);
+        assert_eq!(diag.observation_spec().hash(), np.observation_spec().hash(), "the naive state");
+        diag.reward = np.reward;
+    });
 }
 
 #[test]
 fn the_state_diagnosis_is_ours_24_with_np_slam_s_reward() {
-    let ours = preset("ours-24");
-    let mut diag = preset("ours-24-naive-reward");
-    assert_eq!(diag.reward, preset("np-slam").reward);
-    assert_eq!(diag.observation_spec().hash(), ours.observation_spec().hash(), "the method's state");
-    diag.reward = ours.reward;
-    assert_eq!(toml::to_string(&diag).unwrap(), toml::to_string(&ours).unwrap());
+    differs_only_in("ours-24", "ours-24-naive-reward", |diag, ours| {
+        assert_eq!(diag.reward, preset("np-slam").reward);
+        assert_eq!(diag.observation_spec().hash(), ours.observation_spec().hash(), "the method's state");
+        diag.reward = ours.reward;
+    });
 }
 
 #[test]
 fn the_pose_penalty_variants_differ_from_ours_24_only_in_r_pose() {
-    let ours = preset("ours-24");
     for (name, r_pose) in [("ours-24-pose-small", -1.0), ("ours-24-no-pose", 0.0)] {
-        let mut variant = preset(name);
-        assert_eq!(variant.reward_constants.pose, r_pose, "{name}");
-        variant.reward_constants.pose = ours.reward_constants.pose;
-        assert_eq!(toml::to_string(&variant).unwrap(), toml::to_string(&ours).unwrap(), "{name}");
+        differs_only_in("ours-24", name, |variant, ours| {
+            assert_eq!(variant.reward_constants.pose, r_pose, "{name}");
+            variant.reward_constants.pose = ours.reward_constants.pose;
+        });
     }
 }
 
 #[test]
 fn the_short_episode_variant_differs_from_ours_24_only_in_the_training_time_limit() {
-    let ours = preset("ours-24");
-    let mut short = preset("ours-24-short-episodes");
-    assert_eq!(short.training.max_episode_steps, Some(1000));
-    assert_eq!(short.episode.max_steps, 3000, "evaluations keep the paper's limit");
-    short.training.max_episode_steps = None;
-    assert_eq!(toml::to_string(&short).unwrap(), toml::to_string(&ours).unwrap());
+    differs_only_in("ours-24", "ours-24-short-episodes", |short, _| {
+        assert_eq!(short.training.max_episode_steps, Some(1000));
+        assert_eq!(short.episode.max_steps, 3000, "evaluations keep the paper's limit");
+        short.training.max_episode_steps = None;
+    });
 }
 
 #[test]
