@@ -247,7 +247,7 @@ enum Command {
         #[arg(long, default_value = "success rate during training")]
         title: String,
     },
-    /// Which reward case (eq. 7) pays each control period, for a controller in a method's
+    /// Which reward case (eq. 7) pays each decision, for a controller in a method's
     /// environment: how often the RPE penalty fires standing still, driving greedily, or for a policy.
     RewardAudit {
         /// Method preset whose environment and reward are audited.
@@ -695,8 +695,14 @@ fn main() -> Result<()> {
                 print_json(&r)?;
             } else {
                 println!(
-                    "{} ({}) on '{}', {} episodes, {} periods:",
-                    controller, method.method, r.world, r.episodes, r.periods
+                    "{} ({}) on '{}', {} episodes, {} decisions of {} control periods each ({} periods):",
+                    controller,
+                    method.method,
+                    r.world,
+                    r.episodes,
+                    r.decisions,
+                    method.episode.action_repeat,
+                    r.periods
                 );
                 for (name, t) in [
                     ("arrive", r.arrive),
@@ -706,8 +712,8 @@ fn main() -> Result<()> {
                     ("approach", r.approach),
                 ] {
                     println!(
-                        "  {name:<10} {:>7} periods ({:>5.2} %), reward {:>9.1}",
-                        t.periods,
+                        "  {name:<10} {:>7} decisions ({:>5.2} %), reward {:>9.1}",
+                        t.decisions,
                         100.0 * t.share,
                         t.reward
                     );

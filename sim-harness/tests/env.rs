@@ -2,7 +2,7 @@
 
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_sim::mdp::env::{EpisodeConfig, NavEnv, Outcome, PoseSource};
-use slamnav_sim::mdp::reward::{RewardConfig, RewardKind};
+use slamnav_sim::mdp::reward::{RewardCase, RewardConfig, RewardKind};
 use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, load_world};
 
 fn env(world: &str, source: PoseSource, episode: EpisodeConfig) -> NavEnv {
@@ -99,24 +99,84 @@ fn timeout_truncates_and_episodes_are_deterministic() {
     assert_eq!(a, b, "same episode and actions give identical observations and rewards");
 }
 
+fn env_with(world: &str, source: PoseSource, episode: EpisodeConfig, reward: RewardKind) -> NavEnv {
+    NavEnv::new(
+        load_world(world).unwrap(),
+        CameraConfig::xtion(320, 240),
+        RobotConfig::default(),
+        episode,
+        ObservationSpec::paper(12),
+        source,
+        reward,
+        RewardConfig::default(),
+    )
+    .unwrap()
+}
+
 #[test]
-fn a_held_action_is_the_same_periods_with_summed_reward() {
+fn a_held_action_runs_the_same_periods_and_its_approach_telescopes() {
     let ep = EpisodeSpec { seed: 4, start: [1.2, 1.0, 0.0], goal: [2.6, 1.4] };
     let action = [0.6, 0.3];
-    let mut single = env("gallery", PoseSource::Slam, EpisodeConfig::default());
+    let mut single = env_with("gallery", PoseSource::Slam, EpisodeConfig::default(), RewardKind::Naive);
     single.reset(&ep);
     let rewards: Vec<f64> = (0..12).map(|_| single.step(action).reward).collect();
     let held = EpisodeConfig { action_repeat: 4, ..EpisodeConfig::default() };
-    let mut repeated = env("gallery", PoseSource::Slam, held);
+    let mut repeated = env_with("gallery", PoseSource::Slam, held, RewardKind::Naive);
     repeated.reset(&ep);
     for k in 0..3 {
         let r = repeated.step(action);
         assert_eq!(r.info.step, 4 * (k + 1), "one decision is four control periods");
+        // c_r (d_start − d_end) of the decision is the sum of its periods' c_r (d_{t−1} − d_t).
         let expected: f64 = rewards[4 * k as usize..4 * (k as usize + 1)].iter().sum();
-        assert!((r.reward - expected).abs() < 1e-9, "decision {k}: {} vs the periods' sum {expected}", r.reward);
+        assert!((r.reward - expected).abs() < 1e-9, "decision {k}: {} vs the periods' approach {expected}", r.reward);
     }
     assert_eq!(repeated.observation(), single.observation(), "same state after the same periods");
     assert_eq!(repeated.robot().world_from_robot, single.robot().world_from_robot);
+}
+
+/// The pose case is judged once per decision (the paper's timestep), not once per held period:
+/// a decision's reward is one case of eq. 7, never a sum of several periods' penalties.
+#[test]
+fn a_held_decision_pays_one_reward_case() {
+    let held = EpisodeConfig { action_repeat: 5, ..EpisodeConfig::default() };
+    let ep = EpisodeSpec { seed: 6, start: [1.2, 1.0, 0.0], goal: [3.4, 2.6] };
+    let mut e = env_with("gallery", PoseSource::Slam, held, RewardKind::DynamicRpe);
+    e.reset(&ep);
+    let c = RewardConfig::default();
+    let mut d_prev = ((ep.goal[0] - ep.start[0]).powi(2) + (ep.goal[1] - ep.start[1]).powi(2)).sqrt();
+    let mut decisions = 0;
+    for i in 0..60 {
+        let r = e.step([0.4, if i % 6 < 3 { 0.8 } else { -0.8 }]);
+        decisions += 1;
+        let est = e.estimated_pose().expect("the gallery keeps tracking");
+        let d = ((ep.goal[0] - est.translation.x).powi(2) + (ep.goal[1] - est.translation.y).powi(2)).sqrt();
+        assert!(r.info.rpe_m.is_some(), "the decision's RPE, start pose to end pose");
+        match r.info.reward_case {
+            RewardCase::Pose => assert_eq!(r.reward, c.pose, "one penalty per decision"),
+            RewardCase::Approach => {
+                assert!((r.reward - c.approach_scale * (d_prev - d)).abs() < 1e-6, "decision {i}: {}", r.reward)
+            }
+            other => {
+                assert!(r.terminated || r.truncated, "{other:?} ends the episode");
+                break;
+            }
+        }
+        d_prev = d;
+    }
+    assert!(decisions >= 20);
+}
+
+#[test]
+fn a_diverged_pose_pays_the_loss_penalty() {
+    // A heading tolerance no SLAM pose can meet: the first period diverges.
+    let strict =
+        EpisodeConfig { max_heading_error_rad: 1e-12, max_position_error_m: 1e-12, ..EpisodeConfig::default() };
+    let mut e = env_with("gallery", PoseSource::Slam, strict, RewardKind::DynamicRpe);
+    e.reset(&EpisodeSpec { seed: 7, start: [1.2, 1.0, 0.0], goal: [2.6, 1.4] });
+    let r = e.step([0.5, 0.5]);
+    assert_eq!(r.info.outcome, Some(Outcome::PoseDiverged));
+    assert!(r.terminated);
+    assert_eq!((r.reward, r.info.reward_case), (RewardConfig::default().lost, RewardCase::Lost));
 }
 
 #[test]

@@ -1,6 +1,7 @@
-//! `slamnav-sim reward-audit`: which case of eq. 7 pays each control period, and how much, for a
+//! `slamnav-sim reward-audit`: which case of eq. 7 pays each decision, and how much, for a
 //! controller driving a method's environment — how often the RPE penalty fires when the robot
-//! stands still, drives greedily or follows a policy.
+//! stands still, drives greedily or follows a policy. A decision is what the learner stores as
+//! one transition: `episode.action_repeat` control periods rewarded once (docs/mdp.md).
 
 use crate::SimError;
 use crate::baseline::{GreedyConfig, GreedyController};
@@ -35,7 +36,7 @@ impl Controller for Still {
 /// Count and reward sum of one case.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct CaseTotal {
-    pub periods: u64,
+    pub decisions: u64,
     pub share: f64,
     pub reward: f64,
 }
@@ -45,6 +46,8 @@ pub struct AuditReport {
     pub world: String,
     pub controller: String,
     pub episodes: usize,
+    pub decisions: u64,
+    /// Control periods the decisions held their actions for.
     pub periods: u64,
     pub arrive: CaseTotal,
     pub collision: CaseTotal,
@@ -52,22 +55,20 @@ pub struct AuditReport {
     pub lost: CaseTotal,
     pub approach: CaseTotal,
     pub mean_return: f64,
-    /// Per-period RPE quantiles (metres): p50, p90, p99, max.
+    /// Per-decision RPE quantiles (metres): p50, p90, p99, max.
     pub rpe_m: [f64; 4],
     pub outcomes: Vec<Outcome>,
 }
 
-/// Drives `episodes` of the method's environment one control period per decision (whatever the
-/// preset's `action_repeat`), so every period's reward case is seen.
+/// Drives `episodes` of the method's environment at the preset's decision period, the way
+/// training steps it.
 pub fn run(
     method: &MethodConfig,
     controller: AuditController,
     episodes: &[EpisodeSpec],
 ) -> Result<AuditReport, SimError> {
-    let mut m = method.clone();
-    m.episode.action_repeat = 1;
-    let mut env = m.environment()?;
-    let spec = m.observation_spec();
+    let mut env = method.environment()?;
+    let spec = method.observation_spec();
     let (name, mut c): (&str, Box<dyn Controller>) = match controller {
         AuditController::Still => ("still", Box::new(Still)),
         AuditController::Greedy => ("greedy", Box::new(GreedyController::new(&spec, GreedyConfig::default()))),
@@ -77,6 +78,7 @@ pub fn run(
     let mut rpes = Vec::new();
     let mut outcomes = Vec::new();
     let mut total_return = 0.0;
+    let mut periods = 0u64;
     for ep in episodes {
         c.reset();
         let mut obs = env.reset(ep).to_vec();
@@ -89,7 +91,7 @@ pub fn run(
                 RewardCase::Lost => 3,
                 RewardCase::Approach => 4,
             };
-            totals[k].periods += 1;
+            totals[k].decisions += 1;
             totals[k].reward += r.reward;
             total_return += r.reward;
             if let Some(e) = r.info.rpe_m {
@@ -97,14 +99,15 @@ pub fn run(
             }
             if let Some(o) = r.info.outcome {
                 outcomes.push(o);
+                periods += u64::from(r.info.step);
                 break;
             }
             obs.copy_from_slice(env.observation());
         }
     }
-    let periods: u64 = totals.iter().map(|t| t.periods).sum();
+    let decisions: u64 = totals.iter().map(|t| t.decisions).sum();
     for t in &mut totals {
-        t.share = t.periods as f64 / periods.max(1) as f64;
+        t.share = t.decisions as f64 / decisions.max(1) as f64;
     }
     rpes.sort_by(f64::total_cmp);
     let q = |p: f64| rpes.get(((rpes.len().saturating_sub(1)) as f64 * p) as usize).copied().unwrap_or(0.0);
@@ -112,6 +115,7 @@ pub fn run(
         world: method.world.clone(),
         controller: name.into(),
         episodes: episodes.len(),
+        decisions,
         periods,
         arrive: totals[0],
         collision: totals[1],
@@ -137,15 +141,15 @@ mod tests {
     }
 
     #[test]
-    fn standing_still_earns_no_approach_and_every_period_is_counted() {
+    fn standing_still_earns_no_approach_and_every_decision_is_counted() {
         let ep = EpisodeSpec { seed: 1, start: [1.2, 1.0, 0.0], goal: [2.4, 1.0] };
         let r = run(&gallery_method(60), AuditController::Still, &[ep]).unwrap();
-        assert_eq!(r.periods, 60, "one period per decision despite action_repeat = 3");
+        assert_eq!((r.decisions, r.periods), (20, 60), "a decision holds 3 periods");
         assert_eq!(r.outcomes, vec![Outcome::Timeout]);
         let shares = r.arrive.share + r.collision.share + r.pose.share + r.lost.share + r.approach.share;
         assert!((shares - 1.0).abs() < 1e-9);
         assert!(r.approach.reward.abs() < 1.0, "no motion, no approach: {}", r.approach.reward);
-        assert_eq!(r.pose.reward, -5.0 * r.pose.periods as f64);
+        assert_eq!(r.pose.reward, -5.0 * r.pose.decisions as f64, "one penalty per decision at most");
     }
 
     #[test]
@@ -154,6 +158,6 @@ mod tests {
         let r = run(&gallery_method(400), AuditController::Greedy, &[ep]).unwrap();
         assert!(r.approach.reward > 30.0, "0.7 m of approach at c_r = 100: {}", r.approach.reward);
         assert_eq!(r.outcomes, vec![Outcome::Success]);
-        assert_eq!(r.arrive.periods, 1);
+        assert_eq!(r.arrive.decisions, 1);
     }
 }

@@ -37,8 +37,8 @@ pub struct EpisodeConfig {
     pub max_position_error_m: f64,
     pub max_heading_error_rad: f64,
     /// Control periods one action is held for (the agent's decision period is this many control
-    /// periods). SLAM, the reward and the termination rules still run every period; the
-    /// rewards of the held periods are summed. 1 is one decision per period.
+    /// periods). SLAM and the termination rules run every period; the reward is the decision's
+    /// (one step of eq. 7, see [`NavEnv::step`]). 1 is one decision per period.
     pub action_repeat: u32,
 }
 
@@ -265,24 +265,64 @@ impl NavEnv {
     }
 
     /// Applies `action` ∈ [−1, 1]² for `action_repeat` control periods (fewer when the episode
-    /// ends first) and returns the summed reward with the last period's facts.
+    /// ends first) and rewards the decision once, as the paper rewards its timestep.
+    ///
+    /// Termination is checked every control period (a collision or a loss ends the episode
+    /// where it happens), but the reward reads the decision as one step of eq. 7: the approach
+    /// is the goal distance gained from the decision's start to its end, the RPE is measured
+    /// from the decision's start pose to its end pose (Δt = 1 decision) and judged once against
+    /// a window of the last decisions' RPEs. Checking every period and summing would charge the
+    /// pose penalty up to `action_repeat` times per decision while the approach reward, which
+    /// telescopes, stays the same.
     pub fn step(&mut self, action: [f32; 2]) -> StepResult {
         let repeat = self.episode.action_repeat.max(1);
-        let mut reward = 0.0;
-        let mut r = self.step_period(action);
+        let start = (self.prev_truth, self.prev_est, self.prev_d_slam, self.prev_ate);
+        let mut collided = false;
+        let mut period = self.step_period(action);
         for k in 1..=repeat {
-            reward += r.reward;
-            if k == repeat || r.terminated || r.truncated {
+            collided |= period.collided;
+            if k == repeat || period.outcome.is_some() {
                 break;
             }
-            r = self.step_period(action);
+            period = self.step_period(action);
         }
-        r.reward = reward;
-        r
+        let (truth0, est0, d_slam0, ate0) = start;
+        let decision_rpe = match (est0, self.prev_est) {
+            (Some(p0), Some(p1)) => Some(rpe(&truth0, &self.prev_truth, &p0, &p1)),
+            _ => None,
+        };
+        let facts = StepFacts {
+            d_slam_prev: d_slam0,
+            d_slam: self.prev_d_slam,
+            d_gt: period.d_gt,
+            collision: collided,
+            // A pose that diverged from the truth is a SLAM failure (the paper's "SLAM fails"):
+            // it pays r_lost, so ending an episode by divergence never scores above staying.
+            slam_lost: matches!(period.outcome, Some(Outcome::SlamLost | Outcome::PoseDiverged)),
+            rpe_m: decision_rpe,
+            ate_prev_m: ate0,
+            ate_m: self.prev_ate,
+        };
+        let (reward, case) = self.reward.step(&facts);
+        let truncated = period.outcome == Some(Outcome::Timeout);
+        StepResult {
+            reward,
+            terminated: period.outcome.is_some() && !truncated,
+            truncated,
+            info: StepInfo {
+                outcome: period.outcome,
+                reward_case: case,
+                rpe_m: decision_rpe,
+                ate_m: period.ate_m,
+                tracked_points: self.pipeline.tracker().tracked_points().count(),
+                map_points: self.pipeline.tracker().map().points().len(),
+                step: self.steps,
+            },
+        }
     }
 
-    /// One control period.
-    fn step_period(&mut self, action: [f32; 2]) -> StepResult {
+    /// One control period: physics, camera, SLAM, encoder and the termination rules.
+    fn step_period(&mut self, action: [f32; 2]) -> Period {
         let e = self.episode;
         let a0 = (action[0].clamp(-1.0, 1.0) as f64 + 1.0) / 2.0;
         let a1 = action[1].clamp(-1.0, 1.0) as f64;
@@ -313,21 +353,6 @@ impl NavEnv {
             }
             None => (None, false),
         };
-        let step_rpe = match (self.prev_est, est) {
-            (Some(p0), Some(p1)) => Some(rpe(&self.prev_truth, &truth, &p0, &p1)),
-            _ => None,
-        };
-        let facts = StepFacts {
-            d_slam_prev: self.prev_d_slam,
-            d_slam,
-            d_gt,
-            collision: moved.collided,
-            slam_lost: lost,
-            rpe_m: step_rpe,
-            ate_prev_m: self.prev_ate,
-            ate_m: ate.unwrap_or(self.prev_ate),
-        };
-        let (reward, case) = self.reward.step(&facts);
         let success = d_slam < self.reward_config.arrive_slam_m && d_gt < self.reward_config.arrive_gt_m;
         let slam_rules = self.pose_source == PoseSource::Slam;
         let outcome = if success {
@@ -348,20 +373,14 @@ impl NavEnv {
         self.prev_d_slam = d_slam;
         self.prev_ate = ate.unwrap_or(self.prev_ate);
         self.encode(est, truth);
-        let truncated = outcome == Some(Outcome::Timeout);
-        StepResult {
-            reward,
-            terminated: outcome.is_some() && !truncated,
-            truncated,
-            info: StepInfo {
-                outcome,
-                reward_case: case,
-                rpe_m: step_rpe,
-                ate_m: ate,
-                tracked_points: self.pipeline.tracker().tracked_points().count(),
-                map_points: self.pipeline.tracker().map().points().len(),
-                step: self.steps,
-            },
-        }
+        Period { outcome, collided: moved.collided, d_gt, ate_m: ate }
     }
+}
+
+/// What one control period of a decision leaves for the decision's reward.
+struct Period {
+    outcome: Option<Outcome>,
+    collided: bool,
+    d_gt: f64,
+    ate_m: Option<f64>,
 }

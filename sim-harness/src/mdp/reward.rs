@@ -34,7 +34,7 @@ pub struct RewardConfig {
     pub window: usize,
     pub alpha: f64,
     pub warmup: usize,
-    /// Lower bound on the dynamic threshold, metres per control period (0: eq. 9 as printed).
+    /// Lower bound on the dynamic threshold, metres per decision (0: eq. 9 as printed).
     /// μ + ασ of a well-tracking robot's RPEs is its SLAM jitter, which the penalty then hits
     /// at a steady rate whatever the robot does — at 0.1 s periods on env1 about 1 % of the
     /// periods of a robot standing still (per-period RPE p50 1.3 mm, p99 10.5 mm) and 3 % of a
