@@ -140,3 +140,58 @@ fn a_training_time_limit_shortens_training_episodes_only() {
     let e = MethodConfig::load(&cfg).and_then(|m| Run::create(&dir.path().join("run"), m)).map(|_| ()).unwrap_err();
     assert!(e.to_string().contains("training.max_episode_steps"), "{e}");
 }
+
+/// The curriculum reads the run's clock, the control periods `progress.json` counts, whatever
+/// the decision period and across a resume: every training episode in `episodes.csv` was drawn
+/// with the band the schedule gives at the period count when it started.
+#[test]
+fn the_curriculum_runs_on_the_control_period_clock_across_resumes() {
+    use slamnav_sim::learn::train::GoalCurriculum;
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    let text = TINY
+        .replace("max_steps = 40", "max_steps = 40\naction_repeat = 5")
+        .replace("total_steps = 240", "total_steps = 480")
+        .replace(
+            "[training.learner]",
+            "[training.goal_curriculum]\nstart_max_goal_m = 1.2\nramp_steps = 240\n[training.learner]",
+        );
+    std::fs::write(&cfg, text).unwrap();
+    let run_dir = dir.path().join("run");
+    let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+    let first = train(&run, Some(240), &mut Quiet).unwrap();
+    let last = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap();
+    assert_eq!((first.steps, last.steps), (240, 480));
+
+    let curriculum = GoalCurriculum { start_max_goal_m: 1.2, ramp_steps: 240 };
+    let csv = std::fs::read_to_string(run_dir.join("episodes.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            ["clock", "max_goal_m", "goal_m", "periods", "decisions"]
+                .iter()
+                .map(|c| cells[col(c)].parse::<f64>().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(rows.len() >= 8, "≤ 40-period episodes over 480 periods: {} rows", rows.len());
+    for r in &rows {
+        let (clock, band, goal, periods, decisions) = (r[0], r[1], r[2], r[3], r[4]);
+        assert!(clock <= 480.0);
+        assert!((band - curriculum.sampler_at(clock as u64).max_goal_m).abs() < 1e-9, "band at clock {clock}: {band}");
+        assert!(goal <= band + 1e-9, "goal {goal} m beyond the band {band} m");
+        assert!(decisions * 5.0 >= periods && periods > 0.0, "a decision holds 5 periods: {decisions} / {periods}");
+    }
+    // Every environment starts an episode at least every 40 periods plus one 5-period decision,
+    // i.e. every 2 × 45 on the clock of two environments; counting decisions instead of
+    // periods would leave the clock at a fifth of the run (≤ 96).
+    let latest = rows.iter().map(|r| r[0]).fold(0.0, f64::max);
+    assert!(latest >= 480.0 - 2.0 * 45.0, "the last episodes start near the end of the 480-period run, clock {latest}");
+    let total: f64 = rows.iter().map(|r| r[3]).sum();
+    assert!(total <= 480.0, "episodes.csv counts {total} periods, more than the run ran");
+    assert!(rows.iter().any(|r| r[0] >= 240.0 && r[1] == 5.0), "the full 1–5 m band is reached after the ramp");
+}

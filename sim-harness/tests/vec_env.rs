@@ -26,7 +26,7 @@ fn parallel_equals_sequential() {
     let mut par = vec![vec.initial_observations()];
     let mut par_rewards = Vec::new();
     for t in 0..60 {
-        let tr = vec.step(&[actions(t, 0), actions(t, 1)]).unwrap();
+        let tr = vec.step(&[actions(t, 0), actions(t, 1)], 2 * t as u64).unwrap();
         par.push(tr.iter().map(|x| x.observation.clone()).collect());
         par_rewards.push(tr.iter().map(|x| (x.result.reward, x.episode_seed)).collect::<Vec<_>>());
     }
@@ -66,4 +66,30 @@ fn the_goal_curriculum_grows_the_band_with_the_global_step() {
     let schedule: slamnav_sim::mdp::vec_env::SamplerSchedule = std::sync::Arc::new(move |s| c.sampler_at(s));
     let resumed = VecEnv::new(2, 100, 400, schedule, make).unwrap();
     assert_eq!(resumed.len(), 2);
+}
+
+#[test]
+fn the_schedule_reads_the_clock_the_trainer_sends() {
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let record = seen.clone();
+    let schedule: slamnav_sim::mdp::vec_env::SamplerSchedule = std::sync::Arc::new(move |clock| {
+        record.lock().unwrap().push(clock);
+        SamplerConfig::default()
+    });
+    let mut vec = VecEnv::new(2, 100, 1000, schedule, make).unwrap();
+    assert!(vec.initial_starts().iter().all(|s| s.clock == 1000));
+    let mut starts = Vec::new();
+    for t in 0..60u64 {
+        // the trainer's clock: control periods over both environments
+        let clock = 1000 + 2 * t;
+        for tr in vec.step(&[[1.0, 0.3], [0.0, -0.4]], clock).unwrap() {
+            if let Some(s) = tr.started {
+                starts.push((clock, s.clock));
+            }
+        }
+    }
+    assert!(starts.len() >= 2, "25-period episodes end within 60 steps");
+    assert!(starts.iter().all(|(sent, drawn)| sent == drawn), "{starts:?}");
+    let seen = seen.lock().unwrap();
+    assert!(seen.iter().all(|c| *c == 1000 || starts.iter().any(|(s, _)| s == c)), "{seen:?}");
 }

@@ -36,11 +36,12 @@ pub fn run_parallel(
     let mut episodes = envs;
     let mut times = Vec::with_capacity(rounds);
     let start = Instant::now();
-    for _ in 0..rounds {
+    for round in 0..rounds {
         let actions: Vec<[f32; 2]> =
             (0..envs).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect();
         let t = Instant::now();
-        let tr = vec.step(&actions)?;
+        // A fixed schedule ignores the clock; count periods as training would.
+        let tr = vec.step(&actions, (round * envs) as u64)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         episodes += tr.iter().filter(|x| x.result.terminated || x.result.truncated).count();
     }

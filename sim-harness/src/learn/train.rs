@@ -10,6 +10,8 @@
 //! checkpoints/step-N/      networks.safetensors at every checkpoint interval and at the end
 //! eval.csv                 one row per evaluation on the fixed evaluation set
 //! train.csv                losses and recent success per logging interval
+//! episodes.csv             one row per training episode: when it was drawn (the run's clock),
+//!                          the curriculum's band then, its goal distance, return and outcome
 //! learning-curve.png       eval success rate (and collision / lost) against steps
 //! ```
 //!
@@ -25,7 +27,8 @@ use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
 use crate::mdp::env::Outcome;
 use crate::mdp::method::MethodConfig;
-use crate::mdp::vec_env::{SamplerSchedule, VecEnv, fixed_schedule};
+use crate::mdp::reward::RewardCase;
+use crate::mdp::vec_env::{EpisodeStart, SamplerSchedule, VecEnv, fixed_schedule};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::policy::FrozenActor;
 use slamnav_world::SamplerConfig;
@@ -308,10 +311,48 @@ fn append_csv<T: Serialize>(path: &Path, header: &[&str], row: &T) -> Result<(),
         .iter()
         .map(|h| match v.get(*h) {
             Some(serde_json::Value::Null) | None => String::new(),
+            // Names (outcomes) are kebab-case words: no quoting needed.
+            Some(serde_json::Value::String(text)) => text.clone(),
             Some(x) => x.to_string(),
         })
         .collect();
     writeln!(f, "{}", cells.join(",")).map_err(io_err(path))
+}
+
+/// One training episode, as `episodes.csv` records it.
+#[derive(Debug, Clone, Serialize)]
+struct EpisodeRow {
+    episode: u64,
+    env: usize,
+    #[serde(flatten)]
+    start: EpisodeStart,
+    periods: u32,
+    decisions: u32,
+    #[serde(rename = "return")]
+    episode_return: f64,
+    /// Decisions that paid the pose penalty.
+    pose_penalties: u32,
+    outcome: Option<Outcome>,
+}
+
+const EPISODES_CSV_HEADER: &[&str] = &[
+    "episode",
+    "env",
+    "seed",
+    "clock",
+    "max_goal_m",
+    "goal_m",
+    "periods",
+    "decisions",
+    "return",
+    "pose_penalties",
+    "outcome",
+];
+
+impl EpisodeRow {
+    fn new(env: usize, start: EpisodeStart) -> Self {
+        Self { episode: 0, env, start, periods: 0, decisions: 0, episode_return: 0.0, pose_penalties: 0, outcome: None }
+    }
 }
 
 pub const EVAL_CSV_HEADER: &[&str] = &[
@@ -418,6 +459,8 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
     // Control periods each environment's current episode has run (a resumed session starts
     // fresh episodes).
     let mut episode_period = vec![0u32; n];
+    let mut episode_rows: Vec<EpisodeRow> =
+        envs.initial_starts().into_iter().enumerate().map(|(i, start)| EpisodeRow::new(i, start)).collect();
     let wall = || wall_before + session_start.elapsed().as_secs_f64();
 
     if progress.steps == 0 && !resumed {
@@ -449,14 +492,25 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
                 .collect()
         };
         // Step and store.
-        let transitions = envs.step(&actions)?;
+        let transitions = envs.step(&actions, progress.steps)?;
         for (i, t) in transitions.into_iter().enumerate() {
             // Budgets count control periods, whatever the decision period (action_repeat).
             progress.steps += u64::from(t.result.info.step.saturating_sub(episode_period[i]));
             episode_period[i] = if t.result.terminated || t.result.truncated { 0 } else { t.result.info.step };
             let next = t.final_observation.as_deref().unwrap_or(&t.observation);
             replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
+            let row = &mut episode_rows[i];
+            row.decisions += 1;
+            row.periods = t.result.info.step;
+            row.episode_return += t.result.reward;
+            row.pose_penalties += u32::from(t.result.info.reward_case == RewardCase::Pose);
             if t.result.terminated || t.result.truncated {
+                row.episode = progress.episodes;
+                row.outcome = t.result.info.outcome;
+                append_csv(&run.dir.join("episodes.csv"), EPISODES_CSV_HEADER, &*row)?;
+                if let Some(start) = t.started {
+                    *row = EpisodeRow::new(i, start);
+                }
                 progress.episodes += 1;
                 if recent.len() == RECENT_EPISODES {
                     recent.pop_front();

@@ -3,17 +3,21 @@
 //! Results are deterministic whatever the thread timing: each environment's episodes and
 //! actions are its own, and episode seeds come from a fixed per-environment sequence
 //! (`base + index + k·N` for its k-th draw; draws whose start cannot initialise SLAM are skipped).
-//! An optional goal-distance schedule is a function of the global step, which every worker
-//! knows exactly (all environments step together), so it keeps that determinism.
+//! An optional goal-distance schedule is a function of the run's clock: the control periods
+//! run over all environments, the count `progress.json` reports. The trainer sends it with
+//! every step (all environments step together), so every worker reads the same clock, a resumed
+//! run continues where it stopped, and the schedule keeps that determinism.
 
 use crate::SimError;
 use crate::mdp::env::{NavEnv, StepResult};
+use serde::Serialize;
 use slamnav_world::{EpisodeSampler, EpisodeSpec, RobotConfig, SamplerConfig};
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 
 enum Request {
-    Step([f32; 2]),
+    /// An action and the run's clock (control periods over all environments) before it.
+    Step([f32; 2], u64),
     Shutdown,
 }
 
@@ -25,6 +29,28 @@ pub struct Transition {
     /// The last observation of the episode that just ended (bootstrapping on truncation needs it).
     pub final_observation: Option<Vec<f32>>,
     pub episode_seed: u64,
+    /// The episode this step started (after the previous one ended), if any.
+    pub started: Option<EpisodeStart>,
+}
+
+/// What training drew for an episode: the numbers a run's `episodes.csv` records, so that what
+/// the learner saw can be checked against the schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeStart {
+    pub seed: u64,
+    /// The run's clock (control periods over all environments) when the episode was drawn.
+    pub clock: u64,
+    /// The schedule's largest start–goal distance at that clock, metres.
+    pub max_goal_m: f64,
+    /// This episode's start–goal distance, metres.
+    pub goal_m: f64,
+}
+
+impl EpisodeStart {
+    fn of(spec: &EpisodeSpec, clock: u64, rules: &SamplerConfig) -> Self {
+        let d = (spec.goal[0] - spec.start[0]).hypot(spec.goal[1] - spec.start[1]);
+        Self { seed: spec.seed, clock, max_goal_m: rules.max_goal_m, goal_m: d }
+    }
 }
 
 struct Worker {
@@ -32,13 +58,15 @@ struct Worker {
     rx: Receiver<Result<Transition, String>>,
     handle: Option<JoinHandle<()>>,
     first_obs: Vec<f32>,
+    first_start: EpisodeStart,
 }
 
 pub struct VecEnv {
     workers: Vec<Worker>,
 }
 
-/// Which episodes to draw at a given global step (environment steps over all environments).
+/// Which episodes to draw at a given point of the run's clock (control periods over all
+/// environments, whatever the decision period).
 pub type SamplerSchedule = std::sync::Arc<dyn Fn(u64) -> SamplerConfig + Send + Sync>;
 
 /// `SamplerConfig::default()` at every step.
@@ -48,8 +76,8 @@ pub fn fixed_schedule() -> SamplerSchedule {
 
 impl VecEnv {
     /// `make(i)` builds environment i (on the calling thread); episodes are drawn from each
-    /// environment's own world with the sampler rules `schedule` gives for the global step,
-    /// counted from `first_step` (non-zero when a training run resumes).
+    /// environment's own world with the sampler rules `schedule` gives for the run's clock;
+    /// `first_step` is the clock now (non-zero when a training run resumes).
     pub fn new(
         n: usize,
         base_seed: u64,
@@ -67,27 +95,24 @@ impl VecEnv {
             let radius = RobotConfig::default().radius_m;
             let seed_of = move |k: u64| base_seed.wrapping_add(i as u64).wrapping_add(k.wrapping_mul(n as u64));
             let mut next = 0u64;
-            let first: EpisodeSpec = env.start_episode(
-                &EpisodeSampler::new(&sampler_world, radius, schedule(first_step)),
-                seed_of,
-                &mut next,
-            )?;
+            let first_rules = schedule(first_step);
+            let first: EpisodeSpec =
+                env.start_episode(&EpisodeSampler::new(&sampler_world, radius, first_rules), seed_of, &mut next)?;
+            let first_start = EpisodeStart::of(&first, first_step, &first_rules);
             let first_obs = env.observation().to_vec();
             let schedule = schedule.clone();
             let handle = std::thread::Builder::new()
                 .name(format!("env-{i}"))
                 .spawn(move || {
-                    let mut rules = schedule(first_step);
+                    let mut rules = first_rules;
                     let mut sampler = EpisodeSampler::new(&sampler_world, radius, rules);
                     let mut seed = first.seed;
-                    let mut local_steps = 0u64;
-                    while let Ok(Request::Step(action)) = worker_rx.recv() {
+                    while let Ok(Request::Step(action, clock)) = worker_rx.recv() {
                         let result = env.step(action);
-                        local_steps += 1;
                         let ended = result.terminated || result.truncated;
                         let final_observation = ended.then(|| env.observation().to_vec());
                         let answer = if ended {
-                            let now = schedule(first_step + local_steps * n as u64);
+                            let now = schedule(clock);
                             if now != rules {
                                 rules = now;
                                 sampler = EpisodeSampler::new(&sampler_world, radius, rules);
@@ -95,17 +120,18 @@ impl VecEnv {
                             env.start_episode(&sampler, seed_of, &mut next)
                                 .map(|spec| {
                                     seed = spec.seed;
-                                    env.observation().to_vec()
+                                    (env.observation().to_vec(), Some(EpisodeStart::of(&spec, clock, &rules)))
                                 })
                                 .map_err(|e| e.to_string())
                         } else {
-                            Ok(env.observation().to_vec())
+                            Ok((env.observation().to_vec(), None))
                         };
-                        let msg = answer.map(|observation| Transition {
+                        let msg = answer.map(|(observation, started)| Transition {
                             result,
                             observation,
                             final_observation,
                             episode_seed: seed,
+                            started,
                         });
                         if worker_tx.send(msg).is_err() {
                             break;
@@ -113,7 +139,7 @@ impl VecEnv {
                     }
                 })
                 .map_err(|e| SimError::Invalid(format!("cannot start environment thread: {e}")))?;
-            workers.push(Worker { tx, rx, handle: Some(handle), first_obs });
+            workers.push(Worker { tx, rx, handle: Some(handle), first_obs, first_start });
         }
         Ok(Self { workers })
     }
@@ -131,8 +157,15 @@ impl VecEnv {
         self.workers.iter().map(|w| w.first_obs.clone()).collect()
     }
 
+    /// The episode every environment started with.
+    pub fn initial_starts(&self) -> Vec<EpisodeStart> {
+        self.workers.iter().map(|w| w.first_start).collect()
+    }
+
     /// Steps every environment with its action, in parallel; results in environment order.
-    pub fn step(&mut self, actions: &[[f32; 2]]) -> Result<Vec<Transition>, SimError> {
+    /// `clock` is the run's control-period count before this step: episodes that start after
+    /// it are drawn with the schedule's rules at that count.
+    pub fn step(&mut self, actions: &[[f32; 2]], clock: u64) -> Result<Vec<Transition>, SimError> {
         if actions.len() != self.workers.len() {
             return Err(SimError::Invalid(format!(
                 "{} actions for {} environments",
@@ -141,7 +174,8 @@ impl VecEnv {
             )));
         }
         for (w, a) in self.workers.iter().zip(actions) {
-            w.tx.send(Request::Step(*a)).map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?;
+            w.tx.send(Request::Step(*a, clock))
+                .map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?;
         }
         self.workers
             .iter()
