@@ -8,6 +8,9 @@ use crate::eval::Controller;
 use slamnav_runtime::encode::ObservationSpec;
 use std::f64::consts::PI;
 
+mod aware;
+pub use aware::{AwareConfig, AwareController};
+
 /// Tuning of the greedy controller (distances in metres, angles in radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GreedyConfig {
@@ -39,6 +42,7 @@ impl Default for GreedyConfig {
     }
 }
 
+#[derive(Clone)]
 pub struct GreedyController {
     config: GreedyConfig,
     /// Index of the target's first value in the observation.
@@ -71,6 +75,13 @@ impl GreedyController {
             turning: None,
             commit_left: 0,
         }
+    }
+}
+
+impl GreedyController {
+    /// Whether an avoidance turn, or the straight drive that follows it, is running.
+    pub fn avoiding(&self) -> bool {
+        self.turning.is_some()
     }
 }
 

@@ -42,9 +42,13 @@ struct EvalSetArgs {
     /// Episodes from the start of the set (at most its length).
     #[arg(long, default_value_t = 100)]
     episodes: usize,
-    /// Evaluation set file (default: the world's committed set).
+    /// Evaluation set file (default: the world's committed set of --split).
     #[arg(long)]
     set: Option<PathBuf>,
+    /// Which of the world's sets: evaluation (every reported figure) or validation (for
+    /// choosing snapshots and settings).
+    #[arg(long, value_enum, default_value = "evaluation")]
+    split: commands::episodes::Split,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -74,7 +78,7 @@ impl EvalSetArgs {
         anyhow::ensure!(self.episodes > 0, "--episodes must be at least 1");
         let camera = CameraArgs { width: self.width, height: self.height }.camera()?;
         let world = load_world(&self.world)?;
-        let set = commands::episodes::resolve(&world, self.set.as_deref())?;
+        let set = commands::episodes::resolve(&world, self.set.as_deref(), self.split)?;
         let count = self.episodes.min(set.episodes.len());
         let threads = self.threads.unwrap_or_else(default_threads).max(1);
         Ok(EvalSet { world, camera, set, count, threads })
@@ -143,8 +147,12 @@ enum Command {
         world: String,
         #[arg(long, default_value_t = 100)]
         count: usize,
-        #[arg(long, default_value_t = 1_000_000)]
-        seed_base: u64,
+        /// Which set: evaluation (seeds from 1 000 000) or validation (from 2 000 000).
+        #[arg(long, value_enum, default_value = "evaluation")]
+        split: commands::episodes::Split,
+        /// First sampler seed (default: the split's).
+        #[arg(long)]
+        seed_base: Option<u64>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -166,7 +174,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// The greedy go-to-goal controller on a world's fixed evaluation set, on the true or the SLAM pose.
+    /// A hand-written controller on a world's fixed evaluation set: greedy go-to-goal on the true
+    /// or the SLAM pose, or the SLAM-aware controller (greedy steered by the map-point state).
     Baseline {
         #[arg(long, value_enum)]
         controller: BaselineController,
@@ -175,6 +184,19 @@ enum Command {
         /// Also write every episode's record to this JSON file.
         #[arg(long)]
         detail_out: Option<PathBuf>,
+    },
+    /// The world calibration protocol (docs/worlds.md): greedy-gt, greedy-slam and aware on the
+    /// world's evaluation set, the four figures and whether each holds.
+    Calibrate {
+        #[command(flatten)]
+        run: EvalSetArgs,
+        /// The paper's NP-SLAM / NP-GT success ratio to hold the world to (default: the paper's
+        /// figure for the scene a shipped world stands in for).
+        #[arg(long)]
+        paper_ratio: Option<f64>,
+        /// Also write the table as Markdown to this file.
+        #[arg(long)]
+        markdown_out: Option<PathBuf>,
     },
     /// Evaluate a .policy on a world's fixed evaluation set (success, collision, lost, diverged, timeout, eq. 10).
     Eval {
@@ -404,6 +426,18 @@ enum PoseArg {
 enum BaselineController {
     GreedyGt,
     GreedySlam,
+    Aware,
+}
+
+impl BaselineController {
+    fn kind(self) -> commands::baseline::BaselineKind {
+        use commands::baseline::BaselineKind;
+        match self {
+            Self::GreedyGt => BaselineKind::GreedyGt,
+            Self::GreedySlam => BaselineKind::GreedySlam,
+            Self::Aware => BaselineKind::Aware,
+        }
+    }
 }
 
 fn default_threads() -> usize {
@@ -460,16 +494,17 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Episodes { world, count, seed_base, out } => {
+        Command::Episodes { world, count, split, seed_base, out } => {
             anyhow::ensure!(count > 0, "--count must be at least 1");
-            let set = commands::episodes::generate(&load_world(&world)?, count, seed_base)?;
+            let base = seed_base.unwrap_or_else(|| split.seed_base());
+            let set = commands::episodes::generate(&load_world(&world)?, count, split, base)?;
             commands::episodes::save(&set, &out)?;
             println!("{} episodes of '{}' -> {}", set.episodes.len(), set.world, out.display());
         }
         Command::CalibrateThreshold { world, steps, seed, width, height, json } => {
             anyhow::ensure!(steps > 0, "--steps must be at least 1");
             let camera = CameraArgs { width, height }.camera()?;
-            let r = commands::calibrate::run(load_world(&world)?, camera, steps, seed)?;
+            let r = commands::calibrate_threshold::run(load_world(&world)?, camera, steps, seed)?;
             if json {
                 print_json(&r)?;
             } else {
@@ -482,11 +517,14 @@ fn main() -> Result<()> {
         Command::Baseline { controller, run, detail_out } => {
             let EvalSet { world: w, camera, set, count: n, threads } = run.load()?;
             let (plots, json) = (run.plots, run.json);
-            let source = match controller {
-                BaselineController::GreedyGt => PoseSource::GroundTruth,
-                BaselineController::GreedySlam => PoseSource::Slam,
-            };
-            let r = commands::baseline::run(w.clone(), camera, source, &set.episodes[..n], threads, plots.is_some())?;
+            let r = commands::baseline::run(
+                w.clone(),
+                camera,
+                controller.kind(),
+                &set.episodes[..n],
+                threads,
+                plots.is_some(),
+            )?;
             if let Some(dir) = &plots {
                 slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.episodes_detail)?;
             }
@@ -497,8 +535,9 @@ fn main() -> Result<()> {
             let s = &r.summary;
             if json {
                 print_json(&serde_json::json!({
-                    "world": r.world, "controller": r.controller, "episodes": s.episodes,
-                    "success_rate": s.success_rate, "slam_lost_rate": s.slam_lost_rate,
+                    "world": r.world, "world_version": w.version, "split": set.split, "controller": r.controller,
+                    "episodes": s.episodes, "success_rate": s.success_rate, "success_ci95": s.success_ci95,
+                    "slam_lost_rate": s.slam_lost_rate,
                     "collision_rate": s.collision_rate, "timeout_rate": s.timeout_rate,
                     "pose_diverged_rate": s.pose_diverged_rate,
                     "mean_final_loc_error_m": s.mean_final_loc_error_m,
@@ -506,11 +545,15 @@ fn main() -> Result<()> {
                 }))?;
             } else {
                 println!(
-                    "{} on '{}', {} episodes: success {:.0}%, SLAM lost {:.0}%, collision {:.0}%, pose diverged {:.0}%, timeout {:.0}%; final localisation error {}; {:.0} s",
+                    "{} on '{}' (version {}, {} set), {} episodes: success {:.0}% ({:.0}–{:.0}), SLAM lost {:.0}%, collision {:.0}%, pose diverged {:.0}%, timeout {:.0}%; final localisation error {}; {:.0} s",
                     r.controller,
                     r.world,
+                    w.version,
+                    set.split.name(),
                     s.episodes,
                     100.0 * s.success_rate,
+                    100.0 * s.success_ci95.0,
+                    100.0 * s.success_ci95.1,
                     100.0 * s.slam_lost_rate,
                     100.0 * s.collision_rate,
                     100.0 * s.pose_diverged_rate,
@@ -518,6 +561,33 @@ fn main() -> Result<()> {
                     s.mean_final_loc_error_m.map_or("n/a".into(), |e| format!("{:.3} m", e)),
                     r.wall_s
                 );
+            }
+        }
+        Command::Calibrate { run, paper_ratio, markdown_out } => {
+            let EvalSet { world: w, camera, set, count: n, threads } = run.load()?;
+            if let Some(r) = paper_ratio {
+                anyhow::ensure!(r.is_finite() && r > 0.0, "--paper-ratio must be a positive number, got {r}");
+            }
+            let r = commands::calibrate::run(
+                w.clone(),
+                camera,
+                &set.episodes[..n],
+                threads,
+                paper_ratio,
+                run.plots.is_some(),
+            )?;
+            if let Some(dir) = &run.plots {
+                let drawn = commands::calibrate::plot_rescued(dir, &w, &set.episodes, &r)?;
+                eprintln!("{drawn} episodes where greedy-slam loses tracking and aware arrives -> {}", dir.display());
+            }
+            let md = commands::calibrate::markdown(&r);
+            if let Some(path) = &markdown_out {
+                std::fs::write(path, &md).with_context(|| format!("writing {}", path.display()))?;
+            }
+            if run.json {
+                print_json(&r)?;
+            } else {
+                print!("{md}");
             }
         }
         Command::Eval { policy, pose_source, run } => {
@@ -529,7 +599,7 @@ fn main() -> Result<()> {
                 PoseArg::GroundTruth => PoseSource::GroundTruth,
             };
             let name = policy.display().to_string();
-            let r = commands::evaluate::run(
+            let mut r = commands::evaluate::run(
                 &body,
                 &name,
                 w.clone(),
@@ -539,6 +609,7 @@ fn main() -> Result<()> {
                 threads,
                 plots.is_some(),
             )?;
+            r.split = set.split;
             if let Some(dir) = &plots {
                 slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.records)?;
             }
@@ -547,12 +618,16 @@ fn main() -> Result<()> {
                 print_json(&r)?;
             } else {
                 println!(
-                    "{} ({} steps) on '{}', {} episodes: success {:.0}%, collision {:.0}%, SLAM lost {:.0}%, pose diverged {:.0}%, timeout {:.0}%; loc. error {} (end), {} (success); path {:.2} m, {:.0} s",
+                    "{} ({} steps) on '{}' (version {}, {} set), {} episodes: success {:.0}% ({:.0}–{:.0}), collision {:.0}%, SLAM lost {:.0}%, pose diverged {:.0}%, timeout {:.0}%; loc. error {} (end), {} (success); path {:.2} m, {:.0} s",
                     r.method,
                     r.training_steps,
                     r.world,
+                    w.version,
+                    set.split.name(),
                     s.episodes,
                     100.0 * s.success_rate,
+                    100.0 * s.success_ci95.0,
+                    100.0 * s.success_ci95.1,
                     100.0 * s.collision_rate,
                     100.0 * s.slam_lost_rate,
                     100.0 * s.pose_diverged_rate,
@@ -688,7 +763,7 @@ fn main() -> Result<()> {
                 }
             };
             let w = load_world(&method.world)?;
-            let set = commands::episodes::resolve(&w, None)?;
+            let set = commands::episodes::resolve(&w, None, commands::episodes::Split::Evaluation)?;
             let n = episodes.min(set.episodes.len());
             let r = commands::reward_audit::run(&method, who, &set.episodes[..n])?;
             if json {

@@ -4,19 +4,24 @@
 //! on identical sets.
 
 use nalgebra::Point2;
-use slamnav_sim::commands::episodes;
+use slamnav_sim::commands::episodes::{self, Split};
 use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig, load_world};
 use std::path::PathBuf;
 
 #[test]
 fn committed_sets_match_the_sampler_and_are_valid() {
-    for name in ["gallery", "env1", "env2", "env3"] {
-        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/eval").join(format!("{name}.json"));
+    for (name, split) in ["gallery", "env1", "env2", "env3", "env1-harsh"]
+        .into_iter()
+        .flat_map(|n| [(n, Split::Evaluation), (n, Split::Validation)])
+    {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(episodes::shipped_set_path(name, split));
         let set = episodes::load(&path).unwrap();
-        assert_eq!(set.world, name);
+        assert_eq!((set.world.as_str(), set.split), (name, split));
         assert_eq!(set.episodes.len(), 100, "{name}");
         let world = load_world(name).unwrap();
-        let again = episodes::generate(&world, 100, set.seed_base).unwrap();
+        assert_eq!(set.world_version, world.version, "{name}: drawn in another version of the world");
+        assert_eq!(episodes::resolve(&world, None, split).unwrap(), set, "{name}: the embedded set is the file");
+        let again = episodes::generate(&world, 100, split, split.seed_base()).unwrap();
         assert_eq!(again, set, "{name}: the committed set no longer matches the sampler");
         let robot = RobotConfig::default();
         let cfg = SamplerConfig::default();
@@ -28,5 +33,26 @@ fn committed_sets_match_the_sampler_and_are_valid() {
             assert!(world.clearance(&s) > robot.radius_m && world.clearance(&g) > robot.radius_m);
             assert!(sampler.grid().connected(&s, &g));
         }
+    }
+}
+
+#[test]
+fn validation_and_evaluation_sets_never_overlap() {
+    for name in ["gallery", "env1", "env2", "env3", "env1-harsh"] {
+        let world = load_world(name).unwrap();
+        let eval = episodes::resolve(&world, None, Split::Evaluation).unwrap();
+        let val = episodes::resolve(&world, None, Split::Validation).unwrap();
+        for v in &val.episodes {
+            for e in &eval.episodes {
+                assert_ne!(v.seed, e.seed, "{name}: seed {} in both sets", v.seed);
+                assert!(v.start != e.start || v.goal != e.goal, "{name}: the same episode in both sets");
+            }
+        }
+        // Asking for one split never gives the other.
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(episodes::shipped_set_path(name, Split::Validation));
+        let e = episodes::resolve(&world, Some(&path), Split::Evaluation).unwrap_err().to_string();
+        assert!(e.contains("validation set"), "{e}");
     }
 }

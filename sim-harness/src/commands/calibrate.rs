@@ -1,43 +1,358 @@
-//! `slamnav-sim calibrate-threshold`: the paper's recipe for the pre-set RPE threshold (§4.3)
-//! — drive randomly for N steps, rank the per-step RPEs, take the smallest value in the top
-//! 10 % (the 90th percentile).
+//! `slamnav-sim calibrate`: the world calibration protocol of docs/worlds.md on one world.
+//!
+//! The three hand-written controllers drive the world's fixed evaluation set and four figures
+//! say whether the world is as hard to localise in as the paper's scene it stands in for:
+//!
+//! 1. success(greedy-slam) / success(greedy-gt) within ±0.10 of the paper's NP-SLAM / NP-GT;
+//! 2. of the episodes greedy-slam fails and greedy-gt succeeds, at least 60 % end in a SLAM
+//!    loss or a diverged pose (the difficulty is localisation, not obstacles);
+//! 3. success(aware) − success(greedy-slam) ≥ 15 points (the failures are avoidable by path
+//!    choice with the map-point state);
+//! 4. success(greedy-gt) ≥ 50 % (goals are reachable often enough to learn from).
+//!
+//! The figures are a pure function of the three outcome lists ([`figures`]), tested on
+//! constructed outcomes.
 
 use crate::SimError;
-use crate::commands::rollout::random_rollout;
+use crate::commands::baseline::{self, BaselineKind, BaselineReport};
+use crate::eval::wilson_interval;
+use crate::mdp::env::Outcome;
 use serde::Serialize;
-use slamnav_world::{CameraConfig, World};
+use slamnav_world::{CameraConfig, EpisodeSpec, World};
 
-#[derive(Debug, Clone, Serialize)]
-pub struct CalibrationReport {
-    pub world: String,
-    pub steps: usize,
-    pub episodes: usize,
-    /// RPE samples (steps where SLAM gave a pose before and after).
-    pub samples: usize,
-    /// The 90th percentile of the RPEs: the fixed-threshold preset's `threshold_m`.
-    pub threshold_m: f64,
-    pub mean_m: f64,
-    pub median_m: f64,
-    pub p99_m: f64,
+/// Largest distance of the greedy-slam / greedy-gt ratio from the paper's NP-SLAM / NP-GT.
+pub const RATIO_TOLERANCE: f64 = 0.10;
+/// Smallest share of greedy-slam's extra failures that must be SLAM losses or divergences.
+pub const MIN_LOCALISATION_SHARE: f64 = 0.60;
+/// Smallest gain of the aware controller over greedy-slam, as a share of episodes.
+pub const MIN_AWARE_GAIN: f64 = 0.15;
+/// Smallest success of greedy-gt.
+pub const MIN_GREEDY_GT: f64 = 0.50;
+
+/// The paper's success rates (NP-SLAM, NP-GT; Table 2, 100 episodes) of the scene each of our
+/// worlds stands in for. `env1-harsh` is env1 before calibration, held to env1's figures.
+const PAPER_BASELINES: &[(&str, f64, f64)] =
+    &[("env1", 0.33, 0.61), ("env1-harsh", 0.33, 0.61), ("env2", 0.42, 0.65), ("env3", 0.37, 0.63)];
+
+/// The paper's NP-SLAM / NP-GT ratio for a shipped world, if it stands in for one of its scenes.
+pub fn paper_ratio(world: &str) -> Option<f64> {
+    PAPER_BASELINES.iter().find(|(w, _, _)| *w == world).map(|(_, slam, gt)| slam / gt)
 }
 
-pub fn run(world: World, camera: CameraConfig, steps: usize, seed: u64) -> Result<CalibrationReport, SimError> {
-    let name = world.name.clone();
-    let mut rpes = Vec::with_capacity(steps);
-    let episodes = random_rollout(world, camera, steps, seed, |r, _| rpes.extend(r.info.rpe_m))?;
-    if rpes.is_empty() {
-        return Err(SimError::Invalid(format!("no RPE samples in {steps} steps in '{name}': SLAM never tracked")));
+/// One condition of the protocol, with its measured value.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Condition {
+    pub name: &'static str,
+    /// None when the value is undefined (e.g. a ratio over a zero success rate).
+    pub value: Option<f64>,
+    pub target: String,
+    pub holds: bool,
+}
+
+/// The four figures of the protocol.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Figures {
+    pub episodes: usize,
+    pub greedy_gt_success: f64,
+    pub greedy_slam_success: f64,
+    pub aware_success: f64,
+    pub paper_ratio: f64,
+    /// Episodes greedy-slam fails and greedy-gt succeeds in.
+    pub extra_failures: usize,
+    /// Of those, the ones that end in a SLAM loss or a diverged pose.
+    pub extra_localisation_failures: usize,
+    pub conditions: Vec<Condition>,
+    pub all_hold: bool,
+}
+
+fn is_localisation_failure(o: Outcome) -> bool {
+    matches!(o, Outcome::SlamLost | Outcome::PoseDiverged)
+}
+
+/// The protocol's figures from the three controllers' outcomes on the same episodes (in order).
+pub fn figures(gt: &[Outcome], slam: &[Outcome], aware: &[Outcome], paper_ratio: f64) -> Result<Figures, SimError> {
+    let n = gt.len();
+    if n == 0 || slam.len() != n || aware.len() != n {
+        return Err(SimError::Invalid(format!(
+            "calibration needs the same non-empty episodes for every controller, got {n} / {} / {}",
+            slam.len(),
+            aware.len()
+        )));
     }
-    rpes.sort_by(f64::total_cmp);
-    let q = |p: f64| rpes[((rpes.len() - 1) as f64 * p).round() as usize];
-    Ok(CalibrationReport {
-        world: name,
-        steps,
-        episodes,
-        samples: rpes.len(),
-        threshold_m: q(0.9),
-        mean_m: rpes.iter().sum::<f64>() / rpes.len() as f64,
-        median_m: q(0.5),
-        p99_m: q(0.99),
+    let rate = |xs: &[Outcome]| xs.iter().filter(|o| **o == Outcome::Success).count() as f64 / n as f64;
+    let (s_gt, s_slam, s_aware) = (rate(gt), rate(slam), rate(aware));
+    let extra: Vec<Outcome> = gt
+        .iter()
+        .zip(slam)
+        .filter(|(g, s)| **g == Outcome::Success && **s != Outcome::Success)
+        .map(|(_, s)| *s)
+        .collect();
+    let localisation = extra.iter().filter(|o| is_localisation_failure(**o)).count();
+    let ratio = (s_gt > 0.0).then(|| s_slam / s_gt);
+    let share = (!extra.is_empty()).then(|| localisation as f64 / extra.len() as f64);
+    let gain = s_aware - s_slam;
+    let conditions = vec![
+        Condition {
+            name: "greedy-slam / greedy-gt",
+            value: ratio,
+            target: format!(
+                "{:.2}–{:.2} (paper {paper_ratio:.2} ± {RATIO_TOLERANCE:.2})",
+                paper_ratio - RATIO_TOLERANCE,
+                paper_ratio + RATIO_TOLERANCE
+            ),
+            holds: ratio.is_some_and(|r| (r - paper_ratio).abs() <= RATIO_TOLERANCE + 1e-12),
+        },
+        Condition {
+            name: "localisation share of greedy-slam's extra failures",
+            value: share,
+            target: format!("≥ {MIN_LOCALISATION_SHARE:.2}"),
+            holds: share.is_some_and(|s| s >= MIN_LOCALISATION_SHARE - 1e-12),
+        },
+        Condition {
+            name: "aware − greedy-slam",
+            value: Some(gain),
+            target: format!("≥ {MIN_AWARE_GAIN:.2}"),
+            holds: gain >= MIN_AWARE_GAIN - 1e-12,
+        },
+        Condition {
+            name: "greedy-gt",
+            value: Some(s_gt),
+            target: format!("≥ {MIN_GREEDY_GT:.2}"),
+            holds: s_gt >= MIN_GREEDY_GT - 1e-12,
+        },
+    ];
+    let all_hold = conditions.iter().all(|c| c.holds);
+    Ok(Figures {
+        episodes: n,
+        greedy_gt_success: s_gt,
+        greedy_slam_success: s_slam,
+        aware_success: s_aware,
+        paper_ratio,
+        extra_failures: extra.len(),
+        extra_localisation_failures: localisation,
+        conditions,
+        all_hold,
     })
+}
+
+/// One controller's line of the calibration table.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerLine {
+    pub controller: &'static str,
+    pub success_rate: f64,
+    /// 95 % Wilson interval of the success rate.
+    pub success_interval: (f64, f64),
+    pub slam_lost_rate: f64,
+    pub pose_diverged_rate: f64,
+    pub collision_rate: f64,
+    pub timeout_rate: f64,
+    pub wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct CalibrationReport {
+    pub world: String,
+    pub world_version: u32,
+    pub controllers: Vec<ControllerLine>,
+    pub figures: Figures,
+    /// Every controller's episodes, in the order of [`Self::controllers`].
+    #[serde(skip)]
+    pub details: Vec<BaselineReport>,
+}
+
+pub fn run(
+    world: World,
+    camera: CameraConfig,
+    set: &[EpisodeSpec],
+    threads: usize,
+    paper_ratio_override: Option<f64>,
+    keep_trajectories: bool,
+) -> Result<CalibrationReport, SimError> {
+    let ratio = paper_ratio_override.or_else(|| paper_ratio(&world.name)).ok_or_else(|| {
+        SimError::Invalid(format!(
+            "world '{}' stands in for none of the paper's scenes: pass --paper-ratio NP_SLAM/NP_GT",
+            world.name
+        ))
+    })?;
+    let mut details = Vec::new();
+    for kind in BaselineKind::ALL {
+        details.push(baseline::run(world.clone(), camera, kind, set, threads, keep_trajectories)?);
+    }
+    let outcomes = |r: &BaselineReport| r.episodes_detail.iter().map(|e| e.outcome).collect::<Vec<_>>();
+    let figures = figures(&outcomes(&details[0]), &outcomes(&details[1]), &outcomes(&details[2]), ratio)?;
+    let controllers = BaselineKind::ALL
+        .iter()
+        .zip(&details)
+        .map(|(kind, r)| {
+            let s = &r.summary;
+            let wins = r.episodes_detail.iter().filter(|e| e.outcome == Outcome::Success).count();
+            ControllerLine {
+                controller: kind.name(),
+                success_rate: s.success_rate,
+                success_interval: wilson_interval(wins, s.episodes),
+                slam_lost_rate: s.slam_lost_rate,
+                pose_diverged_rate: s.pose_diverged_rate,
+                collision_rate: s.collision_rate,
+                timeout_rate: s.timeout_rate,
+                wall_s: r.wall_s,
+            }
+        })
+        .collect();
+    Ok(CalibrationReport { world: world.name.clone(), world_version: world.version, controllers, figures, details })
+}
+
+/// Episodes drawn by [`plot_rescued`] at most.
+const MAX_RESCUE_PLOTS: usize = 6;
+
+/// Draws up to six episodes in which greedy-slam loses tracking (or diverges) and the aware
+/// controller arrives — the paper's Figure 6 in our worlds — into `dir` as
+/// `rescued-NNN.png`: greedy-slam's true path in red with its SLAM estimate in orange, the
+/// aware controller's true path in blue. Needs a report run with trajectories. Returns the
+/// number drawn.
+pub fn plot_rescued(
+    dir: &std::path::Path,
+    world: &World,
+    set: &[EpisodeSpec],
+    report: &CalibrationReport,
+) -> Result<usize, SimError> {
+    use crate::mapview::MapView;
+    use nalgebra::{Isometry2, Point2, Vector2};
+    const GREEDY_RGBA: [u8; 4] = [200, 40, 40, 255];
+    const GREEDY_SLAM_RGBA: [u8; 4] = [235, 140, 20, 220];
+    const AWARE_RGBA: [u8; 4] = [30, 90, 200, 255];
+    const GOAL_RGBA: [u8; 4] = [20, 160, 60, 255];
+    const GOAL_RADIUS_M: f64 = 0.5;
+    let [_, slam, aware] = report.details.as_slice() else {
+        return Err(SimError::Invalid("a calibration report holds three controllers".into()));
+    };
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
+    let pts = |poses: &[[f64; 3]]| -> Vec<Point2<f64>> {
+        poses.iter().filter(|p| p[0].is_finite()).map(|p| Point2::new(p[0], p[1])).collect()
+    };
+    let robot = slamnav_world::RobotConfig::default().radius_m;
+    let mut drawn = 0;
+    for (g, a) in slam.episodes_detail.iter().zip(&aware.episodes_detail) {
+        if drawn == MAX_RESCUE_PLOTS {
+            break;
+        }
+        if !(is_localisation_failure(g.outcome) && a.outcome == Outcome::Success) {
+            continue;
+        }
+        let (Some(gt), Some(ge), Some(at)) = (&g.truth, &g.estimate, &a.truth) else {
+            return Err(SimError::Invalid("plotting needs the episodes' trajectories".into()));
+        };
+        let spec = &set[g.index];
+        let mut view = MapView::new(world)?;
+        view.circle(Point2::new(spec.goal[0], spec.goal[1]), GOAL_RADIUS_M, [20, 160, 60, 50], Some(GOAL_RGBA));
+        view.polyline(&pts(at), AWARE_RGBA, 2.5);
+        view.polyline(&pts(gt), GREEDY_RGBA, 2.0);
+        view.polyline(&pts(ge), GREEDY_SLAM_RGBA, 1.2);
+        let start = Isometry2::new(Vector2::new(spec.start[0], spec.start[1]), spec.start[2]);
+        let hfov = slamnav_runtime::encode::ObservationSpec::naive().camera_hfov_deg.to_radians();
+        view.robot(&start, robot, hfov, AWARE_RGBA);
+        if let Some(last) = gt.last() {
+            let end = Isometry2::new(Vector2::new(last[0], last[1]), last[2]);
+            view.robot(&end, robot, hfov, GREEDY_RGBA);
+        }
+        view.save(&dir.join(format!("rescued-{:03}.png", g.index)))?;
+        drawn += 1;
+    }
+    Ok(drawn)
+}
+
+/// Markdown of a report: the controllers' outcomes and the four conditions.
+pub fn markdown(r: &CalibrationReport) -> String {
+    let pct = |x: f64| format!("{:.0} %", 100.0 * x);
+    let mut s = format!(
+        "**{}** (world version {}, {} episodes)\n\n| controller | success (95 % interval) | SLAM lost | pose diverged | collision | timeout |\n|---|---|---|---|---|---|\n",
+        r.world, r.world_version, r.figures.episodes
+    );
+    for c in &r.controllers {
+        s += &format!(
+            "| {} | {} ({:.0}–{:.0}) | {} | {} | {} | {} |\n",
+            c.controller,
+            pct(c.success_rate),
+            100.0 * c.success_interval.0,
+            100.0 * c.success_interval.1,
+            pct(c.slam_lost_rate),
+            pct(c.pose_diverged_rate),
+            pct(c.collision_rate),
+            pct(c.timeout_rate)
+        );
+    }
+    s += "\n| condition | value | target | holds |\n|---|---|---|---|\n";
+    for c in &r.figures.conditions {
+        let v = c.value.map_or("n/a".to_string(), |v| format!("{v:.2}"));
+        s += &format!("| {} | {v} | {} | {} |\n", c.name, c.target, if c.holds { "yes" } else { "**no**" });
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use Outcome::{Collision as C, PoseDiverged as D, SlamLost as L, Success as S, Timeout as T};
+
+    fn repeat(parts: &[(Outcome, usize)]) -> Vec<Outcome> {
+        parts.iter().flat_map(|(o, n)| std::iter::repeat_n(*o, *n)).collect()
+    }
+
+    #[test]
+    fn a_calibrated_world_meets_every_condition() {
+        // 100 episodes: greedy-gt 60 successes; greedy-slam keeps 33 of them and loses 27 (20
+        // to SLAM, 3 diverged, 4 collisions); the aware controller wins 50.
+        let gt = repeat(&[(S, 60), (C, 40)]);
+        let slam = repeat(&[(S, 33), (L, 20), (D, 3), (C, 4), (C, 40)]);
+        let aware = repeat(&[(S, 50), (T, 10), (C, 40)]);
+        let f = figures(&gt, &slam, &aware, 33.0 / 61.0).unwrap();
+        assert_eq!((f.greedy_gt_success, f.greedy_slam_success, f.aware_success), (0.60, 0.33, 0.50));
+        assert_eq!((f.extra_failures, f.extra_localisation_failures), (27, 23));
+        let values: Vec<Option<f64>> = f.conditions.iter().map(|c| c.value).collect();
+        assert!((values[0].unwrap() - 0.55).abs() < 1e-12);
+        assert!((values[1].unwrap() - 23.0 / 27.0).abs() < 1e-12);
+        assert!((values[2].unwrap() - 0.17).abs() < 1e-12);
+        assert!(f.all_hold, "{:?}", f.conditions);
+    }
+
+    #[test]
+    fn today_s_env1_fails_the_ratio_and_each_condition_can_fail_alone() {
+        // env1 before calibration: greedy-gt 54 %, greedy-slam 14 %.
+        let gt = repeat(&[(S, 54), (C, 46)]);
+        let slam = repeat(&[(S, 14), (L, 40), (C, 46)]);
+        let aware = repeat(&[(S, 30), (L, 24), (C, 46)]);
+        let f = figures(&gt, &slam, &aware, 0.54).unwrap();
+        let holds: Vec<bool> = f.conditions.iter().map(|c| c.holds).collect();
+        assert_eq!(holds, [false, true, true, true], "{:?}", f.conditions);
+        // Extra failures that are collisions, not losses.
+        let slam_c = repeat(&[(S, 30), (C, 24), (C, 46)]);
+        let f = figures(&gt, &slam_c, &repeat(&[(S, 50), (C, 50)]), 0.54).unwrap();
+        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, false, true, true]);
+        // No room for path choice.
+        let f = figures(&gt, &repeat(&[(S, 30), (L, 24), (C, 46)]), &repeat(&[(S, 40), (C, 60)]), 0.54).unwrap();
+        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, true, false, true]);
+        // Goals too hard even on the true pose.
+        let gt_low = repeat(&[(S, 40), (C, 60)]);
+        let f = figures(&gt_low, &repeat(&[(S, 22), (L, 18), (C, 60)]), &repeat(&[(S, 40), (C, 60)]), 0.54).unwrap();
+        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, true, true, false]);
+    }
+
+    #[test]
+    fn undefined_figures_do_not_hold_and_mismatched_sets_are_refused() {
+        let none = repeat(&[(C, 10)]);
+        let f = figures(&none, &none, &none, 0.54).unwrap();
+        assert_eq!(f.conditions[0].value, None, "no greedy-gt success: no ratio");
+        assert_eq!(f.conditions[1].value, None, "no extra failures: no share");
+        assert!(!f.all_hold);
+        assert!(figures(&none, &none[..5], &none, 0.54).is_err());
+        assert!(figures(&[], &[], &[], 0.54).is_err());
+    }
+
+    #[test]
+    fn the_paper_ratios_are_table_2_s() {
+        assert!((paper_ratio("env1").unwrap() - 33.0 / 61.0).abs() < 1e-12);
+        assert_eq!(paper_ratio("env1-harsh"), paper_ratio("env1"));
+        assert!((paper_ratio("env2").unwrap() - 42.0 / 65.0).abs() < 1e-12);
+        assert!((paper_ratio("env3").unwrap() - 37.0 / 63.0).abs() < 1e-12);
+        assert_eq!(paper_ratio("gallery"), None);
+    }
 }

@@ -12,6 +12,9 @@ use slamnav_world::{CameraConfig, EpisodeSpec, World};
 #[derive(Debug, Serialize)]
 pub struct EvalReport {
     pub world: String,
+    pub world_version: u32,
+    /// Which of the world's sets the episodes came from (set by the caller that chose it).
+    pub split: crate::commands::episodes::Split,
     pub method: String,
     pub training_steps: u64,
     pub pose_source: PoseSource,
@@ -51,6 +54,8 @@ pub fn run(
     )?;
     Ok(EvalReport {
         world: world.name.clone(),
+        world_version: world.version,
+        split: crate::commands::episodes::Split::Evaluation,
         method: policy.provenance.method.clone(),
         training_steps: policy.provenance.training_steps,
         pose_source,

@@ -3,6 +3,7 @@
 pub mod baseline;
 pub mod bench_env;
 pub mod calibrate;
+pub mod calibrate_threshold;
 pub mod episodes;
 pub mod evaluate;
 pub mod record;

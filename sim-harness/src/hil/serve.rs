@@ -248,7 +248,7 @@ pub struct ServeReport {
 
 /// The start pose (world) and goal (start-pose frame) of the configured episode.
 pub fn episode_of(world: &World, index: usize) -> Result<([f64; 3], [f64; 2]), SimError> {
-    let set = episodes::resolve(world, None)?;
+    let set = episodes::resolve(world, None, episodes::Split::Evaluation)?;
     let e = set.episodes.get(index).ok_or_else(|| {
         SimError::Invalid(format!("episode {index}: the set of '{}' has {} episodes", world.name, set.episodes.len()))
     })?;

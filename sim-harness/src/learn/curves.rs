@@ -225,7 +225,7 @@ pub fn draw_run(dir: &Path) -> Result<(), SimError> {
         .map(|(name, points)| Series { name: name.trim_end_matches("_rate").replace('_', " "), points })
         .collect();
     Chart {
-        title: format!("{method}: evaluation during training"),
+        title: format!("{method}: validation set during training"),
         x_label: "environment steps".into(),
         y_label: "rate".into(),
         y_range: Some((0.0, 1.0)),

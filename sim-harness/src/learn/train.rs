@@ -68,7 +68,8 @@ pub struct TrainingConfig {
     pub exploration_decay_steps: u64,
     pub checkpoint_every_steps: u64,
     pub eval_every_steps: u64,
-    /// Episodes of the world's fixed evaluation set used by evaluations during training.
+    /// Episodes of the world's fixed validation set used by evaluations during training (the
+    /// snapshots are chosen on them; 100 by the evaluation protocol, docs/evaluation.md).
     pub eval_episodes: usize,
     /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
     /// the fixed set (the full 1–5 m band).
@@ -124,7 +125,7 @@ impl Default for TrainingConfig {
             exploration_decay_steps: 150_000,
             checkpoint_every_steps: 10_000,
             eval_every_steps: 25_000,
-            eval_episodes: 20,
+            eval_episodes: 100,
             goal_curriculum: None,
             max_episode_steps: None,
             normalize_observations: false,
@@ -380,7 +381,8 @@ pub fn evaluate_actor(
     wall_s: f64,
 ) -> Result<Summary, SimError> {
     let world = slamnav_world::load_world(&method.world)?;
-    let set = crate::commands::episodes::resolve(&world, None)?;
+    // Snapshots are chosen on these evaluations: the validation set, never the evaluation set.
+    let set = crate::commands::episodes::resolve(&world, None, crate::commands::episodes::Split::Validation)?;
     let n = episodes.min(set.episodes.len());
     let body =
         policy_body(method, agent.normalizer(), &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;

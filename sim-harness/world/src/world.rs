@@ -21,6 +21,11 @@ pub const MIN_EDGE_M: f64 = 0.01;
 #[serde(deny_unknown_fields)]
 pub struct WorldSpec {
     pub name: String,
+    /// Version of the world's content: bumped on every change that can change what a camera
+    /// sees or where a robot can drive, so that evaluation sets, run records and result pages
+    /// can say which world they measured. 1 when absent.
+    #[serde(default = "default_version")]
+    pub version: u32,
     #[serde(default)]
     pub description: String,
     /// Ceiling height, metres (also the default wall height).
@@ -190,6 +195,8 @@ struct Obstacles {
 #[derive(Debug, Clone)]
 pub struct World {
     pub name: String,
+    /// See [`WorldSpec::version`].
+    pub version: u32,
     pub description: String,
     pub ceiling_height_m: f64,
     pub camera_height_m: f64,
@@ -202,6 +209,10 @@ pub struct World {
     pub spawn: Vec<SpawnRegion>,
     pub tour: Option<(Vec<Point2<f64>>, bool)>,
     obstacles: Obstacles,
+}
+
+fn default_version() -> u32 {
+    1
 }
 
 fn v2(p: [f64; 2]) -> Point2<f64> {
@@ -401,6 +412,7 @@ impl World {
 
         Ok(Self {
             name: spec.name,
+            version: spec.version,
             description: spec.description,
             ceiling_height_m: spec.ceiling_height_m,
             camera_height_m: spec.camera_height_m,
