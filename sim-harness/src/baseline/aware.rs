@@ -5,11 +5,14 @@
 //! the paper argues a learned policy can:
 //!
 //! * **keep tracked points in view**: when the points tracked in this frame fall below
-//!   [`AwareConfig::warn_tracked`], stop turning towards the goal and turn towards the side of
-//!   the view that still holds the tracked points, slowing down, until tracking recovers;
-//! * **turn the textured way round**: a turn in place towards a goal behind the robot goes the
-//!   way whose sectors hold stored map points, not necessarily the shorter way; a direction in
-//!   which tracking faded is not tried again in the same manoeuvre;
+//!   [`AwareConfig::warn_tracked`], stop and turn in place towards the side of the view that
+//!   still holds the tracked points until tracking recovers (or a time budget runs out);
+//! * **arcs along textured surfaces**: steer for the goal's bearing only when the camera would
+//!   see stored map points facing it, else for the nearest heading whose view holds them;
+//! * **turn the textured way round**: a turn in place towards a goal behind the robot goes
+//!   towards the side of the view that holds most of the tracked points (they stay in view
+//!   longest), else the way whose sectors hold stored map points, not necessarily the shorter
+//!   way; a direction in which tracking faded is not tried again in the same manoeuvre;
 //! * **slow down when the tracked count falls**, so the frame-to-frame change stays small.
 //!
 //! Obstacle avoidance is the greedy controller's, unchanged, so the two differ only in how they
@@ -36,9 +39,17 @@ pub struct AwareConfig {
     pub weak_speed: f64,
     /// Turn rate share while turning back towards tracked points.
     pub recover_turn: f64,
+    /// Longest recovery, periods: a view that never holds `resume_tracked` points must not hold
+    /// the robot forever.
+    pub max_recover_steps: u32,
+    /// Periods after a recovery before the next may start (the goal gets its turn).
+    pub recover_cooldown_steps: u32,
     /// Periods driven forward, towards the textured side, when both turn directions lost
     /// tracking (a new viewpoint before trying again).
     pub reposition_steps: u32,
+    /// Share of the tracked points on one side of the view above which a turn in place goes
+    /// towards that side, the long way round if need be.
+    pub lopsided_share: f64,
     /// Stored points a heading's view must hold to be steered along instead of the goal's.
     pub view_points: f64,
     /// Largest angle between the steered heading and the goal's bearing, radians: beyond it
@@ -51,12 +62,15 @@ impl Default for AwareConfig {
     fn default() -> Self {
         Self {
             greedy: GreedyConfig::default(),
-            warn_tracked: 110.0,
-            resume_tracked: 170.0,
+            warn_tracked: 75.0,
+            resume_tracked: 110.0,
             blank_sector_points: 15.0,
             weak_speed: 0.4,
             recover_turn: 0.6,
+            max_recover_steps: 40,
+            recover_cooldown_steps: 40,
             reposition_steps: 60,
+            lopsided_share: 0.7,
             view_points: 60.0,
             max_detour_rad: 1.2,
         }
@@ -162,6 +176,9 @@ pub struct AwareController {
     target_at: usize,
     /// Turning back towards tracked points until tracking recovers.
     recovering: bool,
+    /// Periods the running recovery may still last, and periods before another may start.
+    recover_left: u32,
+    cooldown_left: u32,
     /// The direction of the running turn in place towards the goal (+1 left).
     turn: Option<f64>,
     /// Directions in which tracking faded during the running manoeuvre: [left, right].
@@ -179,6 +196,8 @@ impl AwareController {
             layout: Layout::of(spec)?,
             target_at: spec.dims() - (2 + spec.depth_bins + 2),
             recovering: false,
+            recover_left: 0,
+            cooldown_left: 0,
             turn: None,
             faded: [false; 2],
             reposition_left: 0,
@@ -210,6 +229,8 @@ impl Controller for AwareController {
     fn reset(&mut self) {
         self.greedy.reset();
         self.recovering = false;
+        self.recover_left = 0;
+        self.cooldown_left = 0;
         self.turn = None;
         self.faded = [false; 2];
         self.reposition_left = 0;
@@ -236,19 +257,21 @@ impl Controller for AwareController {
             }
             return action(c.weak_speed, 0.5 * self.reposition_dir);
         }
-        if tracked < c.warn_tracked {
-            if !self.recovering {
-                // The way we were turning lost the texture: do not try it again this manoeuvre.
-                let turning = self.turn.or((w_base.abs() > 0.2).then_some(w_base));
-                if let Some(d) = turning {
-                    self.faded[Self::faded_index(d)] = true;
-                }
-                self.recovering = true;
+        self.cooldown_left = self.cooldown_left.saturating_sub(1);
+        if tracked < c.warn_tracked && !self.recovering && self.cooldown_left == 0 {
+            // The way we were turning lost the texture: do not try it again this manoeuvre.
+            let turning = self.turn.or((w_base.abs() > 0.2).then_some(w_base));
+            if let Some(d) = turning {
+                self.faded[Self::faded_index(d)] = true;
             }
-        } else if tracked > c.resume_tracked {
+            self.recovering = true;
+            self.recover_left = c.max_recover_steps;
+        } else if self.recovering && (tracked > c.resume_tracked || self.recover_left == 0) {
             self.recovering = false;
+            self.cooldown_left = c.recover_cooldown_steps;
         }
         if self.recovering {
+            self.recover_left -= 1;
             // In place: translating on a weak map is what lets the pose drift.
             return action(0.0, c.recover_turn * towards_points);
         }
@@ -280,8 +303,17 @@ impl Controller for AwareController {
                     }
                     [only] => *only,
                     _ => {
+                        // Points tracked on one side of the view stay in it longest when the
+                        // turn goes towards them; otherwise the way round over stored points.
+                        let lopsided = left.max(right) >= c.lopsided_share * tracked.max(1.0);
                         let blank = |d: f64| self.layout.blank_on_the_way(obs, bearing, d, c.blank_sector_points);
-                        if blank(-short) < blank(short) { -short } else { short }
+                        if lopsided {
+                            towards_points
+                        } else if blank(-short) < blank(short) {
+                            -short
+                        } else {
+                            short
+                        }
                     }
                 }
             }
@@ -353,13 +385,28 @@ mod tests {
     fn when_tracking_fades_it_turns_towards_the_tracked_points_and_slows() {
         let mut c = controller();
         // Goal to the right, but the points still tracked are on the left of the view.
-        let a = c.act(&obs((70.0, 10.0), &[100.0; SECTORS], 3.0, -0.4));
+        let a = c.act(&obs((50.0, 10.0), &[100.0; SECTORS], 3.0, -0.4));
         assert!(a[1] > 0.0, "turns left, towards the tracked points: {a:?}");
         assert_eq!(a[0], -1.0, "in place: {a:?}");
         // Still recovering between the two thresholds (hysteresis) ...
-        assert!(c.act(&obs((100.0, 40.0), &[100.0; SECTORS], 3.0, -0.4))[1] > 0.0);
+        assert!(c.act(&obs((70.0, 20.0), &[100.0; SECTORS], 3.0, -0.4))[1] > 0.0);
         // ... and back to the goal once tracking is good again.
         assert!(c.act(&obs((120.0, 100.0), &[100.0; SECTORS], 3.0, -0.4))[1] < 0.0);
+    }
+
+    #[test]
+    fn a_recovery_that_never_recovers_gives_the_goal_its_turn() {
+        let cfg = AwareConfig::default();
+        let mut c = controller();
+        let weak = obs((50.0, 10.0), &[100.0; SECTORS], 3.0, -0.4);
+        for _ in 0..cfg.max_recover_steps {
+            assert!(c.act(&weak)[1] > 0.0, "recovering towards the points");
+        }
+        // The budget is spent: heads for the goal (right) for the cooldown, weak as tracking is.
+        for _ in 0..cfg.recover_cooldown_steps {
+            assert!(c.act(&weak)[1] < 0.0);
+        }
+        assert!(c.act(&weak)[1] > 0.0, "and may recover again after it");
     }
 
     #[test]
@@ -400,6 +447,16 @@ mod tests {
     }
 
     #[test]
+    fn a_turn_in_place_goes_towards_the_side_that_holds_the_tracked_points() {
+        // Goal behind on the left, but 80 % of the tracked points are on the right of the view.
+        let bearing = 150f64.to_radians();
+        let a = controller().act(&obs((40.0, 160.0), &[60.0; SECTORS], 3.0, bearing));
+        assert_eq!(a, [-1.0, -1.0], "right, the long way, keeping the points in view");
+        let a = controller().act(&obs((100.0, 100.0), &[60.0; SECTORS], 3.0, bearing));
+        assert_eq!(a, [-1.0, 1.0], "balanced: the short way");
+    }
+
+    #[test]
     fn a_direction_that_lost_tracking_is_not_tried_again() {
         let mut c = controller();
         let bearing = 150f64.to_radians();
@@ -408,8 +465,10 @@ mod tests {
         // Tracking fades while turning left: turn back towards the points ...
         let a = c.act(&obs((10.0, 60.0), &all, 3.0, bearing));
         assert!(a[1] < 0.0, "{a:?}");
-        // ... and, recovered, go round the other way.
-        assert_eq!(c.act(&obs((150.0, 150.0), &all, 3.0, bearing))[1], -1.0);
+        // ... and, recovered, go round the other way (for the cooldown and beyond).
+        for _ in 0..=AwareConfig::default().recover_cooldown_steps {
+            assert_eq!(c.act(&obs((150.0, 150.0), &all, 3.0, bearing))[1], -1.0);
+        }
         // That fades too: neither way is left, so it moves to a new viewpoint.
         c.act(&obs((10.0, 60.0), &all, 3.0, bearing));
         let a = c.act(&obs((150.0, 150.0), &all, 3.0, bearing));
