@@ -272,8 +272,8 @@ fn run_sim(
 
 fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
     println!(
-        "{:?} after {:.1} s ({} periods, {:.1} s wall): path {:.2} m, {} deadline misses, goal distance {} (SLAM){}",
-        s.outcome,
+        "{} after {:.1} s ({} periods, {:.1} s wall): path {:.2} m, {} deadline misses, goal distance {} (SLAM){}",
+        s.outcome.name(),
         s.duration_s,
         s.periods,
         s.wall_s,

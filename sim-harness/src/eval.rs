@@ -67,6 +67,10 @@ pub struct EpisodeRecord {
     /// SLAM poses per step ([NaN; 3] while SLAM had none), when asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate: Option<Vec<[f64; 3]>>,
+    /// Map points tracked in the frame after each step, when trajectories are asked for: how
+    /// tracking faded before a loss.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracked: Option<Vec<u32>>,
 }
 
 /// Rates over a set of episodes (each in [0, 1]) and means (None when no episode qualifies).
@@ -146,6 +150,7 @@ pub fn run_episode(
     let pose3 = |p: &nalgebra::Isometry2<f64>| [p.translation.x, p.translation.y, p.rotation.angle()];
     let mut truth = keep_trajectory.then(|| vec![pose3(&env.robot().world_from_robot)]);
     let mut estimate = keep_trajectory.then(|| vec![env.estimated_pose().map_or([f64::NAN; 3], |p| pose3(&p))]);
+    let mut tracked = keep_trajectory.then(Vec::new);
     let mut path = 0.0;
     loop {
         let before = env.robot().world_from_robot.translation.vector;
@@ -158,6 +163,9 @@ pub fn run_episode(
         if let Some(e) = estimate.as_mut() {
             e.push(env.estimated_pose().map_or([f64::NAN; 3], |p| pose3(&p)));
         }
+        if let Some(t) = tracked.as_mut() {
+            t.push(u32::try_from(r.info.tracked_points).unwrap_or(u32::MAX));
+        }
         if let Some(outcome) = r.info.outcome {
             return EpisodeRecord {
                 index,
@@ -168,6 +176,7 @@ pub fn run_episode(
                 final_loc_error_m: r.info.ate_m,
                 truth,
                 estimate,
+                tracked,
             };
         }
         obs.copy_from_slice(env.observation());

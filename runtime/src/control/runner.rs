@@ -50,6 +50,20 @@ pub enum RunOutcome {
     SourceEnded,
 }
 
+impl RunOutcome {
+    /// The name the summary JSON uses, for the console too (one spelling everywhere).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::GoalReached => "goal-reached",
+            Self::Lost => "lost",
+            Self::Timeout => "timeout",
+            Self::Interrupted => "interrupted",
+            Self::Collision => "collision",
+            Self::SourceEnded => "source-ended",
+        }
+    }
+}
+
 /// Median and 99th percentile, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct Percentiles {
@@ -419,5 +433,24 @@ impl Runner<'_> {
             max_rss_mb: max_opt(max_rss, rss_mb()),
             max_map_points,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RunOutcome;
+
+    #[test]
+    fn console_and_json_spell_outcomes_alike() {
+        for o in [
+            RunOutcome::GoalReached,
+            RunOutcome::Lost,
+            RunOutcome::Timeout,
+            RunOutcome::Interrupted,
+            RunOutcome::Collision,
+            RunOutcome::SourceEnded,
+        ] {
+            assert_eq!(serde_json::to_value(o).unwrap(), serde_json::Value::String(o.name().into()));
+        }
     }
 }

@@ -41,4 +41,11 @@ pub enum WorldError {
     Invalid { file: String, item: String, field: String, reason: String },
     #[error("episode sampling failed in world '{world}': {reason}")]
     Sampling { world: String, reason: String },
+    #[error("'{name}' is neither a shipped world ({shipped}) nor a world file: {source}")]
+    Unknown {
+        name: String,
+        shipped: String,
+        #[source]
+        source: std::io::Error,
+    },
 }

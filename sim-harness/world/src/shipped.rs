@@ -19,5 +19,21 @@ pub fn load_world(name_or_path: &str) -> Result<World, WorldError> {
     if let Some((name, text)) = SHIPPED_WORLDS.iter().find(|(n, _)| *n == name_or_path) {
         return World::from_toml(text, &format!("configs/worlds/{name}.toml (built in)"));
     }
-    World::load(Path::new(name_or_path))
+    let path = Path::new(name_or_path);
+    if !path.exists() && path.extension().is_none() {
+        // A bare name that is no file: most likely a mistyped shipped world.
+        let shipped = SHIPPED_WORLDS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ");
+        let source = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        return Err(WorldError::Unknown { name: name_or_path.into(), shipped, source });
+    }
+    World::load(path)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_unknown_world_name_lists_the_shipped_ones() {
+        let e = super::load_world("env9").unwrap_err().to_string();
+        assert!(e.contains("'env9'") && e.contains("gallery, env1, env2, env3, env1-harsh"), "{e}");
+    }
 }
