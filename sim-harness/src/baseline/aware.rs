@@ -165,6 +165,11 @@ impl Layout {
     }
 }
 
+/// Turn-rate share above which greedy's command counts as a turn (one that can lose texture).
+const TURNING_SHARE: f64 = 0.2;
+/// Turn-rate share of the drive to a new viewpoint: a gentle arc towards the textured side.
+const REPOSITION_TURN: f64 = 0.5;
+
 /// Headings tried across ±`max_detour_rad` of the goal's bearing (plus one).
 const STEER_CANDIDATES: usize = 24;
 
@@ -255,12 +260,12 @@ impl Controller for AwareController {
             if self.reposition_left == 0 {
                 self.faded = [false; 2];
             }
-            return action(c.weak_speed, 0.5 * self.reposition_dir);
+            return action(c.weak_speed, REPOSITION_TURN * self.reposition_dir);
         }
         self.cooldown_left = self.cooldown_left.saturating_sub(1);
         if tracked < c.warn_tracked && !self.recovering && self.cooldown_left == 0 {
             // The way we were turning lost the texture: do not try it again this manoeuvre.
-            let turning = self.turn.or((w_base.abs() > 0.2).then_some(w_base));
+            let turning = self.turn.or((w_base.abs() > TURNING_SHARE).then_some(w_base));
             if let Some(d) = turning {
                 self.faded[Self::faded_index(d)] = true;
             }
@@ -271,7 +276,7 @@ impl Controller for AwareController {
             self.cooldown_left = c.recover_cooldown_steps;
         }
         if self.recovering {
-            self.recover_left -= 1;
+            self.recover_left = self.recover_left.saturating_sub(1);
             // In place: translating on a weak map is what lets the pose drift.
             return action(0.0, c.recover_turn * towards_points);
         }
@@ -299,7 +304,7 @@ impl Controller for AwareController {
                         // Both ways lost the texture: move to a new viewpoint first.
                         self.reposition_left = c.reposition_steps;
                         self.reposition_dir = towards_points;
-                        return action(c.weak_speed, 0.5 * towards_points);
+                        return action(c.weak_speed, REPOSITION_TURN * towards_points);
                     }
                     [only] => *only,
                     _ => {
@@ -407,6 +412,15 @@ mod tests {
             assert!(c.act(&weak)[1] < 0.0);
         }
         assert!(c.act(&weak)[1] > 0.0, "and may recover again after it");
+    }
+
+    #[test]
+    fn a_recovery_without_budget_ends_at_once() {
+        let cfg = AwareConfig { max_recover_steps: 0, ..AwareConfig::default() };
+        let mut c = AwareController::new(&ObservationSpec::paper(SECTORS), cfg).unwrap();
+        let weak = obs((50.0, 10.0), &[100.0; SECTORS], 3.0, -0.4);
+        assert!(c.act(&weak)[1] > 0.0, "one recovery period");
+        assert!(c.act(&weak)[1] < 0.0, "then the goal");
     }
 
     #[test]

@@ -28,6 +28,9 @@ pub const MIN_LOCALISATION_SHARE: f64 = 0.60;
 pub const MIN_AWARE_GAIN: f64 = 0.15;
 /// Smallest success of greedy-gt.
 pub const MIN_GREEDY_GT: f64 = 0.50;
+/// Slack of the comparisons against the limits: rates are multiples of 1/episodes, so a rate
+/// that equals a limit must not fail it by rounding.
+const ROUNDING_SLACK: f64 = 1e-12;
 
 /// The paper's success rates (NP-SLAM, NP-GT; Table 2, 100 episodes) of the scene each of our
 /// worlds stands in for. `env1-harsh` is env1 before calibration, held to env1's figures.
@@ -100,25 +103,25 @@ pub fn figures(gt: &[Outcome], slam: &[Outcome], aware: &[Outcome], paper_ratio:
                 paper_ratio - RATIO_TOLERANCE,
                 paper_ratio + RATIO_TOLERANCE
             ),
-            holds: ratio.is_some_and(|r| (r - paper_ratio).abs() <= RATIO_TOLERANCE + 1e-12),
+            holds: ratio.is_some_and(|r| (r - paper_ratio).abs() <= RATIO_TOLERANCE + ROUNDING_SLACK),
         },
         Condition {
             name: "localisation share of greedy-slam's extra failures",
             value: share,
             target: format!("≥ {MIN_LOCALISATION_SHARE:.2}"),
-            holds: share.is_some_and(|s| s >= MIN_LOCALISATION_SHARE - 1e-12),
+            holds: share.is_some_and(|s| s >= MIN_LOCALISATION_SHARE - ROUNDING_SLACK),
         },
         Condition {
             name: "aware − greedy-slam",
             value: Some(gain),
             target: format!("≥ {MIN_AWARE_GAIN:.2}"),
-            holds: gain >= MIN_AWARE_GAIN - 1e-12,
+            holds: gain >= MIN_AWARE_GAIN - ROUNDING_SLACK,
         },
         Condition {
             name: "greedy-gt",
             value: Some(s_gt),
             target: format!("≥ {MIN_GREEDY_GT:.2}"),
-            holds: s_gt >= MIN_GREEDY_GT - 1e-12,
+            holds: s_gt >= MIN_GREEDY_GT - ROUNDING_SLACK,
         },
     ];
     let all_hold = conditions.iter().all(|c| c.holds);
