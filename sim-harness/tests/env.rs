@@ -6,17 +6,7 @@ use slamnav_sim::mdp::reward::{RewardCase, RewardConfig, RewardKind};
 use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, load_world};
 
 fn env(world: &str, source: PoseSource, episode: EpisodeConfig) -> NavEnv {
-    NavEnv::new(
-        load_world(world).unwrap(),
-        CameraConfig::xtion(320, 240),
-        RobotConfig::default(),
-        episode,
-        ObservationSpec::paper(12),
-        source,
-        RewardKind::DynamicRpe,
-        RewardConfig::default(),
-    )
-    .unwrap()
+    env_with(world, source, episode, RewardKind::DynamicRpe)
 }
 
 /// Turn towards the goal (true pose), drive when roughly facing it.

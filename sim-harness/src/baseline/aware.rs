@@ -173,12 +173,9 @@ const REPOSITION_TURN: f64 = 0.5;
 /// Headings tried across ±`max_detour_rad` of the goal's bearing (plus one).
 const STEER_CANDIDATES: usize = 24;
 
-#[derive(Clone)]
-pub struct AwareController {
-    config: AwareConfig,
-    greedy: GreedyController,
-    layout: Layout,
-    target_at: usize,
+/// What the controller remembers within an episode (all of it forgotten at the next).
+#[derive(Debug, Clone, Default)]
+struct Memory {
     /// Turning back towards tracked points until tracking recovers.
     recovering: bool,
     /// Periods the running recovery may still last, and periods before another may start.
@@ -188,8 +185,18 @@ pub struct AwareController {
     turn: Option<f64>,
     /// Directions in which tracking faded during the running manoeuvre: [left, right].
     faded: [bool; 2],
+    /// Periods of the drive to a new viewpoint still to go, and its turn direction.
     reposition_left: u32,
     reposition_dir: f64,
+}
+
+#[derive(Clone)]
+pub struct AwareController {
+    config: AwareConfig,
+    greedy: GreedyController,
+    layout: Layout,
+    target_at: usize,
+    memory: Memory,
 }
 
 impl AwareController {
@@ -200,13 +207,7 @@ impl AwareController {
             greedy: GreedyController::new(spec, config.greedy),
             layout: Layout::of(spec)?,
             target_at: spec.dims() - (2 + spec.depth_bins + 2),
-            recovering: false,
-            recover_left: 0,
-            cooldown_left: 0,
-            turn: None,
-            faded: [false; 2],
-            reposition_left: 0,
-            reposition_dir: 0.0,
+            memory: Memory::default(),
         })
     }
 
@@ -233,12 +234,7 @@ impl AwareController {
 impl Controller for AwareController {
     fn reset(&mut self) {
         self.greedy.reset();
-        self.recovering = false;
-        self.recover_left = 0;
-        self.cooldown_left = 0;
-        self.turn = None;
-        self.faded = [false; 2];
-        self.reposition_left = 0;
+        self.memory = Memory::default();
     }
 
     fn act(&mut self, obs: &[f32]) -> [f32; 2] {
@@ -254,64 +250,64 @@ impl Controller for AwareController {
         let tracked = left + right;
         let towards_points = if left >= right { 1.0 } else { -1.0 };
         let bearing = f64::from(obs[self.target_at + 1]) * PI;
-
-        if self.reposition_left > 0 {
-            self.reposition_left -= 1;
-            if self.reposition_left == 0 {
-                self.faded = [false; 2];
+        let m = &mut self.memory;
+        if m.reposition_left > 0 {
+            m.reposition_left -= 1;
+            if m.reposition_left == 0 {
+                m.faded = [false; 2];
             }
-            return action(c.weak_speed, REPOSITION_TURN * self.reposition_dir);
+            return action(c.weak_speed, REPOSITION_TURN * m.reposition_dir);
         }
-        self.cooldown_left = self.cooldown_left.saturating_sub(1);
-        if tracked < c.warn_tracked && !self.recovering && self.cooldown_left == 0 {
+        m.cooldown_left = m.cooldown_left.saturating_sub(1);
+        if tracked < c.warn_tracked && !m.recovering && m.cooldown_left == 0 {
             // The way we were turning lost the texture: do not try it again this manoeuvre.
-            let turning = self.turn.or((w_base.abs() > TURNING_SHARE).then_some(w_base));
+            let turning = m.turn.or((w_base.abs() > TURNING_SHARE).then_some(w_base));
             if let Some(d) = turning {
-                self.faded[Self::faded_index(d)] = true;
+                m.faded[Self::faded_index(d)] = true;
             }
-            self.recovering = true;
-            self.recover_left = c.max_recover_steps;
-        } else if self.recovering && (tracked > c.resume_tracked || self.recover_left == 0) {
-            self.recovering = false;
-            self.cooldown_left = c.recover_cooldown_steps;
+            m.recovering = true;
+            m.recover_left = c.max_recover_steps;
+        } else if m.recovering && (tracked > c.resume_tracked || m.recover_left == 0) {
+            m.recovering = false;
+            m.cooldown_left = c.recover_cooldown_steps;
         }
-        if self.recovering {
-            self.recover_left = self.recover_left.saturating_sub(1);
+        if m.recovering {
+            m.recover_left = m.recover_left.saturating_sub(1);
             // In place: translating on a weak map is what lets the pose drift.
             return action(0.0, c.recover_turn * towards_points);
         }
 
         let heading = self.steer_angle(obs, bearing);
+        let (layout, m) = (&self.layout, &mut self.memory);
         if heading.abs() <= c.greedy.turn_in_place_rad {
-            self.turn = None;
+            m.turn = None;
             if bearing.abs() <= c.greedy.turn_in_place_rad {
-                self.faded = [false; 2];
+                m.faded = [false; 2];
             }
             let weak = ((tracked - c.warn_tracked) / (c.resume_tracked - c.warn_tracked)).clamp(0.0, 1.0);
             let speed = c.weak_speed + (1.0 - c.weak_speed) * weak;
             let w = (heading / c.greedy.heading_gain_rad).clamp(-1.0, 1.0);
             return action(heading.cos().max(0.0) * speed, w);
         }
-        let bearing = heading;
-        let direction = match self.turn {
-            Some(d) if !self.faded[Self::faded_index(d)] => d,
+        // Turn in place towards the steered heading.
+        let direction = match m.turn {
+            Some(d) if !m.faded[Self::faded_index(d)] => d,
             _ => {
-                let short = if bearing >= 0.0 { 1.0 } else { -1.0 };
-                let candidates = [short, -short];
-                let open: Vec<f64> = candidates.into_iter().filter(|d| !self.faded[Self::faded_index(*d)]).collect();
-                match open.as_slice() {
-                    [] => {
+                let short = if heading >= 0.0 { 1.0 } else { -1.0 };
+                match (m.faded[Self::faded_index(short)], m.faded[Self::faded_index(-short)]) {
+                    (true, true) => {
                         // Both ways lost the texture: move to a new viewpoint first.
-                        self.reposition_left = c.reposition_steps;
-                        self.reposition_dir = towards_points;
+                        m.reposition_left = c.reposition_steps;
+                        m.reposition_dir = towards_points;
                         return action(c.weak_speed, REPOSITION_TURN * towards_points);
                     }
-                    [only] => *only,
-                    _ => {
+                    (true, false) => -short,
+                    (false, true) => short,
+                    (false, false) => {
                         // Points tracked on one side of the view stay in it longest when the
                         // turn goes towards them; otherwise the way round over stored points.
                         let lopsided = left.max(right) >= c.lopsided_share * tracked.max(1.0);
-                        let blank = |d: f64| self.layout.blank_on_the_way(obs, bearing, d, c.blank_sector_points);
+                        let blank = |d: f64| layout.blank_on_the_way(obs, heading, d, c.blank_sector_points);
                         if lopsided {
                             towards_points
                         } else if blank(-short) < blank(short) {
@@ -323,7 +319,7 @@ impl Controller for AwareController {
                 }
             }
         };
-        self.turn = Some(direction);
+        m.turn = Some(direction);
         action(0.0, direction)
     }
 }

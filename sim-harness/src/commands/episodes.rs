@@ -142,9 +142,14 @@ pub fn resolve(world: &World, file: Option<&Path>, split: Split) -> Result<Evalu
     }
     if set.world_version != world.version {
         return Err(SimError::Invalid(format!(
-            "the evaluation set was drawn in version {} of world '{}', which is now version {}: regenerate it with \
-             `slamnav-sim episodes --world {} --out FILE`",
-            set.world_version, world.name, world.version, world.name
+            "the {} set was drawn in version {} of world '{}', which is now version {}: regenerate it with \
+             `slamnav-sim episodes --world {} --split {} --out FILE`",
+            split.name(),
+            set.world_version,
+            world.name,
+            world.version,
+            world.name,
+            split.name()
         )));
     }
     Ok(set)

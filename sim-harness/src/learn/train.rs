@@ -458,9 +458,8 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
     let mut next_eval = (progress.steps / tc.eval_every_steps + 1) * tc.eval_every_steps;
     let session_limit = stop_after_steps.map(|s| progress.steps + s).unwrap_or(u64::MAX);
     let mut flat = vec![0.0f32; n * obs_dims];
-    // Control periods each environment's current episode has run (a resumed session starts
-    // fresh episodes).
-    let mut episode_period = vec![0u32; n];
+    // Each environment's running episode (a resumed session starts fresh episodes); its
+    // `periods` is what the budget has counted of it so far.
     let mut episode_rows: Vec<EpisodeRow> =
         envs.initial_starts().into_iter().enumerate().map(|(i, start)| EpisodeRow::new(i, start)).collect();
     let wall = || wall_before + session_start.elapsed().as_secs_f64();
@@ -496,12 +495,11 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
         // Step and store.
         let transitions = envs.step(&actions, progress.steps)?;
         for (i, t) in transitions.into_iter().enumerate() {
+            let row = &mut episode_rows[i];
             // Budgets count control periods, whatever the decision period (action_repeat).
-            progress.steps += u64::from(t.result.info.step.saturating_sub(episode_period[i]));
-            episode_period[i] = if t.result.terminated || t.result.truncated { 0 } else { t.result.info.step };
+            progress.steps += u64::from(t.result.info.step.saturating_sub(row.periods));
             let next = t.final_observation.as_deref().unwrap_or(&t.observation);
             replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
-            let row = &mut episode_rows[i];
             row.decisions += 1;
             row.periods = t.result.info.step;
             row.episode_return += t.result.reward;
@@ -510,9 +508,11 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
                 row.episode = progress.episodes;
                 row.outcome = t.result.info.outcome;
                 append_csv(&run.dir.join("episodes.csv"), EPISODES_CSV_HEADER, &*row)?;
-                if let Some(start) = t.started {
-                    *row = EpisodeRow::new(i, start);
-                }
+                // A worker answers an ended episode with the next one's start, or with an error.
+                let start = t.started.ok_or_else(|| {
+                    SimError::Invalid(format!("environment {i} ended an episode without starting the next"))
+                })?;
+                *row = EpisodeRow::new(i, start);
                 progress.episodes += 1;
                 if recent.len() == RECENT_EPISODES {
                     recent.pop_front();

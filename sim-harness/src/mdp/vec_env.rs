@@ -48,8 +48,7 @@ pub struct EpisodeStart {
 
 impl EpisodeStart {
     fn of(spec: &EpisodeSpec, clock: u64, rules: &SamplerConfig) -> Self {
-        let d = (spec.goal[0] - spec.start[0]).hypot(spec.goal[1] - spec.start[1]);
-        Self { seed: spec.seed, clock, max_goal_m: rules.max_goal_m, goal_m: d }
+        Self { seed: spec.seed, clock, max_goal_m: rules.max_goal_m, goal_m: spec.distance_m() }
     }
 }
 
