@@ -1,6 +1,7 @@
 //! The method presets under configs/train load, build environments and mean what they say.
 
 use slamnav_runtime::encode::Variant;
+use slamnav_sim::learn::td3::Td3Config;
 use slamnav_sim::mdp::env::PoseSource;
 use slamnav_sim::mdp::method::MethodConfig;
 use slamnav_sim::mdp::reward::RewardKind;
@@ -118,4 +119,29 @@ fn bad_presets_name_the_file_and_field() {
         let e = MethodConfig::load(&p).unwrap_err().to_string();
         assert!(e.contains(&format!("bad{i}.toml")) && e.contains(field), "case {i}: {e}");
     }
+}
+
+/// The learner checks differ from one another only in the learner: same world, state, pose,
+/// reward and budget, so their success rates compare the learners.
+#[test]
+fn the_learner_checks_differ_only_in_the_learner() {
+    let check = |name: &str| preset(&format!("checks/gallery-learner-{name}"));
+    let (paper, small, small_ln) = (check("paper"), check("small"), check("small-ln"));
+    for m in [&paper, &small, &small_ln] {
+        assert_eq!(m.world, "gallery");
+        assert_eq!(m.pose_source, PoseSource::GroundTruth);
+        assert_eq!(m.reward, RewardKind::Naive);
+        assert_eq!(m.observation.variant, Variant::Full);
+        assert_eq!(m.training.total_steps, paper.training.total_steps);
+        assert_eq!(m.training.seed, paper.training.seed);
+        assert_eq!(m.episode, paper.episode);
+        m.environment().unwrap();
+    }
+    assert_eq!(paper.training.learner.critic_hidden, vec![512, 512]);
+    assert_eq!(small.training.learner.critic_hidden, vec![256, 256]);
+    assert_eq!(small.training.learner.batch_size, 128);
+    assert!(!small.training.learner.critic_layer_norm);
+    assert!(small_ln.training.learner.critic_layer_norm);
+    let without_norm = Td3Config { critic_layer_norm: false, ..small_ln.training.learner.clone() };
+    assert_eq!(without_norm, small.training.learner, "small-ln is small plus LayerNorm");
 }

@@ -127,11 +127,32 @@ impl Actor {
 #[derive(Module, Debug)]
 pub struct Critic {
     pub layers: Vec<Linear>,
+    /// Standardise every hidden layer's pre-activations across its units (LayerNorm without
+    /// gain or bias), a switch: it bounds how far a few inputs can drive the critic, which
+    /// limits how well it memorises replayed transitions. Parameter-free, so the weights, the
+    /// checkpoint layout and the exported actor do not change with it.
+    pub layer_norm: bool,
+}
+
+/// Added to the variance before the square root in [`layer_norm`] (PyTorch's default ε).
+const LAYER_NORM_EPSILON: f32 = 1e-5;
+
+/// LayerNorm without affine parameters over the last dimension.
+fn layer_norm(x: Tensor<2>) -> Tensor<2> {
+    let (var, mean) = x.clone().var_mean_bias(1);
+    x.sub(mean).div(var.add_scalar(LAYER_NORM_EPSILON).sqrt())
 }
 
 impl Critic {
     /// `hidden` has at least one width: the first is the observation layer.
-    pub fn new(observation_dims: usize, action_dims: usize, hidden: &[usize], device: &Device, net: &str) -> Self {
+    pub fn new(
+        observation_dims: usize,
+        action_dims: usize,
+        hidden: &[usize],
+        layer_norm: bool,
+        device: &Device,
+        net: &str,
+    ) -> Self {
         let mut layers = Vec::with_capacity(hidden.len() + 1);
         let mut input = observation_dims;
         for (i, &h) in hidden.iter().enumerate() {
@@ -141,7 +162,7 @@ impl Critic {
         }
         let extra = if hidden.len() == 1 { action_dims } else { 0 };
         layers.push(LinearConfig::new(input + extra, 1).init(device));
-        Self { layers: named(layers, net) }
+        Self { layers: named(layers, net), layer_norm }
     }
 
     pub fn forward(&self, observation: Tensor<2>, action: Tensor<2>) -> Tensor<2> {
@@ -156,6 +177,9 @@ impl Critic {
             }
             x = layer.forward(x);
             if i != last {
+                if self.layer_norm {
+                    x = layer_norm(x);
+                }
                 x = relu(x);
             }
         }
@@ -166,12 +190,12 @@ impl Critic {
         self.layers.iter().map(dense_weights).collect()
     }
 
-    pub fn from_weights(weights: &[DenseWeights], device: &Device, net: &str) -> Self {
-        Self { layers: layers_from(weights, device, net) }
+    pub fn from_weights(weights: &[DenseWeights], layer_norm: bool, device: &Device, net: &str) -> Self {
+        Self { layers: layers_from(weights, device, net), layer_norm }
     }
 
     pub fn soft_update(self, online: &Self, tau: f32) -> Self {
-        Self { layers: soft_update_layers(self.layers, &online.layers, tau) }
+        Self { layers: soft_update_layers(self.layers, &online.layers, tau), layer_norm: self.layer_norm }
     }
 }
 
@@ -199,11 +223,36 @@ mod tests {
         assert_eq!(a, b);
         assert!(a.iter().all(|v| v.abs() <= 1.0));
 
-        let critic = Critic::new(5, 2, &[8, 6], &device, "c");
+        let critic = Critic::new(5, 2, &[8, 6], false, &device, "c");
         let shapes: Vec<_> = critic.weights().iter().map(|w| (w.inputs, w.outputs)).collect();
         assert_eq!(shapes, vec![(5, 8), (10, 6), (6, 1)], "action joins after the first layer");
         let q = critic.forward(x, Tensor::<2>::zeros([3, 2], &device));
         assert_eq!(q.dims(), [3, 1]);
+    }
+
+    /// LayerNorm makes a hidden layer's scale irrelevant: multiplying the first layer's weights
+    /// and bias by 10 leaves Q unchanged with it and changes Q without it.
+    #[test]
+    fn critic_layer_norm_removes_the_first_layers_scale() {
+        let device = Device::flex();
+        let obs: Vec<f32> = (0..15).map(|i| (i as f32 * 0.37).sin()).collect();
+        let x = Tensor::<2>::from_data(TensorData::new(obs, [3, 5]), &device);
+        let act = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -0.7, 0.1, 0.9, -0.2, 0.5], [3, 2]), &device);
+        for layer_norm in [true, false] {
+            let critic = Critic::new(5, 2, &[8, 6], layer_norm, &device, "c");
+            let mut weights = critic.weights();
+            weights[0].weight.iter_mut().for_each(|w| *w *= 10.0);
+            weights[0].bias.iter_mut().for_each(|b| *b *= 10.0);
+            let scaled = Critic::from_weights(&weights, layer_norm, &device, "c");
+            let q = critic.forward(x.clone(), act.clone()).into_data().try_to_vec::<f32>().unwrap();
+            let q_scaled = scaled.forward(x.clone(), act.clone()).into_data().try_to_vec::<f32>().unwrap();
+            let largest_change = q.iter().zip(&q_scaled).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            if layer_norm {
+                assert!(largest_change < 1e-4, "with LayerNorm Q moved by {largest_change}");
+            } else {
+                assert!(largest_change > 1e-3, "without LayerNorm Q should move, moved {largest_change}");
+            }
+        }
     }
 
     #[test]

@@ -39,6 +39,8 @@ pub struct Td3Config {
     /// navigation task early critics rate "do not move" best, the linear-speed output pins at
     /// −1 and stays there after the critic has learned better. 0 is plain TD3.
     pub preactivation_penalty: f64,
+    /// LayerNorm (no gain or bias) on the critics' hidden layers; see [`Critic::layer_norm`].
+    pub critic_layer_norm: bool,
 }
 
 impl Default for Td3Config {
@@ -56,6 +58,7 @@ impl Default for Td3Config {
             target_noise_clip: 0.5,
             policy_delay: 2,
             preactivation_penalty: 0.01,
+            critic_layer_norm: false,
         }
     }
 }
@@ -127,13 +130,13 @@ impl Td3 {
         device.seed(seed);
         let actor = Actor::new(obs_dims, &config.actor_hidden, act_dims, &device, "actor");
         let critics = TwinCritic {
-            q1: Critic::new(obs_dims, act_dims, &config.critic_hidden, &device, "q1"),
-            q2: Critic::new(obs_dims, act_dims, &config.critic_hidden, &device, "q2"),
+            q1: Critic::new(obs_dims, act_dims, &config.critic_hidden, config.critic_layer_norm, &device, "q1"),
+            q2: Critic::new(obs_dims, act_dims, &config.critic_hidden, config.critic_layer_norm, &device, "q2"),
         };
         let actor_target = Actor::from_weights(&actor.weights(), &device, "actor_target").no_grad();
         let critics_target = TwinCritic {
-            q1: Critic::from_weights(&critics.q1.weights(), &device, "q1_target"),
-            q2: Critic::from_weights(&critics.q2.weights(), &device, "q2_target"),
+            q1: Critic::from_weights(&critics.q1.weights(), config.critic_layer_norm, &device, "q1_target"),
+            q2: Critic::from_weights(&critics.q2.weights(), config.critic_layer_norm, &device, "q2_target"),
         }
         .no_grad();
         Self {
@@ -248,7 +251,10 @@ impl Td3 {
                 .no_grad();
             let t = std::mem::replace(
                 &mut self.critics_target,
-                TwinCritic { q1: Critic { layers: Vec::new() }, q2: Critic { layers: Vec::new() } },
+                TwinCritic {
+                    q1: Critic { layers: Vec::new(), layer_norm: false },
+                    q2: Critic { layers: Vec::new(), layer_norm: false },
+                },
             );
             self.critics_target =
                 TwinCritic { q1: t.q1.soft_update(&self.critics.q1, tau), q2: t.q2.soft_update(&self.critics.q2, tau) }
@@ -317,10 +323,14 @@ impl Td3 {
         check("q2", &q2, &t.critics.q2.weights())?;
         t.actor = Actor::from_weights(&actor, &dev, "actor");
         t.actor_target = Actor::from_weights(&group("actor_target")?, &dev, "actor_target").no_grad();
-        t.critics = TwinCritic { q1: Critic::from_weights(&q1, &dev, "q1"), q2: Critic::from_weights(&q2, &dev, "q2") };
+        let norm = t.config.critic_layer_norm;
+        t.critics = TwinCritic {
+            q1: Critic::from_weights(&q1, norm, &dev, "q1"),
+            q2: Critic::from_weights(&q2, norm, &dev, "q2"),
+        };
         t.critics_target = TwinCritic {
-            q1: Critic::from_weights(&group("q1_target")?, &dev, "q1_target"),
-            q2: Critic::from_weights(&group("q2_target")?, &dev, "q2_target"),
+            q1: Critic::from_weights(&group("q1_target")?, norm, &dev, "q1_target"),
+            q2: Critic::from_weights(&group("q2_target")?, norm, &dev, "q2_target"),
         }
         .no_grad();
         t.normalizer = ObsNormalizer::from_tensors(&tensors, obs_dims)
