@@ -12,7 +12,7 @@
 //! * **O_dep** — eq. 5's pseudo laser scan: block minima of the depth image's rows m/2 … 3m/4.
 //! * **O_vel** — the last command.
 //!
-//! Region numbering (DESIGN.md): region 1 is the inner-ring sector just left of straight ahead,
+//! Region numbering (docs/mdp.md, "State"): region 1 is the inner-ring sector just left of straight ahead,
 //! numbers run counter-clockwise round the ring, the outer ring continues (13–24 for 24 regions).
 //!
 //! Normalisation (every feature roughly in [−1, 1]):

@@ -26,7 +26,7 @@ const MAX_FIGURE6_EPISODES: usize = 3;
 /// Folder inside a run that caches its evaluations.
 const CACHE_DIR: &str = "report-eval";
 
-/// The paper's margins (DESIGN.md, §4 of the paper) that the page checks.
+/// The paper's margins (its §4: Table 2 and the localisation errors) that the page checks.
 const TARGET_OURS_OVER_NP_SLAM: f64 = 0.16;
 const TARGET_NP_GT_OVER_OURS: f64 = 0.05;
 const TARGET_LOC_ERROR_RATIO: f64 = 1.0 / 3.0;

@@ -27,7 +27,8 @@ pub enum PoseSource {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EpisodeConfig {
-    /// Control period, seconds (the paper does not state it; DESIGN.md proposes 0.1 s).
+    /// Control period, seconds (the paper does not state it; 0.1 s is this project's choice,
+    /// docs/mdp.md).
     pub control_period_s: f64,
     pub max_steps: u32,
     /// Action scaling: a ∈ [−1, 1]² → v ∈ [0, v_max], ω ∈ [−ω_max, ω_max].

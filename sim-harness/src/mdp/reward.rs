@@ -15,14 +15,14 @@ use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// Reward constants; defaults are the paper's (DESIGN.md notes the illegible ones).
+/// Reward constants; defaults are the paper's (docs/mdp.md names the illegible ones).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     pub arrive: f64,
-    /// The paper's text reads "−9" (OCR); DESIGN.md keeps it.
+    /// The paper's text reads "−9" (OCR); kept as read.
     pub collision: f64,
-    /// Not legible in the paper; −5 proposed by DESIGN.md.
+    /// Not legible in the paper; −5 is this project's reading (docs/mdp.md).
     pub pose: f64,
     pub lost: f64,
     /// c_r of r_approach.
