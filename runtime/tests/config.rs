@@ -67,3 +67,27 @@ fn a_missing_file_is_an_io_error_naming_it() {
     assert!(matches!(e, ConfigError::Io { .. }));
     assert!(e.to_string().contains("/nonexistent/robot.toml"));
 }
+
+/// The embedded default drives the first episode of env1's evaluation set, chosen by that rule:
+/// its start pose is the set's, and its goal is the set's goal in the start-pose frame.
+#[test]
+fn the_embedded_default_is_env1_s_first_evaluation_episode() {
+    use slamnav_runtime::config::CameraSourceConfig;
+    let cfg = RuntimeConfig::load(&configs().join("sim.toml")).unwrap();
+    let set: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(configs().join("eval/env1.json")).unwrap()).unwrap();
+    assert_eq!(set["world"], "env1");
+    let first = &set["episodes"][0];
+    let number = |v: &serde_json::Value| v.as_f64().unwrap();
+    let set_start: Vec<f64> = first["start"].as_array().unwrap().iter().map(number).collect();
+    let (goal_x, goal_y) = (number(&first["goal"][0]), number(&first["goal"][1]));
+    let CameraSourceConfig::Sim { world, start, .. } = &cfg.camera else {
+        panic!("sim.toml's camera is not the simulator")
+    };
+    assert_eq!(world, "env1");
+    assert_eq!(start.as_slice(), set_start.as_slice(), "start pose");
+    let (dx, dy) = (goal_x - start[0], goal_y - start[1]);
+    let (cos, sin) = (start[2].cos(), start[2].sin());
+    let (forward, left) = (cos * dx + sin * dy, -sin * dx + cos * dy);
+    assert!((cfg.goal.x_m - forward).abs() < 1e-9 && (cfg.goal.y_m - left).abs() < 1e-9, "goal {:?}", cfg.goal);
+}
