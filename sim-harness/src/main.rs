@@ -222,7 +222,7 @@ enum Command {
         /// Stop this session after this many more environment steps (the run stays resumable).
         #[arg(long)]
         session_steps: Option<u64>,
-        /// Override training.total_steps.
+        /// Override training.total_steps (recorded in the run's config.toml, so a later --resume keeps it).
         #[arg(long)]
         total_steps: Option<u64>,
         /// Override training.seed of a new run (recorded in its config.toml; seeds of one preset
@@ -640,7 +640,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Train { config, out, resume, session_steps, total_steps, seed, quiet, json } => {
-            use slamnav_sim::learn::train::{Run, train};
+            use slamnav_sim::learn::train::{Run, train_locked};
             let run = match (&resume, &config) {
                 (Some(dir), _) => Run::open(dir)?,
                 (None, Some(cfg)) => {
@@ -654,8 +654,9 @@ fn main() -> Result<()> {
                 (None, None) => anyhow::bail!("give --config FILE or --resume DIR"),
             };
             let mut run = run;
+            let lock = run.lock()?;
             if let Some(t) = total_steps {
-                run.method.training.total_steps = t;
+                run.set_total_steps(t, &lock)?;
             }
             let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
             for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -663,7 +664,7 @@ fn main() -> Result<()> {
                     .context("installing the signal handler")?;
             }
             let mut reporter = progress::Bar::new(run.method.training.total_steps, quiet || json).stop_on(interrupt);
-            let p = train(&run, session_steps, &mut reporter)?;
+            let p = train_locked(&run, &lock, session_steps, &mut reporter)?;
             reporter.finish();
             if json {
                 print_json(&p)?;

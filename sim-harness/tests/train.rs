@@ -195,3 +195,48 @@ fn the_curriculum_runs_on_the_control_period_clock_across_resumes() {
     assert!(total <= 480.0, "episodes.csv counts {total} periods, more than the run ran");
     assert!(rows.iter().any(|r| r[0] >= 240.0 && r[1] == 5.0), "the full 1–5 m band is reached after the ramp");
 }
+
+/// A kill between the checkpoint swap's two renames leaves `checkpoint.old/` and a complete
+/// `checkpoint.tmp/` and no `checkpoint/`; rows logged after the checkpoint would repeat. The
+/// next session installs the newer checkpoint, continues from its step, and logs every step
+/// once. A second trainer on the folder is refused while one holds it, and a changed budget is
+/// what a later resume trains to.
+#[test]
+fn a_run_killed_inside_the_checkpoint_swap_resumes_without_loss_or_repeats() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("tiny.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let run_dir = dir.path().join("run");
+    let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+    let p1 = train(&run, Some(160), &mut Quiet).unwrap();
+    assert_eq!(p1.steps, 160);
+
+    // The state of a kill between the renames, with a row the lost session logged after it.
+    std::fs::rename(run_dir.join("checkpoint"), run_dir.join("checkpoint.tmp")).unwrap();
+    std::fs::create_dir_all(run_dir.join("checkpoint.old")).unwrap();
+    std::fs::write(run_dir.join("checkpoint.old/progress.json"), "{\"steps\": 80}").unwrap();
+    let eval_csv = run_dir.join("eval.csv");
+    let logged = std::fs::read_to_string(&eval_csv).unwrap();
+    std::fs::write(&eval_csv, format!("{logged}999,1.0\n")).unwrap();
+
+    let mut run = Run::open(&run_dir).unwrap();
+    let lock = run.lock().unwrap();
+    let e = slamnav_sim::learn::train::train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap_err().to_string();
+    assert!(e.contains("is being trained by process"), "a second trainer is refused: {e}");
+    run.set_total_steps(320, &lock).unwrap();
+    let p2 = slamnav_sim::learn::train::train_locked(&run, &lock, Some(80), &mut Quiet).unwrap();
+    assert_eq!((p2.steps, p2.sessions), (240, 2), "continued from the newer checkpoint, not from 0 or 80");
+    assert!(!run_dir.join("checkpoint.tmp").exists() && !run_dir.join("checkpoint.old").exists());
+    drop(lock);
+
+    let steps: Vec<u64> = std::fs::read_to_string(&eval_csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(!steps.contains(&999), "the lost session's row is dropped");
+    assert_eq!(steps, vec![0, 120, 240], "every evaluation logged once, in order");
+    let p3 = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap();
+    assert_eq!((p3.steps, p3.finished), (320, true), "the recorded budget, not the preset's 240");
+}

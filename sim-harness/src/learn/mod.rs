@@ -10,5 +10,6 @@ pub mod nets;
 pub mod normalize;
 pub mod pendulum;
 pub mod replay;
+pub mod run_folder;
 pub mod td3;
 pub mod train;

@@ -5,6 +5,7 @@
 //!
 //! ```text
 //! config.toml              the resolved method + training config (what --resume reads)
+//! run.lock                 held by the session that trains the folder
 //! progress.json            steps, episodes, updates, wall time (summed over sessions), at the last checkpoint
 //! checkpoint/              the latest state: networks.safetensors, optimizer states, learner.json, replay.bin
 //! checkpoints/step-N/      networks.safetensors at every checkpoint interval and at the end
@@ -17,13 +18,16 @@
 //!
 //! A resumed run continues from the last checkpoint: episodes that were running when the
 //! process died are restarted, everything else (replay, optimiser moments, counters, noise
-//! schedule) continues.
+//! schedule) continues, and the logs' rows written after that checkpoint are dropped (the steps
+//! are trained again). One trainer at a time holds a folder (`run.lock`), and a checkpoint swap
+//! interrupted at any point is completed or rolled back on resume ([`run_folder`]).
 
 use crate::SimError;
 use crate::eval::{self, Summary};
 use crate::learn::export::policy_body;
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
+use crate::learn::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
 use crate::learn::td3::{Td3, Td3Config};
 use crate::mdp::env::Outcome;
 use crate::mdp::method::MethodConfig;
@@ -257,11 +261,27 @@ impl Run {
             )));
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        // A trainer still in its warm-up has no checkpoint yet, but holds the lock.
+        let _lock = run_folder::lock(dir)?;
         let config_text =
             toml::to_string_pretty(&method).map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
         let path = dir.join("config.toml");
-        std::fs::write(&path, &config_text).map_err(io_err(&path))?;
+        run_folder::write_atomically(&path, &config_text)?;
         Ok(Self { dir: dir.to_path_buf(), method, config_text })
+    }
+
+    /// Takes the folder's lock for a training session (see [`run_folder::lock`]).
+    pub fn lock(&self) -> Result<RunLock, SimError> {
+        run_folder::lock(&self.dir)
+    }
+
+    /// Changes the run's budget and records it in `config.toml`, so that a later `--resume`
+    /// trains to it too. Needs the folder's lock: a running trainer reads the file it rewrites.
+    pub fn set_total_steps(&mut self, total_steps: u64, _lock: &RunLock) -> Result<(), SimError> {
+        self.method.training.total_steps = total_steps;
+        self.config_text = toml::to_string_pretty(&self.method)
+            .map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
+        run_folder::write_atomically(&self.dir.join("config.toml"), &self.config_text)
     }
 
     /// An existing run folder.
@@ -394,14 +414,35 @@ pub fn evaluate_actor(
 /// Trains until `total_steps` (or `stop_after_steps` more steps in this session, for tests and
 /// time-boxed sessions), checkpointing as it goes.
 pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Reporter) -> Result<Progress, SimError> {
+    let lock = run.lock()?;
+    train_locked(run, &lock, stop_after_steps, reporter)
+}
+
+/// [`train`] for a caller that already holds the folder's lock (to change the run's budget
+/// first, say).
+pub fn train_locked(
+    run: &Run,
+    _lock: &RunLock,
+    stop_after_steps: Option<u64>,
+    reporter: &mut dyn Reporter,
+) -> Result<Progress, SimError> {
     let m = &run.method;
     let tc = &m.training;
     let file = run.dir.join("config.toml").display().to_string();
     tc.validate(&file)?;
     let spec = m.observation_spec();
     let obs_dims = spec.dims();
-    let ckpt = run.dir.join("checkpoint");
+    run_folder::recover_checkpoint(&run.dir)?;
+    let ckpt = run.dir.join(CHECKPOINT_DIR);
     let resumed = ckpt.join("learner.json").exists();
+    let snapshots = run.snapshots()?;
+    if !resumed && let Some(last) = snapshots.last() {
+        return Err(SimError::Invalid(format!(
+            "{}: the run has snapshots up to step {last} but no checkpoint to resume from; \
+             start a new run (the snapshots stay, for export)",
+            run.dir.display()
+        )));
+    }
     let mut progress = match (resumed, run.progress()?) {
         (true, Some(p)) => p,
         (true, None) => {
@@ -413,6 +454,14 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
             ..Default::default()
         },
     };
+    // Rows a killed session wrote after the checkpoint describe steps that are trained again.
+    let (steps, episodes) = (progress.steps, progress.episodes);
+    let up_to =
+        |limit: u64, resumed: bool| move |first: &str| resumed && first.parse::<u64>().is_ok_and(|v| v <= limit);
+    run_folder::trim_csv(&run.dir.join("eval.csv"), up_to(steps, resumed))?;
+    run_folder::trim_csv(&run.dir.join("train.csv"), up_to(steps, resumed))?;
+    let before_episode = move |first: &str| resumed && first.parse::<u64>().is_ok_and(|e| e < episodes);
+    run_folder::trim_csv(&run.dir.join("episodes.csv"), before_episode)?;
     progress.sessions += 1;
     let (mut agent, mut replay) = if resumed {
         (
@@ -610,15 +659,15 @@ fn recent_rate(recent: &VecDeque<bool>) -> f64 {
 /// Writes the latest checkpoint atomically (a new folder renamed over the old one), then the
 /// per-step network snapshot and progress.json.
 fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Progress) -> Result<(), SimError> {
-    let tmp = run.dir.join("checkpoint.tmp");
+    let tmp = run.dir.join(CHECKPOINT_TMP_DIR);
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
     agent.save(&tmp)?;
     replay.save(&tmp.join("replay.bin"))?;
     let text = serde_json::to_string_pretty(progress).map_err(|e| SimError::Invalid(e.to_string()))?;
     std::fs::write(tmp.join("progress.json"), &text).map_err(io_err(&tmp))?;
-    let ckpt = run.dir.join("checkpoint");
-    let old = run.dir.join("checkpoint.old");
+    let ckpt = run.dir.join(CHECKPOINT_DIR);
+    let old = run.dir.join(CHECKPOINT_OLD_DIR);
     let _ = std::fs::remove_dir_all(&old);
     if ckpt.exists() {
         std::fs::rename(&ckpt, &old).map_err(io_err(&ckpt))?;

@@ -106,8 +106,14 @@ impl DiffDrive {
     }
 
     /// Applies (v, ω), clamped to the limits (v ≥ 0), for `dt` seconds along the exact
-    /// unicycle arc. On contact the robot stops at the first contact pose.
+    /// unicycle arc. On contact the robot stops at the first contact pose. A command or period
+    /// that is not a finite number moves nothing (`clamp` would pass a NaN through to the pose):
+    /// like a motor controller refusing a corrupt frame, the robot stays where it is.
     pub fn step(&mut self, world: &World, linear_mps: f64, angular_radps: f64, dt: f64) -> StepOutcome {
+        if !(linear_mps.is_finite() && angular_radps.is_finite() && dt.is_finite() && dt >= 0.0) {
+            let collided = self.in_collision(world, &self.world_from_robot);
+            return StepOutcome { collided, distance_m: 0.0 };
+        }
         let v = linear_mps.clamp(0.0, self.config.max_linear_mps);
         let w = angular_radps.clamp(-self.config.max_angular_radps, self.config.max_angular_radps);
         let start = self.world_from_robot;

@@ -134,3 +134,26 @@ fn shipped_worlds_load_and_have_tours_inside_free_space() {
         }
     }
 }
+
+/// A command or period that is not a finite number leaves the robot where it is, with a finite
+/// pose (`clamp` alone would carry a NaN into the pose, and from there into the renderer).
+#[test]
+fn a_non_finite_command_moves_nothing() {
+    let world = common::hall("");
+    let start = Isometry2::new(Vector2::new(0.5, -0.25), 0.4);
+    let mut robot = DiffDrive::new(RobotConfig::default(), start);
+    for (v, w, dt) in [
+        (f64::NAN, 0.0, 0.1),
+        (0.2, f64::NAN, 0.1),
+        (f64::INFINITY, 0.1, 0.1),
+        (0.2, f64::NEG_INFINITY, 0.1),
+        (0.2, 0.1, f64::NAN),
+        (0.2, 0.1, -0.1),
+    ] {
+        let out = robot.step(&world, v, w, dt);
+        assert!(!out.collided && out.distance_m == 0.0, "({v}, {w}, {dt}): {out:?}");
+        assert_eq!(robot.world_from_robot, start, "({v}, {w}, {dt}) moved the robot");
+    }
+    // A finite command still moves it.
+    assert!(robot.step(&world, 0.2, 0.1, 0.1).distance_m > 0.0);
+}
