@@ -173,6 +173,17 @@ pub enum ZenohKeyStyle {
 /// ROS_DOMAIN_ID's range.
 pub const MAX_ROS_DOMAIN_ID: u32 = 232;
 
+/// Slowest accepted control period, seconds: anything longer is not closed-loop control.
+pub const MAX_PERIOD_S: f64 = 10.0;
+/// Fastest accepted control period, seconds (200 Hz): tracking a frame takes 1–5 ms here, so a
+/// shorter period would overrun on every frame.
+pub const MIN_PERIOD_S: f64 = 0.005;
+/// `frame_timeout_s` and `overrun_budget_s` may be at most this many control periods: the
+/// stops they trigger are the governor's answer to a stalled camera or loop, and a bound of
+/// seconds on a 0.1 s loop (the shipped configs use 1.5–5 periods) would let the robot drive
+/// blind for that long.
+pub const MAX_SAFETY_TIMEOUT_PERIODS: f64 = 10.0;
+
 fn default_cmd_vel_key() -> String {
     "cmd_vel".into()
 }
@@ -258,10 +269,29 @@ impl RuntimeConfig {
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, format!("must be a positive number, got {v}"))) }
         };
+        let check_mount = |mount: &Mount| {
+            positive("camera.mount.height_m", mount.height_m)?;
+            if !mount.forward_m.is_finite() {
+                return Err(bad("camera.mount.forward_m", format!("must be a finite number, got {}", mount.forward_m)));
+            }
+            Ok(())
+        };
         let c = &self.control;
         positive("loop.period_s", c.period_s)?;
-        if c.period_s > 10.0 {
-            return Err(bad("loop.period_s", format!("{} s is not a control period (at most 10 s)", c.period_s)));
+        if c.period_s > MAX_PERIOD_S {
+            return Err(bad(
+                "loop.period_s",
+                format!("{} s is not a control period (at most {MAX_PERIOD_S} s)", c.period_s),
+            ));
+        }
+        if c.period_s < MIN_PERIOD_S {
+            return Err(bad(
+                "loop.period_s",
+                format!(
+                    "{} s is faster than the loop can track a frame and decide (at least {MIN_PERIOD_S} s)",
+                    c.period_s
+                ),
+            ));
         }
         positive("loop.max_duration_s", c.max_duration_s)?;
         positive("loop.lost_timeout_s", c.lost_timeout_s)?;
@@ -276,6 +306,23 @@ impl RuntimeConfig {
         positive("limits.max_angular_accel_radps2", l.max_angular_accel_radps2)?;
         positive("limits.frame_timeout_s", l.frame_timeout_s)?;
         positive("limits.overrun_budget_s", l.overrun_budget_s)?;
+        // A timeout far beyond the period disables the stop it exists for; one below a period
+        // would stop the robot every period.
+        for (key, value) in
+            [("limits.frame_timeout_s", l.frame_timeout_s), ("limits.overrun_budget_s", l.overrun_budget_s)]
+        {
+            let most = MAX_SAFETY_TIMEOUT_PERIODS * c.period_s;
+            if value > most + 1e-12 || value < c.period_s - 1e-12 {
+                return Err(bad(
+                    key,
+                    format!(
+                        "{value} s must be between one and {MAX_SAFETY_TIMEOUT_PERIODS} control periods \
+                         ({} – {most} s at loop.period_s = {})",
+                        c.period_s, c.period_s
+                    ),
+                ));
+            }
+        }
         if !(l.min_linear_mps.is_finite() && l.min_linear_mps <= 0.0 && l.min_linear_mps > -l.max_linear_mps - 1e-12) {
             return Err(bad(
                 "limits.min_linear_mps",
@@ -323,10 +370,21 @@ impl RuntimeConfig {
                 }
                 positive("camera.intrinsics.fx", k.fx)?;
                 positive("camera.intrinsics.fy", k.fy)?;
+                for (key, v, size) in
+                    [("camera.intrinsics.cx", k.cx, k.width), ("camera.intrinsics.cy", k.cy, k.height)]
+                {
+                    if !(v.is_finite() && (0.0..=f64::from(size)).contains(&v)) {
+                        return Err(bad(
+                            key,
+                            format!("must be a pixel coordinate inside the image (0–{size}), got {v}"),
+                        ));
+                    }
+                }
                 positive("camera.intrinsics.depth_units_per_m", k.depth_units_per_m)?;
-                positive("camera.mount.height_m", mount.height_m)?;
+                positive("camera.intrinsics.baseline_m", k.baseline_m)?;
+                check_mount(mount)?;
             }
-            CameraSourceConfig::Tum { mount, .. } => positive("camera.mount.height_m", mount.height_m)?,
+            CameraSourceConfig::Tum { mount, .. } => check_mount(mount)?,
         }
         if self.drive == DriveSinkConfig::Sim && !matches!(self.camera, CameraSourceConfig::Sim { .. }) {
             return Err(bad("drive.sink", "\"sim\" needs camera.source = \"sim\"".into()));

@@ -91,3 +91,23 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
     let (forward, left) = (cos * dx + sin * dy, -sin * dx + cos * dy);
     assert!((cfg.goal.x_m - forward).abs() < 1e-9 && (cfg.goal.y_m - left).abs() < 1e-9, "goal {:?}", cfg.goal);
 }
+
+/// Values that would silently disable a safety stop, or that are not numbers at all, are refused
+/// naming the key.
+#[test]
+fn values_that_disable_safety_are_refused() {
+    let m = error_for(|t| t.replace("frame_timeout_s = 0.5", "frame_timeout_s = 1e9"));
+    assert!(m.contains("limits.frame_timeout_s") && m.contains("between one and 10 control periods"), "{m}");
+    let m = error_for(|t| t.replace("overrun_budget_s = 0.2", "overrun_budget_s = 1e9"));
+    assert!(m.contains("limits.overrun_budget_s"), "{m}");
+    let m = error_for(|t| t.replace("frame_timeout_s = 0.5", "frame_timeout_s = 0.05"));
+    assert!(m.contains("limits.frame_timeout_s"), "shorter than a period: {m}");
+    let m = error_for(|t| t.replace("period_s = 0.1", "period_s = 1e-9"));
+    assert!(m.contains("loop.period_s") && m.contains("faster than the loop"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("cx = 159.5", "cx = nan"));
+    assert!(m.contains("camera.intrinsics.cx"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("baseline_m = 0.075", "baseline_m = nan"));
+    assert!(m.contains("camera.intrinsics.baseline_m"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("forward_m = 0.0", "forward_m = nan"));
+    assert!(m.contains("camera.mount.forward_m"), "{m}");
+}

@@ -232,6 +232,22 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
             reason: format!("must be 1–{MAX_ACTION_REPEAT}, got {}", body.action.action_repeat),
         });
     }
+    // A checksum proves the file is what was written, not that what was written is sane: limits
+    // that are not positive finite numbers would make every command invalid (NaN) or unbounded.
+    let a = &body.action;
+    for (field, value) in [
+        ("action.max_linear_mps", a.max_linear_mps),
+        ("action.max_angular_radps", a.max_angular_radps),
+        ("action.control_period_s", a.control_period_s),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(PolicyError::Invalid {
+                path: p(),
+                field: field.into(),
+                reason: format!("must be a positive finite number, got {value}"),
+            });
+        }
+    }
     Ok(body)
 }
 

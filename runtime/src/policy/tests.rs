@@ -84,6 +84,26 @@ fn an_implausible_decision_period_is_refused() {
     assert!(e.to_string().contains("action.action_repeat"), "{e}");
 }
 
+/// A file whose checksum holds but whose action limits are not positive finite numbers is
+/// refused at load, naming the field, instead of stopping every period as `invalid-command`.
+#[test]
+fn non_finite_action_limits_are_refused() {
+    type Edit = fn(&mut ActionSpec);
+    let cases: [(&str, Edit); 5] = [
+        ("action.max_linear_mps", |a| a.max_linear_mps = f64::NAN),
+        ("action.max_linear_mps", |a| a.max_linear_mps = f64::INFINITY),
+        ("action.max_angular_radps", |a| a.max_angular_radps = -0.1),
+        ("action.control_period_s", |a| a.control_period_s = f64::NAN),
+        ("action.control_period_s", |a| a.control_period_s = 0.0),
+    ];
+    for (field, edit) in cases {
+        let mut b = body(ObservationSpec::paper(12), &[8], 4);
+        edit(&mut b.action);
+        let e = decode_policy(&encode_policy(&b).unwrap(), "limits.policy").unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("positive finite"), "{field}: {e}");
+    }
+}
+
 #[test]
 fn every_bad_file_is_refused_with_its_reason() {
     let b = body(ObservationSpec::paper(12), &[8], 2);
