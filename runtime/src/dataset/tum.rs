@@ -143,7 +143,48 @@ impl DatasetCamera {
     /// Reads a `camera.toml`; errors name the file.
     pub fn load(path: &Path) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        toml::from_str(&text).map_err(|e| dataset_err(path, e.to_string()))
+        let camera: Self = toml::from_str(&text).map_err(|e| dataset_err(path, e.to_string()))?;
+        camera.validate(path)?;
+        Ok(camera)
+    }
+
+    /// Intrinsics SLAM can use: a zero or NaN focal length would still "track" (every
+    /// residual scaled away) and report nonsense, so it is refused here, naming the field.
+    fn validate(&self, path: &Path) -> Result<(), Error> {
+        let k = &self.intrinsics;
+        let bad = |field: &str, reason: String| dataset_err(path, format!("intrinsics.{field}: {reason}"));
+        if !(1..=png_io::MAX_SIDE_PX).contains(&k.width) || !(1..=png_io::MAX_SIDE_PX).contains(&k.height) {
+            return Err(bad(
+                "width",
+                format!("{}x{}: each side must be 1–{} px", k.width, k.height, png_io::MAX_SIDE_PX),
+            ));
+        }
+        for (field, v) in [("fx", k.fx), ("fy", k.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(field, format!("must be a positive focal length in pixels, got {v}")));
+            }
+        }
+        for (field, v, size) in [("cx", k.cx, k.width), ("cy", k.cy, k.height)] {
+            if !(v.is_finite() && (0.0..=f64::from(size)).contains(&v)) {
+                return Err(bad(field, format!("must be a pixel coordinate inside the image (0–{size}), got {v}")));
+            }
+        }
+        if let Some(d) = k.distortion
+            && d.iter().any(|c| !c.is_finite())
+        {
+            return Err(bad("distortion", "coefficients must be finite numbers".into()));
+        }
+        if let Some(b) = self.depth.as_ref().and_then(|d| d.baseline_m)
+            && !(b.is_finite() && b > 0.0)
+        {
+            return Err(dataset_err(path, format!("depth.baseline_m: must be a positive number of metres, got {b}")));
+        }
+        if let Some(f) = self.depth_factor
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(dataset_err(path, format!("depth_factor: must be a positive number, got {f}")));
+        }
+        Ok(())
     }
 
     /// The camera as SLAM uses it: intrinsics, distortion and the virtual stereo `bf`.
@@ -303,23 +344,22 @@ impl TumSequence {
     /// Loads frame `i`: grey image (BT.601 luma of RGB) and depth in metres (0 = invalid).
     pub fn load(&self, i: usize, width: u32, height: u32) -> Result<(crate::slam::image::GrayImage, Vec<f32>), Error> {
         let f = &self.frames[i];
-        let rgb = png_io::read(&f.rgb)?;
-        if (rgb.width, rgb.height) != (width, height) {
-            return Err(dataset_err(
-                &f.rgb,
-                format!("image is {}x{}, the camera is {width}x{height}", rgb.width, rgb.height),
-            ));
-        }
+        let rgb = png_io::read_sized(&f.rgb, width, height)?;
+        // 16-bit colour keeps its high byte (its low byte alone would be noise).
+        let shift = if rgb.bit_depth == 16 { 8 } else { 0 };
         let gray: Vec<u8> = match rgb.channels {
-            1 => rgb.samples.iter().map(|&v| v as u8).collect(),
+            1 => rgb.samples.iter().map(|&v| (v >> shift) as u8).collect(),
             3 | 4 => rgb
                 .samples
                 .chunks_exact(rgb.channels as usize)
-                .map(|p| ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8)
+                .map(|p| {
+                    let (r, g, b) = ((p[0] >> shift) as u32, (p[1] >> shift) as u32, (p[2] >> shift) as u32);
+                    ((77 * r + 150 * g + 29 * b + 128) >> 8) as u8
+                })
                 .collect(),
             c => return Err(dataset_err(&f.rgb, format!("{c} channels: expected grey or RGB"))),
         };
-        let depth = png_io::read(&f.depth)?;
+        let depth = png_io::read_sized(&f.depth, width, height)?;
         if (depth.width, depth.height) != (width, height) || depth.channels != 1 || depth.bit_depth != 16 {
             return Err(dataset_err(
                 &f.depth,
@@ -376,6 +416,42 @@ mod tests {
         let gt = seq.groundtruth_at(3.0 / 30.0).unwrap();
         assert!((gt.translation.vector.x - 0.3).abs() < 1e-6);
         assert!(seq.groundtruth_at(10.0).is_none());
+    }
+
+    /// A 16-bit colour image is read by its high byte, as an 8-bit one would be, not truncated
+    /// to its low byte.
+    #[test]
+    fn sixteen_bit_colour_keeps_its_high_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 2, 8, 6);
+        let seq = TumSequence::open(dir.path(), None).unwrap();
+        let sample: u16 = (100 << 8) | 16; // high byte 100, low byte 16
+        let bytes: Vec<u8> = std::iter::repeat_n(sample.to_be_bytes(), 8 * 6 * 3).flatten().collect();
+        png_io::write(&seq.frames[1].rgb, 8, 6, png::ColorType::Rgb, png::BitDepth::Sixteen, &bytes).unwrap();
+        let (gray, _) = seq.load(1, 8, 6).unwrap();
+        assert!(gray.data.iter().all(|&g| g == 100), "grey {:?}", &gray.data[..4]);
+    }
+
+    /// camera.toml intrinsics SLAM cannot use are refused naming the file and the field.
+    #[test]
+    fn unusable_intrinsics_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 2, 16, 12);
+        let path = dir.path().join("camera.toml");
+        let good = "[intrinsics]\nwidth = 16\nheight = 12\nfx = 14.0\nfy = 14.0\ncx = 7.5\ncy = 5.5\n";
+        std::fs::write(&path, good).unwrap();
+        TumSequence::open(dir.path(), None).expect("a valid camera.toml");
+        let fx_line = "fx = 14.0";
+        for (bad, field) in
+            [("fx = 0.0", "intrinsics.fx"), ("fx = nan", "intrinsics.fx"), ("fx = -5.0", "intrinsics.fx")]
+        {
+            std::fs::write(&path, good.replace(fx_line, bad)).unwrap();
+            let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+            assert!(e.contains("camera.toml") && e.contains(field), "{bad}: {e}");
+        }
+        std::fs::write(&path, good.replace("cx = 7.5", "cx = nan")).unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("intrinsics.cx"), "{e}");
     }
 
     #[test]
