@@ -240,3 +240,28 @@ fn a_run_killed_inside_the_checkpoint_swap_resumes_without_loss_or_repeats() {
     let p3 = train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap();
     assert_eq!((p3.steps, p3.finished), (320, true), "the recorded budget, not the preset's 240");
 }
+
+/// With `overlap_updates` the learner's updates run while the environments step: a run does
+/// the same number of updates as without it (updates due before a checkpoint are run first),
+/// and two such runs end with the same networks (the schedule is fixed, not a race).
+#[test]
+fn overlapped_updates_keep_the_update_count_and_are_reproducible() {
+    let run = |overlap: bool| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = dir.path().join("tiny.toml");
+        std::fs::write(&cfg, TINY.replace("[training]\n", &format!("[training]\noverlap_updates = {overlap}\n")))
+            .unwrap();
+        let run_dir = dir.path().join("run");
+        let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+        let p = train(&run, None, &mut Quiet).unwrap();
+        (p, load_checkpoint_actor(&run_dir).unwrap().weights)
+    };
+    let (sequential, sequential_actor) = run(false);
+    let (overlapped, overlapped_actor) = run(true);
+    let (again, again_actor) = run(true);
+    assert_eq!((overlapped.steps, overlapped.updates), (sequential.steps, sequential.updates));
+    assert!(overlapped.updates > 0);
+    assert_eq!((again.updates, again.episodes), (overlapped.updates, overlapped.episodes));
+    assert_eq!(again_actor, overlapped_actor, "overlapped training is reproducible");
+    assert_ne!(overlapped_actor, sequential_actor, "the acting actor is one decision older, so the runs differ");
+}

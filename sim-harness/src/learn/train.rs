@@ -91,6 +91,12 @@ pub struct TrainingConfig {
     pub normalize_observations: bool,
     /// Smallest standard deviation an observation value is divided by (encoder units).
     pub observation_std_floor: f64,
+    /// Run a decision's learner updates while the environments step the next decision, instead
+    /// of after it: the two cores work at once, and the actor that acts is one decision older
+    /// than without it (the schedule stays fixed, so a run is still reproducible). Updates due
+    /// before an evaluation, a checkpoint or the end are run first, so those see the same
+    /// networks either way.
+    pub overlap_updates: bool,
     pub learner: Td3Config,
 }
 
@@ -134,6 +140,7 @@ impl Default for TrainingConfig {
             max_episode_steps: None,
             normalize_observations: false,
             observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
+            overlap_updates: false,
             learner: Td3Config::default(),
         }
     }
@@ -498,8 +505,9 @@ pub fn train_locked(
     let mut batch = Batch::default();
     let mut recent: VecDeque<bool> = VecDeque::with_capacity(RECENT_EPISODES);
     let mut update_credit = 0.0f64;
-    let mut last_loss = 0.0f32;
-    let (mut loss_sum, mut q_sum, mut actor_sum, mut actor_n, mut loss_n) = (0.0f64, 0.0f64, 0.0f64, 0u64, 0u64);
+    // Updates due but not yet run (with `overlap_updates`: run during the next step).
+    let mut pending_updates = 0u32;
+    let mut log = UpdateLog::default();
     let session_start = Instant::now();
     let wall_before = progress.wall_s;
     let session_first_step = progress.steps;
@@ -541,8 +549,15 @@ pub fn train_locked(
                 })
                 .collect()
         };
-        // Step and store.
-        let transitions = envs.step(&actions, progress.steps)?;
+        // Step (and, overlapping, learn from what is already stored), then store.
+        envs.send_step(&actions, progress.steps)?;
+        if pending_updates > 0 {
+            let due = std::mem::take(&mut pending_updates);
+            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
+                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
+            })?;
+        }
+        let transitions = envs.receive()?;
         for (i, t) in transitions.into_iter().enumerate() {
             let row = &mut episode_rows[i];
             // Budgets count control periods, whatever the decision period (action_repeat).
@@ -577,52 +592,29 @@ pub fn train_locked(
                 agent.set_normalizer(fitted)?;
             }
             update_credit += tc.updates_per_step * n as f64;
-            while update_credit >= 1.0 {
-                update_credit -= 1.0;
-                replay.sample(tc.learner.batch_size, &mut rng, &mut batch);
-                let s = agent.update(&batch);
-                last_loss = s.critic_loss;
-                loss_sum += f64::from(s.critic_loss);
-                q_sum += f64::from(s.mean_q);
-                loss_n += 1;
-                if let Some(a) = s.actor_loss {
-                    actor_sum += f64::from(a);
-                    actor_n += 1;
-                }
-                if agent.updates().is_multiple_of(LOG_EVERY_UPDATES) && loss_n > 0 {
-                    let row = serde_json::json!({
-                        "step": progress.steps, "updates": agent.updates(), "wall_s": wall(),
-                        "episodes": progress.episodes,
-                        "recent_success_rate": recent_rate(&recent),
-                        "critic_loss": loss_sum / loss_n as f64, "mean_q": q_sum / loss_n as f64,
-                        "actor_loss": if actor_n > 0 { Some(actor_sum / actor_n as f64) } else { None },
-                        "exploration_noise": tc.noise_at(progress.steps),
-                    });
-                    append_csv(
-                        &run.dir.join("train.csv"),
-                        &[
-                            "step",
-                            "updates",
-                            "wall_s",
-                            "episodes",
-                            "recent_success_rate",
-                            "critic_loss",
-                            "mean_q",
-                            "actor_loss",
-                            "exploration_noise",
-                        ],
-                        &row,
-                    )?;
-                    (loss_sum, q_sum, actor_sum, loss_n, actor_n) = (0.0, 0.0, 0.0, 0, 0);
-                }
-            }
+            let due = update_credit.floor();
+            update_credit -= due;
+            pending_updates += due as u32;
+        }
+        let interrupted = reporter.should_stop();
+        let done = progress.steps >= tc.total_steps;
+        let boundary = progress.steps >= next_eval
+            || progress.steps >= next_ckpt
+            || done
+            || progress.steps >= session_limit
+            || interrupted;
+        if pending_updates > 0 && (!tc.overlap_updates || boundary) {
+            let due = std::mem::take(&mut pending_updates);
+            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
+                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
+            })?;
         }
         progress.updates = agent.updates();
         let elapsed = session_start.elapsed().as_secs_f64().max(1e-9);
         reporter.progress(
             &progress,
             recent_rate(&recent),
-            last_loss,
+            log.last_loss,
             (progress.steps - session_first_step) as f64 / elapsed,
         );
         // Evaluate and checkpoint.
@@ -636,8 +628,6 @@ pub fn train_locked(
             progress.last_eval = Some(row.summary);
             let _ = crate::learn::curves::draw_run(&run.dir);
         }
-        let done = progress.steps >= tc.total_steps;
-        let interrupted = reporter.should_stop();
         if progress.steps >= next_ckpt || done || progress.steps >= session_limit || interrupted {
             next_ckpt += tc.checkpoint_every_steps;
             progress.rng_state = rng.state();
@@ -651,6 +641,82 @@ pub fn train_locked(
     }
     Ok(progress)
 }
+
+/// One `train.csv` row: the losses since the last row, where the run stands.
+fn train_row(
+    dir: &Path,
+    progress: &Progress,
+    updates: u64,
+    wall_s: f64,
+    recent: &VecDeque<bool>,
+    log: &UpdateLog,
+    exploration_noise: f64,
+) -> Result<(), SimError> {
+    let n = log.loss_n.max(1) as f64;
+    let row = serde_json::json!({
+        "step": progress.steps, "updates": updates, "wall_s": wall_s,
+        "episodes": progress.episodes,
+        "recent_success_rate": recent_rate(recent),
+        "critic_loss": log.loss_sum / n, "mean_q": log.q_sum / n,
+        "actor_loss": if log.actor_n > 0 { Some(log.actor_sum / log.actor_n as f64) } else { None },
+        "exploration_noise": exploration_noise,
+    });
+    append_csv(&dir.join("train.csv"), TRAIN_CSV_HEADER, &row)
+}
+
+/// Losses accumulated between `train.csv` rows.
+#[derive(Debug, Default)]
+struct UpdateLog {
+    last_loss: f32,
+    loss_sum: f64,
+    q_sum: f64,
+    actor_sum: f64,
+    loss_n: u64,
+    actor_n: u64,
+}
+
+/// Runs `count` learner updates on batches sampled from `replay`; `row_due` is called with the
+/// accumulated losses every `LOG_EVERY_UPDATES` updates (and the log then restarts).
+fn run_updates(
+    count: u32,
+    agent: &mut Td3,
+    replay: &ReplayBuffer,
+    rng: &mut SplitMix64,
+    batch: &mut Batch,
+    log: &mut UpdateLog,
+    mut row_due: impl FnMut(u64, &UpdateLog) -> Result<(), SimError>,
+) -> Result<(), SimError> {
+    let batch_size = agent.config().batch_size;
+    for _ in 0..count {
+        replay.sample(batch_size, rng, batch);
+        let s = agent.update(batch);
+        log.last_loss = s.critic_loss;
+        log.loss_sum += f64::from(s.critic_loss);
+        log.q_sum += f64::from(s.mean_q);
+        log.loss_n += 1;
+        if let Some(a) = s.actor_loss {
+            log.actor_sum += f64::from(a);
+            log.actor_n += 1;
+        }
+        if agent.updates().is_multiple_of(LOG_EVERY_UPDATES) && log.loss_n > 0 {
+            row_due(agent.updates(), log)?;
+            *log = UpdateLog { last_loss: log.last_loss, ..UpdateLog::default() };
+        }
+    }
+    Ok(())
+}
+
+const TRAIN_CSV_HEADER: &[&str] = &[
+    "step",
+    "updates",
+    "wall_s",
+    "episodes",
+    "recent_success_rate",
+    "critic_loss",
+    "mean_q",
+    "actor_loss",
+    "exploration_noise",
+];
 
 fn recent_rate(recent: &VecDeque<bool>) -> f64 {
     if recent.is_empty() { 0.0 } else { recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64 }

@@ -62,6 +62,8 @@ struct Worker {
 
 pub struct VecEnv {
     workers: Vec<Worker>,
+    /// A step was sent and its results not yet received ([`VecEnv::send_step`]).
+    in_flight: bool,
 }
 
 /// Which episodes to draw at a given point of the run's clock (control periods over all
@@ -140,7 +142,7 @@ impl VecEnv {
                 .map_err(|e| SimError::Invalid(format!("cannot start environment thread: {e}")))?;
             workers.push(Worker { tx, rx, handle: Some(handle), first_obs, first_start });
         }
-        Ok(Self { workers })
+        Ok(Self { workers, in_flight: false })
     }
 
     pub fn len(&self) -> usize {
@@ -165,6 +167,17 @@ impl VecEnv {
     /// `clock` is the run's control-period count before this step: episodes that start after
     /// it are drawn with the schedule's rules at that count.
     pub fn step(&mut self, actions: &[[f32; 2]], clock: u64) -> Result<Vec<Transition>, SimError> {
+        self.send_step(actions, clock)?;
+        self.receive()
+    }
+
+    /// Starts a [`VecEnv::step`] and returns at once: the environments step on their threads
+    /// while the caller does other work (the trainer's learner updates), then
+    /// [`VecEnv::receive`] collects the results.
+    pub fn send_step(&mut self, actions: &[[f32; 2]], clock: u64) -> Result<(), SimError> {
+        if self.in_flight {
+            return Err(SimError::Invalid("a step is already in flight: receive its results first".into()));
+        }
         if actions.len() != self.workers.len() {
             return Err(SimError::Invalid(format!(
                 "{} actions for {} environments",
@@ -176,6 +189,16 @@ impl VecEnv {
             w.tx.send(Request::Step(*a, clock))
                 .map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?;
         }
+        self.in_flight = true;
+        Ok(())
+    }
+
+    /// The results of the step [`VecEnv::send_step`] started, in environment order.
+    pub fn receive(&mut self) -> Result<Vec<Transition>, SimError> {
+        if !self.in_flight {
+            return Err(SimError::Invalid("no step in flight: send one first".into()));
+        }
+        self.in_flight = false;
         self.workers
             .iter()
             .map(|w| {
