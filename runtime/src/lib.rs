@@ -11,6 +11,7 @@ pub mod io;
 pub mod pipeline;
 pub mod policy;
 pub mod slam;
+pub mod stats;
 
 /// Errors of the runtime library.
 #[derive(Debug, thiserror::Error)]

@@ -87,12 +87,7 @@ struct StageMedians {
 }
 
 fn percentile(xs: &[f64], q: f64) -> f64 {
-    if xs.is_empty() {
-        return 0.0;
-    }
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
+    slamnav_runtime::stats::quantile(&mut xs.to_vec(), q)
 }
 
 fn camera_for(seq: &TumSequence, camera: Option<PathBuf>) -> Result<PinholeCamera> {

@@ -77,9 +77,8 @@ pub fn percentiles(v: &mut [f64]) -> Percentiles {
     if v.is_empty() {
         return Percentiles::default();
     }
-    v.sort_by(f64::total_cmp);
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    Percentiles { median_ms: at(0.5), p99_ms: at(0.99), max_ms: v[v.len() - 1] }
+    let q = |v: &mut [f64], q: f64| crate::stats::quantile(v, q);
+    Percentiles { median_ms: q(v, 0.5), p99_ms: q(v, 0.99), max_ms: q(v, 1.0) }
 }
 
 #[derive(Debug, Clone, Serialize)]

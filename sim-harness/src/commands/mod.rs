@@ -26,12 +26,6 @@ pub fn parse_pose(s: &str) -> Result<Isometry2<f64>, SimError> {
     }
 }
 
-/// Median of a sample (sorts in place); 0 for an empty slice.
-pub fn median(xs: &mut [f64]) -> f64 {
-    if xs.is_empty() {
-        return 0.0;
-    }
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
-}
+/// Median of a sample (sorts in place); 0 for an empty slice. The runtime's, so that every
+/// report's median is the same statistic.
+pub use slamnav_runtime::stats::median;
