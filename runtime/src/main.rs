@@ -62,6 +62,8 @@ enum Command {
 #[derive(Serialize)]
 struct SlamReport {
     frames: usize,
+    /// Colour frames skipped for want of a depth image within the association tolerance.
+    unpaired_frames: usize,
     tracked_frames: usize,
     lost_frames: usize,
     relocalisations: usize,
@@ -159,6 +161,7 @@ fn run_slam(
     let has_gt = !pairs.is_empty();
     Ok(SlamReport {
         frames: n,
+        unpaired_frames: seq.unpaired,
         tracked_frames: tracked,
         lost_frames: lost,
         relocalisations: relocs,

@@ -237,10 +237,27 @@ pub struct TumSequence {
     pub groundtruth: Option<Vec<(f64, Isometry3<f64>)>>,
     pub depth_factor: f64,
     pub camera: Option<DatasetCamera>,
+    /// Colour frames with no depth image within [`MAX_ASSOCIATION_DT`]: skipped, and reported.
+    pub unpaired: usize,
 }
 
 /// Largest |t_rgb − t_depth| for an association, seconds (the TUM tools' default).
 pub const MAX_ASSOCIATION_DT: f64 = 0.02;
+/// Largest share of colour frames that may lack a depth partner before the folder is refused:
+/// the TUM sequences pair all but a handful, so more means the two lists are out of step (a
+/// clock offset, a wrong depth.txt), and tracking on the rest would measure something else.
+pub const MAX_UNPAIRED_SHARE: f64 = 0.1;
+
+/// A list entry's file inside the dataset folder: relative, without `..` or a root, so that a
+/// list cannot make the reader open files elsewhere.
+fn inside(dir: &Path, list: &Path, entry: &str) -> Result<PathBuf, Error> {
+    let rel = Path::new(entry);
+    if rel.components().all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir)) {
+        Ok(dir.join(rel))
+    } else {
+        Err(dataset_err(list, format!("'{entry}' is not a path inside the dataset folder")))
+    }
+}
 
 fn dataset_err(path: &Path, msg: impl Into<String>) -> Error {
     Error::Dataset { path: path.display().to_string(), message: msg.into() }
@@ -324,11 +341,25 @@ impl TumSequence {
             if let Some(j) = best
                 && (depth_times[j] - t).abs() <= MAX_ASSOCIATION_DT
             {
-                frames.push(TumFrame { timestamp: *t, rgb: dir.join(&f[0]), depth: dir.join(&depth[j].1[0]) });
+                let rgb_file = inside(dir, &dir.join("rgb.txt"), &f[0])?;
+                let depth_file = inside(dir, &dir.join("depth.txt"), &depth[j].1[0])?;
+                frames.push(TumFrame { timestamp: *t, rgb: rgb_file, depth: depth_file });
             }
         }
         if frames.is_empty() {
             return Err(dataset_err(dir, format!("no rgb/depth pair within {MAX_ASSOCIATION_DT} s")));
+        }
+        let unpaired = rgb.len() - frames.len();
+        if unpaired as f64 > MAX_UNPAIRED_SHARE * rgb.len() as f64 {
+            return Err(dataset_err(
+                dir,
+                format!(
+                    "{unpaired} of {} colour frames have no depth image within {MAX_ASSOCIATION_DT} s \
+                     (at most {:.0} % may): rgb.txt and depth.txt are out of step",
+                    rgb.len(),
+                    MAX_UNPAIRED_SHARE * 100.0
+                ),
+            ));
         }
         let gt_path = dir.join("groundtruth.txt");
         let groundtruth = if gt_path.exists() { Some(read_trajectory(&gt_path)?) } else { None };
@@ -338,7 +369,7 @@ impl TumSequence {
         if !(depth_factor.is_finite() && depth_factor > 0.0) {
             return Err(dataset_err(&cam_path, format!("depth_factor must be > 0, got {depth_factor}")));
         }
-        Ok(Self { dir: dir.to_path_buf(), frames, groundtruth, depth_factor, camera })
+        Ok(Self { dir: dir.to_path_buf(), frames, groundtruth, depth_factor, camera, unpaired })
     }
 
     /// Loads frame `i`: grey image (BT.601 luma of RGB) and depth in metres (0 = invalid).
@@ -452,6 +483,45 @@ mod tests {
         std::fs::write(&path, good.replace("cx = 7.5", "cx = nan")).unwrap();
         let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
         assert!(e.contains("intrinsics.cx"), "{e}");
+    }
+
+    /// Lists that point outside the folder, or whose depth stamps are out of step with the
+    /// colour ones, are refused naming the list or the folder.
+    #[test]
+    fn lists_stay_inside_the_folder_and_in_step() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 10, 8, 6);
+        let rgb = dir.path().join("rgb.txt");
+        let good = std::fs::read_to_string(&rgb).unwrap();
+        let first = good.lines().find(|l| !l.starts_with('#')).unwrap().split_whitespace().nth(1).unwrap().to_string();
+        for bad in [format!("../{first}"), format!("/etc/{first}")] {
+            std::fs::write(&rgb, good.replacen(&first, &bad, 1)).unwrap();
+            let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+            assert!(e.contains("rgb.txt") && e.contains("not a path inside the dataset folder"), "{bad}: {e}");
+        }
+        std::fs::write(&rgb, &good).unwrap();
+        assert_eq!(TumSequence::open(dir.path(), None).unwrap().unpaired, 0);
+        // Half the depth stamps shifted by 0.5 s: half the colour frames lose their partner.
+        let depth = dir.path().join("depth.txt");
+        let text = std::fs::read_to_string(&depth).unwrap();
+        let shifted: Vec<String> = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| match l.split_once(' ') {
+                Some((t, rest)) if !l.starts_with('#') && i % 2 == 0 => {
+                    format!("{:.6} {rest}", t.parse::<f64>().unwrap() + 0.5)
+                }
+                _ => l.to_string(),
+            })
+            .collect();
+        let mut sorted: Vec<&String> = shifted.iter().filter(|l| !l.starts_with('#')).collect();
+        sorted.sort_by(|a, b| {
+            let t = |l: &str| l.split_whitespace().next().unwrap().parse::<f64>().unwrap();
+            t(a).total_cmp(&t(b))
+        });
+        std::fs::write(&depth, sorted.iter().map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("colour frames have no depth image") && e.contains("out of step"), "{e}");
     }
 
     #[test]
