@@ -314,8 +314,12 @@ enum Command {
     /// Be the robot for a runtime across zenoh (hardware-in-the-loop): publish RgbdFrames, take
     /// the ROS 2 Twist on cmd_vel, integrate, judge the episode, optionally inject faults.
     Serve(ServeArgs),
-    /// List the shipped worlds with size, free area and plain-surface share.
+    /// List the shipped worlds with size, free area and plain-surface share (or describe the
+    /// worlds named with --world: shipped names or world files).
     Worlds {
+        /// Describe these worlds instead (a shipped name or a world file's path; repeatable).
+        #[arg(long)]
+        world: Vec<String>,
         #[arg(long)]
         json: bool,
     },
@@ -848,8 +852,8 @@ fn main() -> Result<()> {
                 );
             }
         }
-        Command::Worlds { json } => {
-            let list = worlds::run(&robot)?;
+        Command::Worlds { world, json } => {
+            let list = if world.is_empty() { worlds::run(&robot)? } else { worlds::describe(&world, &robot)? };
             if json {
                 print_json(&serde_json::json!({ "worlds": list }))?;
             } else {

@@ -43,3 +43,8 @@ pub fn run(robot: &RobotConfig) -> Result<Vec<WorldSummary>, SimError> {
         })
         .collect()
 }
+
+/// The same summary for the named worlds: shipped names or world files.
+pub fn describe(names_or_paths: &[String], robot: &RobotConfig) -> Result<Vec<WorldSummary>, SimError> {
+    names_or_paths.iter().map(|w| Ok(summarise(&slamnav_world::load_world(w)?, robot))).collect()
+}
