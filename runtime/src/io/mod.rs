@@ -93,9 +93,110 @@ pub struct Heartbeat {
     pub overhead_ms: f64,
 }
 
+/// SLAM's state as the status message spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrackingWire {
+    NotInitialised,
+    Ok,
+    Lost,
+}
+
+impl From<crate::slam::TrackingState> for TrackingWire {
+    fn from(state: crate::slam::TrackingState) -> Self {
+        match state {
+            crate::slam::TrackingState::NotInitialised => Self::NotInitialised,
+            crate::slam::TrackingState::Ok => Self::Ok,
+            crate::slam::TrackingState::Lost => Self::Lost,
+        }
+    }
+}
+
+/// The status message the runtime publishes every period on zenoh (JSON, documented in
+/// docs/runtime.md): one type for the writer and every reader (`slamnav-sim serve`), so the
+/// contract cannot drift between them. Every field is always present (`null` where unknown).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatusMessage {
+    pub period: u64,
+    pub tracking: TrackingWire,
+    pub tracked_points: usize,
+    /// SLAM's robot pose in the map (start-pose) frame [x m, y m, yaw rad].
+    pub pose: Option<[f64; 3]>,
+    /// Capture time of the newest frame used, seconds (the camera's clock).
+    pub frame_timestamp_s: Option<f64>,
+    pub command: DriveCommand,
+    pub stop: Option<StopReason>,
+    pub deadline_misses: u64,
+    pub slam_ms: f64,
+    pub overhead_ms: f64,
+}
+
+impl From<&Heartbeat> for StatusMessage {
+    fn from(beat: &Heartbeat) -> Self {
+        Self {
+            period: beat.period,
+            tracking: beat.tracking.into(),
+            tracked_points: beat.tracked_points,
+            pose: beat.pose,
+            frame_timestamp_s: beat.frame_timestamp_s,
+            command: beat.command,
+            stop: beat.stop,
+            deadline_misses: beat.deadline_misses,
+            slam_ms: beat.slam_ms,
+            overhead_ms: beat.overhead_ms,
+        }
+    }
+}
+
+impl StatusMessage {
+    /// The message's JSON text.
+    pub fn to_json(&self) -> String {
+        // A struct of numbers, strings and options always serialises.
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// Parses a message; `None` for anything that is not exactly this message.
+    pub fn from_json(bytes: &[u8]) -> Option<Self> {
+        serde_json::from_slice(bytes).ok()
+    }
+}
+
 /// The true robot pose, where it is known (the simulator), for the run summary.
 pub trait GroundTruth {
     /// `start_from_robot`: the true pose in the start-pose frame (the SLAM map's frame).
     fn pose(&self) -> Isometry2<f64>;
     fn collided(&self) -> bool;
+}
+
+#[cfg(test)]
+mod status_tests {
+    use super::*;
+
+    /// The status message's layout is its documented contract: these keys, these spellings.
+    #[test]
+    fn the_status_message_has_the_documented_layout_and_round_trips() {
+        let beat = Heartbeat {
+            period: 3,
+            tracking: crate::slam::TrackingState::NotInitialised,
+            tracked_points: 0,
+            pose: None,
+            frame_timestamp_s: Some(0.2),
+            command: DriveCommand { linear_mps: 0.05, angular_radps: -0.1 },
+            stop: Some(StopReason::NotInitialised),
+            deadline_misses: 1,
+            slam_ms: 2.5,
+            overhead_ms: 0.04,
+        };
+        let message = StatusMessage::from(&beat);
+        let json: serde_json::Value = serde_json::from_str(&message.to_json()).unwrap();
+        let expected = serde_json::json!({
+            "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
+            "frame_timestamp_s": 0.2, "command": { "linear_mps": 0.05, "angular_radps": -0.1 },
+            "stop": "not-initialised", "deadline_misses": 1, "slam_ms": 2.5, "overhead_ms": 0.04,
+        });
+        assert_eq!(json, expected);
+        assert_eq!(StatusMessage::from_json(message.to_json().as_bytes()), Some(message));
+        assert_eq!(StatusMessage::from_json(br#"{"period": 3}"#), None, "every field is required");
+    }
 }

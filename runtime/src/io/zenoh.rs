@@ -123,25 +123,9 @@ impl DriveSink for ZenohDrive {
     }
 }
 
-/// The status message: JSON, one per period (documented in docs/runtime.md).
+/// The status message: JSON, one per period (its type: [`super::StatusMessage`]).
 pub fn status_json(beat: &Heartbeat) -> String {
-    serde_json::json!({
-        "period": beat.period,
-        "tracking": match beat.tracking {
-            crate::slam::TrackingState::NotInitialised => "not-initialised",
-            crate::slam::TrackingState::Ok => "ok",
-            crate::slam::TrackingState::Lost => "lost",
-        },
-        "tracked_points": beat.tracked_points,
-        "pose": beat.pose,
-        "frame_timestamp_s": beat.frame_timestamp_s,
-        "command": { "linear_mps": beat.command.linear_mps, "angular_radps": beat.command.angular_radps },
-        "stop": beat.stop.map(|r| r.as_str()),
-        "deadline_misses": beat.deadline_misses,
-        "slam_ms": beat.slam_ms,
-        "overhead_ms": beat.overhead_ms,
-    })
-    .to_string()
+    super::StatusMessage::from(beat).to_json()
 }
 
 /// What the subscriber callback hands to the loop: the newest well-formed frame.

@@ -288,17 +288,10 @@ struct Status {
     stop: Option<String>,
 }
 
+/// What the judge needs of the runtime's status message (read as its one type).
 fn parse_status(bytes: &[u8]) -> Option<Status> {
-    let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
-    let pose = v.get("pose").and_then(|p| {
-        let a = p.as_array()?;
-        Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?])
-    });
-    Some(Status {
-        frame_timestamp_s: v.get("frame_timestamp_s").and_then(|t| t.as_f64()),
-        pose,
-        stop: v.get("stop").and_then(|s| s.as_str()).map(str::to_string),
-    })
+    let m = slamnav_runtime::io::StatusMessage::from_json(bytes)?;
+    Some(Status { frame_timestamp_s: m.frame_timestamp_s, pose: m.pose, stop: m.stop.map(|r| r.as_str().to_string()) })
 }
 
 fn decode_twist(bytes: &[u8]) -> Option<Twist> {
@@ -915,9 +908,24 @@ mod tests {
 
     #[test]
     fn status_messages_parse() {
-        let s = parse_status(br#"{"pose":[1.0,2.0,0.5],"frame_timestamp_s":0.3,"stop":"goal-reached"}"#).unwrap();
-        assert_eq!(s.pose, Some([1.0, 2.0, 0.5]));
+        use slamnav_runtime::control::governor::{DriveCommand, StopReason};
+        use slamnav_runtime::io::Heartbeat;
+        let beat = Heartbeat {
+            period: 7,
+            tracking: slamnav_runtime::slam::TrackingState::Ok,
+            tracked_points: 120,
+            pose: Some([1.0, 2.0, 0.5]),
+            frame_timestamp_s: Some(0.3),
+            command: DriveCommand::ZERO,
+            stop: Some(StopReason::GoalReached),
+            deadline_misses: 0,
+            slam_ms: 1.2,
+            overhead_ms: 0.05,
+        };
+        let s = parse_status(slamnav_runtime::io::zenoh::status_json(&beat).as_bytes()).unwrap();
+        assert_eq!((s.pose, s.frame_timestamp_s), (Some([1.0, 2.0, 0.5]), Some(0.3)));
         assert_eq!(s.stop.as_deref(), Some("goal-reached"));
         assert!(parse_status(b"not json").is_none());
+        assert!(parse_status(br#"{"pose":[1.0,2.0,0.5]}"#).is_none(), "a partial message is not the message");
     }
 }
