@@ -34,12 +34,15 @@ fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenAc
     let body = policy::read_policy(&cfg.policy.file).with_context(|| format!("policy.file in {}", path.display()))?;
     let name = cfg.policy.file.display().to_string();
     let actor = FrozenActor::new(&body, &name)?;
+    // The policy's actions are speeds held for its control period (and its decision period a
+    // number of them): run at another period, the same action moves the robot another distance.
     if (body.action.control_period_s - cfg.control.period_s).abs() > 1e-9 {
-        tracing::warn!(
-            policy = %name,
-            trained_period_s = body.action.control_period_s,
-            config_period_s = cfg.control.period_s,
-            "the policy was trained at another control period"
+        anyhow::bail!(
+            "{name} was trained at a control period of {} s, but loop.period_s in {} is {} s: run the loop \
+             at the policy's period",
+            body.action.control_period_s,
+            path.display(),
+            cfg.control.period_s
         );
     }
     Ok((body, actor))

@@ -1,0 +1,35 @@
+//! The runtime binary's checks before it drives: what `--check-config` refuses.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn configs() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs")
+}
+
+/// A policy runs at the control period it was trained at: a config with another loop period
+/// is refused before the robot moves, naming both periods.
+#[test]
+fn a_policy_trained_at_another_period_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(configs().join("sim.toml")).unwrap();
+    let policy = configs().join("policies/ours-24.policy");
+    let text = text
+        .replace("period_s = 0.1 ", "period_s = 0.2 ")
+        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()));
+    let config = dir.path().join("slow.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+        .args(["--config", config.to_str().unwrap(), "--check-config"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "accepted: {err}");
+    assert!(err.contains("control period of 0.1 s") && err.contains("0.2 s"), "{err}");
+    // The shipped config passes the same check.
+    let ok = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+        .args(["--config", configs().join("sim.toml").to_str().unwrap(), "--check-config"])
+        .output()
+        .unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+}
