@@ -29,8 +29,15 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Print sample CAN frames of deploy/can/slamnav_drive.dbc as JSON (for checking the DBC
-    /// with other tools, e.g. scripts/check_can.py).
-    CanFrames,
+    /// with other tools, e.g. scripts/check_can.py), or as a candump log for `canplayer`.
+    CanFrames {
+        /// One candump log line per frame (`(0.000000) can0 101#...`), for `canplayer -I`.
+        #[arg(long)]
+        candump: bool,
+        /// Interface name in the candump lines.
+        #[arg(long, default_value = "can0")]
+        interface: String,
+    },
     /// Print sample ROS 2 messages as the zenoh drive sends them (CDR) as JSON (for checking
     /// against a ROS 2 CDR implementation, e.g. scripts/check_cdr.py).
     CdrSamples,
@@ -236,7 +243,7 @@ fn main() -> Result<()> {
             ]);
             println!("{samples}");
         }
-        Some(Command::CanFrames) => {
+        Some(Command::CanFrames { candump, interface }) => {
             use slamnav_runtime::control::governor::{DriveCommand, StopReason};
             use slamnav_runtime::io::can;
             let cases = [
@@ -264,7 +271,20 @@ fn main() -> Result<()> {
                 "expect": { "TrackingState": 1, "TrackedPoints": 321, "StopReason": 4, "DeadlineMisses": 12,
                             "Counter": 9, "Checksum": status[7] }
             }));
-            println!("{}", serde_json::to_string(&frames)?);
+            if candump {
+                // candump -L format: (seconds) interface ID#DATA, one frame per control period.
+                const LOG_PERIOD_S: f64 = 0.1;
+                for (k, f) in frames.iter().enumerate() {
+                    let id = f["id"].as_u64().unwrap_or_default();
+                    let data: String = f["data"]
+                        .as_array()
+                        .map(|b| b.iter().map(|v| format!("{:02X}", v.as_u64().unwrap_or_default())).collect())
+                        .unwrap_or_default();
+                    println!("({:.6}) {interface} {id:03X}#{data}", k as f64 * LOG_PERIOD_S);
+                }
+            } else {
+                println!("{}", serde_json::to_string(&frames)?);
+            }
         }
         None => match cli.config {
             Some(path) => robot::run(&path, cli.check_config, cli.summary_json.as_deref())?,

@@ -33,3 +33,26 @@ fn a_policy_trained_at_another_period_is_refused() {
         .unwrap();
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
 }
+
+/// `can-frames --candump` prints the same frames as its JSON, as candump log lines
+/// (`(seconds) interface ID#DATA`) that `canplayer -I` replays.
+#[test]
+fn can_frames_print_as_a_candump_log() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime")).args(args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let frames: serde_json::Value = serde_json::from_str(&run(&["can-frames"])).unwrap();
+    let log = run(&["can-frames", "--candump", "--interface", "vcan0"]);
+    let lines: Vec<&str> = log.lines().collect();
+    let frames = frames.as_array().unwrap();
+    assert_eq!(lines.len(), frames.len());
+    for (line, frame) in lines.iter().zip(frames) {
+        let data: String =
+            frame["data"].as_array().unwrap().iter().map(|b| format!("{:02X}", b.as_u64().unwrap())).collect();
+        let id = frame["id"].as_u64().unwrap();
+        assert!(line.ends_with(&format!(" vcan0 {id:03X}#{data}")), "{line} vs {frame}");
+        assert!(line.starts_with('(') && line.contains(") "), "{line}");
+    }
+}
