@@ -20,7 +20,7 @@ struct Sequence {
 fn sequence(w: u32, h: u32) -> Sequence {
     let world = load_world("gallery").expect("shipped world");
     let cfg = CameraConfig::xtion(w, h);
-    let camera = PinholeCamera::from_sim(&cfg);
+    let camera = slamnav_runtime::io::sim::pinhole_of(&cfg);
     let mut r = Renderer::new(cfg);
     let mut img = r.new_image();
     let mut robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(1.2, 1.0), 0.0));

@@ -30,7 +30,7 @@ impl Rig {
     fn with_seed(world: &str, x: f64, y: f64, yaw: f64, width: u32, noise_seed: u64) -> Self {
         let world = load_world(world).expect("shipped world");
         let cfg = CameraConfig { noise_seed, ..CameraConfig::xtion(width, width * 3 / 4) };
-        let camera = PinholeCamera::from_sim(&cfg);
+        let camera = slamnav_runtime::io::sim::pinhole_of(&cfg);
         let robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(x, y), yaw));
         Self { world, renderer: Renderer::new(cfg), robot, camera, frame: 0 }
     }

@@ -16,6 +16,23 @@ use slamnav_world::{CameraConfig, DiffDrive, Renderer, RgbdImage, RobotConfig, W
 use std::cell::RefCell;
 use std::rc::Rc;
 
+/// The simulator's camera as SLAM sees it: the same intrinsics, and the depth model's baseline
+/// as the virtual stereo baseline. Here, at the simulator's edge, so that SLAM's core knows
+/// nothing of the simulator.
+pub fn pinhole_of(camera: &CameraConfig) -> PinholeCamera {
+    let k = camera.intrinsics;
+    PinholeCamera {
+        width: k.width,
+        height: k.height,
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+        distortion: [0.0; 5],
+        bf: camera.depth.baseline_m * k.fx,
+    }
+}
+
 struct State {
     world: World,
     renderer: Renderer,
@@ -73,13 +90,7 @@ impl SimPlatform {
             collided: false,
             pending: None,
         }));
-        (
-            SimCamera(state.clone()),
-            SimDrive(state.clone()),
-            SimTruth(state),
-            PinholeCamera::from_sim(&camera),
-            robot_from_camera,
-        )
+        (SimCamera(state.clone()), SimDrive(state.clone()), SimTruth(state), pinhole_of(&camera), robot_from_camera)
     }
 }
 

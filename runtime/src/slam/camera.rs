@@ -43,22 +43,6 @@ impl PinholeCamera {
         }
     }
 
-    /// The simulator's camera as SLAM sees it: same intrinsics, the depth model's baseline.
-    #[cfg(feature = "sim")]
-    pub fn from_sim(camera: &slamnav_world::CameraConfig) -> Self {
-        let k = camera.intrinsics;
-        Self {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            distortion: [0.0; 5],
-            bf: camera.depth.baseline_m * k.fx,
-        }
-    }
-
     #[inline]
     pub fn project(&self, p: &Point3<f64>) -> Point2<f64> {
         Point2::new(self.fx * p.x / p.z + self.cx, self.fy * p.y / p.z + self.cy)

@@ -7,7 +7,6 @@ use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::pipeline::Pipeline;
-use slamnav_runtime::slam::PinholeCamera;
 use slamnav_runtime::slam::image::GrayImage;
 use slamnav_world::robot::{se2_to_se3, se3_to_se2};
 use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, Renderer, RgbdImage, RobotConfig, World};
@@ -134,7 +133,7 @@ impl NavEnv {
     ) -> Result<Self, crate::SimError> {
         let k = camera.intrinsics;
         let robot_from_camera = robot.robot_from_camera(world.camera_height_m);
-        let pipeline = Pipeline::new(PinholeCamera::from_sim(&camera), spec, robot_from_camera)
+        let pipeline = Pipeline::new(slamnav_runtime::io::sim::pinhole_of(&camera), spec, robot_from_camera)
             .map_err(|e| crate::SimError::Invalid(e.to_string()))?;
         let renderer = Renderer::new(camera);
         let image = renderer.new_image();
