@@ -100,7 +100,7 @@ pub fn pendulum(
         warmup_steps,
         seed,
         wall_s: t0.elapsed().as_secs_f64(),
-        median_update_ms: crate::commands::median(&mut update_ms),
+        median_update_ms: slamnav_runtime::stats::median(&mut update_ms),
         eval_returns,
         eval_mean_return: m,
         eval_std_return: s,
@@ -148,7 +148,7 @@ pub fn bench_update(config: Td3Config, observation_dims: usize, updates: usize) 
         actor_hidden: config.actor_hidden.clone(),
         critic_hidden: config.critic_hidden.clone(),
         updates,
-        median_ms: crate::commands::median(&mut times),
+        median_ms: slamnav_runtime::stats::median(&mut times),
         p90_ms: p90,
     }
 }

@@ -113,7 +113,7 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
     );
     Ok(CheckpointActor {
         method,
-        config_hash: crate::learn::train::fnv1a(text.as_bytes()),
+        config_hash: crate::learn::checkpoint::fnv1a(text.as_bytes()),
         weights,
         normalizer,
         steps,

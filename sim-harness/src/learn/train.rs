@@ -237,11 +237,6 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |source| SimError::Io { path: path.display().to_string(), source }
 }
 
-/// FNV-1a, for config provenance.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
-}
-
 pub struct Run {
     pub dir: PathBuf,
     pub method: MethodConfig,
