@@ -242,7 +242,10 @@ pub struct ServeReport {
     /// Frame published → its command received (lock-step, where the pairing is exact).
     pub frame_to_command: Option<Latency>,
     pub faults: Vec<FaultResponse>,
-    /// FNV-1a of every received command's bytes in order: equal digests, equal runs.
+    /// FNV-1a of the received commands' bytes in order, up to the last one that moves the robot:
+    /// equal digests, equal runs. The zeros that close a run are left out because their number
+    /// depends on timing: the runtime's last command and its goal-reached status travel on two
+    /// keys, and the episode ends on whichever the sim reads first.
     pub command_digest: String,
 }
 
@@ -462,18 +465,25 @@ struct Tally {
     last_loc_error: Option<f64>,
     runtime_stop: Option<String>,
     status_messages: u64,
-    digest: u64,
 }
 
 impl Tally {
     fn command(&mut self, t_s: f64, tw: &Twist) -> CommandRecord {
         let r = CommandRecord { t_s, linear_mps: tw.linear.x, angular_radps: tw.angular.z };
-        for b in tw.linear.x.to_le_bytes().into_iter().chain(tw.angular.z.to_le_bytes()) {
-            self.digest = (self.digest ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01B3);
-        }
         self.commands.push(r);
         r
     }
+}
+
+/// See [`ServeReport::command_digest`].
+fn command_digest(commands: &[CommandRecord]) -> u64 {
+    const OFFSET_BASIS: u64 = 0xCBF2_9CE4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01B3;
+    let moving = commands.iter().rposition(|c| c.linear_mps != 0.0 || c.angular_radps != 0.0).map_or(0, |i| i + 1);
+    commands[..moving]
+        .iter()
+        .flat_map(|c| c.linear_mps.to_le_bytes().into_iter().chain(c.angular_radps.to_le_bytes()))
+        .fold(OFFSET_BASIS, |h, b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// Runs one episode. `shutdown` ends it as `Interrupted`. Status lines go to stderr.
@@ -512,7 +522,6 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         last_loc_error: None,
         runtime_stop: None,
         status_messages: 0,
-        digest: 0xCBF2_9CE4_8422_2325,
     };
     let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
     let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now() };
@@ -550,7 +559,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         status_messages: tally.status_messages,
         frame_to_command: latency(std::mem::take(&mut tally.latencies)),
         faults,
-        command_digest: format!("{:016x}", tally.digest),
+        command_digest: format!("{:016x}", command_digest(&tally.commands)),
     })
 }
 
@@ -904,6 +913,19 @@ mod tests {
         assert_eq!(decode_twist(&wire::to_cdr(&s).unwrap()), Some(t));
         assert_eq!(decode_twist(&[0u8; 7]), None);
         assert_eq!(decode_twist(&wire::to_cdr(&wire::twist(f64::NAN, 0.0)).unwrap()), None);
+    }
+
+    /// The digest covers the commands that move the robot: closing zeros do not change it, a
+    /// different command does.
+    #[test]
+    fn the_command_digest_ignores_the_closing_zeros_only() {
+        let log = [rec(0.1, 0.05), rec(0.2, 0.0), rec(0.3, 0.04)];
+        let closed = [log[0], log[1], log[2], rec(0.4, 0.0), rec(0.5, 0.0)];
+        assert_eq!(command_digest(&log), command_digest(&closed));
+        let other = [log[0], log[1], rec(0.3, 0.03)];
+        assert_ne!(command_digest(&log), command_digest(&other));
+        let without_the_inner_zero = [log[0], log[2]];
+        assert_ne!(command_digest(&log), command_digest(&without_the_inner_zero), "only trailing zeros are left out");
     }
 
     #[test]
