@@ -59,6 +59,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
         "config and policy loaded"
     );
     if check_only {
+        preflight(&cfg, &body)?;
         println!("{}", toml::to_string_pretty(&cfg)?);
         println!(
             "# policy: {} ({} steps), observation spec {:016x}, {} layers",
@@ -202,6 +203,64 @@ fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> 
     }
 }
 
+/// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
+/// cannot run on this camera.
+fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<ObservationSpec> {
+    let hfov_deg = 2.0 * ((camera_model.width as f64 / 2.0) / camera_model.fx).atan().to_degrees();
+    let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
+    let spec = if this_camera.t_sectors() == body.observation.t_sectors() { body.observation } else { this_camera };
+    policy::check_spec(body, &spec, "policy.file")?;
+    Ok(spec)
+}
+
+/// The checks the run makes before it can move the robot, without opening a camera, a socket or
+/// a CAN interface: what `--check-config` runs, so that a config it passes is not refused by the
+/// run for a reason it could have known (a world that does not load, a TUM folder that does not
+/// open, a sink whose crate feature is not built, a policy trained for another field of view).
+fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
+    match &cfg.drive {
+        DriveSinkConfig::Zenoh { .. } if !cfg!(feature = "zenoh") => {
+            bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature")
+        }
+        DriveSinkConfig::Can { interface } if !cfg!(feature = "can") => {
+            bail!("drive.sink = \"can\" (interface {interface}) needs a runtime built with the `can` feature")
+        }
+        _ => {}
+    }
+    let camera_model = match &cfg.camera {
+        CameraSourceConfig::Sim { world, width, height, .. } => sim_camera_model(world, *width, *height)?,
+        CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::tum::TumSource::open(dataset)?.camera(),
+        CameraSourceConfig::Zenoh { intrinsics: k, .. } => {
+            if !cfg!(feature = "zenoh") {
+                bail!("camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature");
+            }
+            PinholeCamera {
+                width: k.width,
+                height: k.height,
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+                distortion: [0.0; 5],
+                bf: k.baseline_m * k.fx,
+            }
+        }
+    };
+    runtime_spec(body, &camera_model)?;
+    Ok(())
+}
+
+#[cfg(feature = "sim")]
+fn sim_camera_model(world: &str, width: u32, height: u32) -> Result<PinholeCamera> {
+    slamnav_world::load_world(world).with_context(|| format!("camera.world = \"{world}\""))?;
+    Ok(slamnav_runtime::io::sim::pinhole_of(&slamnav_world::CameraConfig::xtion(width, height)))
+}
+
+#[cfg(not(feature = "sim"))]
+fn sim_camera_model(_world: &str, _width: u32, _height: u32) -> Result<PinholeCamera> {
+    bail!("camera.source = \"sim\" needs a runtime built with the `sim` feature")
+}
+
 #[allow(clippy::too_many_arguments)]
 fn drive_loop(
     body: &PolicyBody,
@@ -219,11 +278,7 @@ fn drive_loop(
     // view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
     // The field of view only matters through the T regions it selects, so a calibrated camera
     // whose FOV differs slightly from the training camera's is accepted when it selects the same.
-    let hfov_deg = 2.0 * ((camera_model.width as f64 / 2.0) / camera_model.fx).atan().to_degrees();
-    let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
-    let runtime_spec =
-        if this_camera.t_sectors() == body.observation.t_sectors() { body.observation } else { this_camera };
-    policy::check_spec(body, &runtime_spec, "policy.file")?;
+    let runtime_spec = runtime_spec(body, &camera_model)?;
     let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
     pipeline.reset(Isometry3::identity(), opts.goal);
     let mut runner = Runner { pipeline: &mut pipeline, actor, action: body.action, governor, camera, drive, truth };

@@ -56,3 +56,34 @@ fn can_frames_print_as_a_candump_log() {
         assert!(line.starts_with('(') && line.contains(") "), "{line}");
     }
 }
+
+/// `--check-config` runs the checks the run would make before moving: a world that does not
+/// load and a drive whose crate feature is not in this build are refused, naming them.
+#[test]
+fn check_config_refuses_what_the_run_would_refuse() {
+    let dir = tempfile::tempdir().unwrap();
+    let policy = configs().join("policies/ours-24.policy");
+    let text = std::fs::read_to_string(configs().join("sim.toml"))
+        .unwrap()
+        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()));
+    let check = |edited: String| {
+        let config = dir.path().join("edited.toml");
+        std::fs::write(&config, edited).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+            .args(["--config", config.to_str().unwrap(), "--check-config"])
+            .output()
+            .unwrap();
+        (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (ok, err) = check(text.replace("world = \"env1\"", "world = \"env9\""));
+    assert!(!ok && err.contains("env9"), "an unknown world: {err}");
+    // The [camera] table replaced by a TUM camera, and a sink that goes with it.
+    let (before, rest) = text.split_once("[camera]").unwrap();
+    let (_, after) = rest.split_once("[drive]").unwrap();
+    let tum = format!(
+        "{before}[camera]\nsource = \"tum\"\ndataset = \"/no/such/dataset\"\n[camera.mount]\nheight_m = 0.45\n\n[drive]{after}"
+    )
+    .replace("sink = \"sim\"", "sink = \"log\"");
+    let (ok, err) = check(tum);
+    assert!(!ok && err.contains("/no/such/dataset"), "a TUM folder that does not open: {err}");
+}
