@@ -74,11 +74,17 @@ pub trait DriveSink {
     }
 }
 
-/// The runtime's state for heartbeat messages.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The runtime's state every period: what heartbeat sinks send, and as JSON the status message
+/// published on zenoh (documented in docs/runtime.md). One type for the writer and every reader
+/// (`slamnav-sim serve`), so the contract cannot drift between them; every field is always
+/// present (`null` where unknown).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Heartbeat {
     /// Periods since the start, this one included.
     pub period: u64,
+    /// On the wire: `not-initialised`, `ok` or `lost`.
+    #[serde(serialize_with = "tracking_to_wire", deserialize_with = "tracking_from_wire")]
     pub tracking: crate::slam::TrackingState,
     pub tracked_points: usize,
     /// SLAM's robot pose in the map (start-pose) frame [x m, y m, yaw rad], when known.
@@ -93,73 +99,45 @@ pub struct Heartbeat {
     pub overhead_ms: f64,
 }
 
-/// SLAM's state as the status message spells it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TrackingWire {
-    NotInitialised,
-    Ok,
-    Lost,
-}
-
-impl From<crate::slam::TrackingState> for TrackingWire {
-    fn from(state: crate::slam::TrackingState) -> Self {
-        match state {
-            crate::slam::TrackingState::NotInitialised => Self::NotInitialised,
-            crate::slam::TrackingState::Ok => Self::Ok,
-            crate::slam::TrackingState::Lost => Self::Lost,
-        }
-    }
-}
-
-/// The status message the runtime publishes every period on zenoh (JSON, documented in
-/// docs/runtime.md): one type for the writer and every reader (`slamnav-sim serve`), so the
-/// contract cannot drift between them. Every field is always present (`null` where unknown).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StatusMessage {
-    pub period: u64,
-    pub tracking: TrackingWire,
-    pub tracked_points: usize,
-    /// SLAM's robot pose in the map (start-pose) frame [x m, y m, yaw rad].
-    pub pose: Option<[f64; 3]>,
-    /// Capture time of the newest frame used, seconds (the camera's clock).
-    pub frame_timestamp_s: Option<f64>,
-    pub command: DriveCommand,
-    pub stop: Option<StopReason>,
-    pub deadline_misses: u64,
-    pub slam_ms: f64,
-    pub overhead_ms: f64,
-}
-
-impl From<&Heartbeat> for StatusMessage {
-    fn from(beat: &Heartbeat) -> Self {
-        Self {
-            period: beat.period,
-            tracking: beat.tracking.into(),
-            tracked_points: beat.tracked_points,
-            pose: beat.pose,
-            frame_timestamp_s: beat.frame_timestamp_s,
-            command: beat.command,
-            stop: beat.stop,
-            deadline_misses: beat.deadline_misses,
-            slam_ms: beat.slam_ms,
-            overhead_ms: beat.overhead_ms,
-        }
-    }
-}
-
-impl StatusMessage {
-    /// The message's JSON text.
+impl Heartbeat {
+    /// The status message's JSON text.
     pub fn to_json(&self) -> String {
         // A struct of numbers, strings and options always serialises.
         serde_json::to_string(self).unwrap_or_default()
     }
 
-    /// Parses a message; `None` for anything that is not exactly this message.
+    /// Parses a status message; `None` for anything that is not exactly this message.
     pub fn from_json(bytes: &[u8]) -> Option<Self> {
         serde_json::from_slice(bytes).ok()
     }
+}
+
+/// SLAM's state as the status message spells it.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum TrackingWire {
+    NotInitialised,
+    Ok,
+    Lost,
+}
+
+fn tracking_to_wire<S: serde::Serializer>(state: &crate::slam::TrackingState, s: S) -> Result<S::Ok, S::Error> {
+    use crate::slam::TrackingState;
+    let wire = match state {
+        TrackingState::NotInitialised => TrackingWire::NotInitialised,
+        TrackingState::Ok => TrackingWire::Ok,
+        TrackingState::Lost => TrackingWire::Lost,
+    };
+    serde::Serialize::serialize(&wire, s)
+}
+
+fn tracking_from_wire<'de, D: serde::Deserializer<'de>>(d: D) -> Result<crate::slam::TrackingState, D::Error> {
+    use crate::slam::TrackingState;
+    Ok(match <TrackingWire as serde::Deserialize>::deserialize(d)? {
+        TrackingWire::NotInitialised => TrackingState::NotInitialised,
+        TrackingWire::Ok => TrackingState::Ok,
+        TrackingWire::Lost => TrackingState::Lost,
+    })
 }
 
 /// The true robot pose, where it is known (the simulator), for the run summary.
@@ -188,15 +166,14 @@ mod status_tests {
             slam_ms: 2.5,
             overhead_ms: 0.04,
         };
-        let message = StatusMessage::from(&beat);
-        let json: serde_json::Value = serde_json::from_str(&message.to_json()).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&beat.to_json()).unwrap();
         let expected = serde_json::json!({
             "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
             "frame_timestamp_s": 0.2, "command": { "linear_mps": 0.05, "angular_radps": -0.1 },
             "stop": "not-initialised", "deadline_misses": 1, "slam_ms": 2.5, "overhead_ms": 0.04,
         });
         assert_eq!(json, expected);
-        assert_eq!(StatusMessage::from_json(message.to_json().as_bytes()), Some(message));
-        assert_eq!(StatusMessage::from_json(br#"{"period": 3}"#), None, "every field is required");
+        assert_eq!(Heartbeat::from_json(beat.to_json().as_bytes()), Some(beat));
+        assert_eq!(Heartbeat::from_json(br#"{"period": 3}"#), None, "every field is required");
     }
 }

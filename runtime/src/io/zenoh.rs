@@ -118,14 +118,9 @@ impl DriveSink for ZenohDrive {
 
     fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
         let Some(p) = &self.status else { return Ok(()) };
-        let msg = status_json(beat);
+        let msg = beat.to_json();
         p.put(msg).wait().map_err(|e| unavailable("zenoh status", e))
     }
-}
-
-/// The status message: JSON, one per period (its type: [`super::StatusMessage`]).
-pub fn status_json(beat: &Heartbeat) -> String {
-    super::StatusMessage::from(beat).to_json()
 }
 
 /// What the subscriber callback hands to the loop: the newest well-formed frame.

@@ -293,7 +293,7 @@ struct Status {
 
 /// What the judge needs of the runtime's status message (read as its one type).
 fn parse_status(bytes: &[u8]) -> Option<Status> {
-    let m = slamnav_runtime::io::StatusMessage::from_json(bytes)?;
+    let m = slamnav_runtime::io::Heartbeat::from_json(bytes)?;
     Some(Status { frame_timestamp_s: m.frame_timestamp_s, pose: m.pose, stop: m.stop.map(|r| r.as_str().to_string()) })
 }
 
@@ -944,7 +944,7 @@ mod tests {
             slam_ms: 1.2,
             overhead_ms: 0.05,
         };
-        let s = parse_status(slamnav_runtime::io::zenoh::status_json(&beat).as_bytes()).unwrap();
+        let s = parse_status(beat.to_json().as_bytes()).unwrap();
         assert_eq!((s.pose, s.frame_timestamp_s), (Some([1.0, 2.0, 0.5]), Some(0.3)));
         assert_eq!(s.stop.as_deref(), Some("goal-reached"));
         assert!(parse_status(b"not json").is_none());
