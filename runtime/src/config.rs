@@ -102,6 +102,23 @@ pub struct Intrinsics {
     pub baseline_m: f64,
 }
 
+impl Intrinsics {
+    /// The camera as SLAM uses it (no distortion; the depth sensor's baseline as the virtual
+    /// stereo baseline).
+    pub fn pinhole(&self) -> crate::slam::PinholeCamera {
+        crate::slam::PinholeCamera {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            distortion: [0.0; 5],
+            bf: self.baseline_m * self.fx,
+        }
+    }
+}
+
 fn default_depth_scale() -> f64 {
     1000.0
 }
@@ -368,17 +385,8 @@ impl RuntimeConfig {
                 if !(16..=4096).contains(&k.width) || !(16..=4096).contains(&k.height) {
                     return Err(bad("camera.intrinsics.width", "each side must be 16–4096 px".into()));
                 }
-                positive("camera.intrinsics.fx", k.fx)?;
-                positive("camera.intrinsics.fy", k.fy)?;
-                for (key, v, size) in
-                    [("camera.intrinsics.cx", k.cx, k.width), ("camera.intrinsics.cy", k.cy, k.height)]
-                {
-                    if !(v.is_finite() && (0.0..=f64::from(size)).contains(&v)) {
-                        return Err(bad(
-                            key,
-                            format!("must be a pixel coordinate inside the image (0–{size}), got {v}"),
-                        ));
-                    }
+                if let Some((field, reason)) = k.pinhole().intrinsics_problem() {
+                    return Err(bad(&format!("camera.intrinsics.{field}"), reason));
                 }
                 positive("camera.intrinsics.depth_units_per_m", k.depth_units_per_m)?;
                 positive("camera.intrinsics.baseline_m", k.baseline_m)?;

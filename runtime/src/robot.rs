@@ -112,16 +112,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
         }
         CameraSourceConfig::Zenoh { key, intrinsics, mount } => {
             let k = intrinsics;
-            let pinhole = PinholeCamera {
-                width: k.width,
-                height: k.height,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                distortion: [0.0; 5],
-                bf: k.baseline_m * k.fx,
-            };
+            let pinhole = k.pinhole();
             let mut camera = zenoh_camera(&mut net, &cfg, key, k.width, k.height, k.depth_units_per_m)?;
             let mut drive = make_drive(&mut net, &cfg)?;
             drive_loop(
@@ -174,7 +165,7 @@ fn zenoh_camera(
 
 #[cfg(not(feature = "zenoh"))]
 fn zenoh_camera(_: &mut Net, _: &RuntimeConfig, _: &str, _: u32, _: u32, _: f64) -> Result<Box<dyn CameraSource>> {
-    bail!("camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature")
+    Err(not_built("camera.source = \"zenoh\"", "zenoh"))
 }
 
 fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
@@ -193,14 +184,24 @@ fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> 
             Ok(Box::new(ZenohDrive::new(net.session(cfg)?, key, *stamped, status_key)?))
         }
         #[cfg(not(feature = "zenoh"))]
-        DriveSinkConfig::Zenoh { .. } => bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature"),
+        DriveSinkConfig::Zenoh { .. } => Err(not_built("drive.sink = \"zenoh\"", "zenoh")),
         #[cfg(feature = "can")]
         DriveSinkConfig::Can { interface } => Ok(Box::new(slamnav_runtime::io::can::CanSink::open(interface)?)),
         #[cfg(not(feature = "can"))]
         DriveSinkConfig::Can { interface } => {
-            bail!("drive.sink = \"can\" (interface {interface}) needs a runtime built with the `can` feature")
+            Err(not_built(&format!("drive.sink = \"can\" (interface {interface})"), "can"))
         }
     }
+}
+
+/// What a runtime without the embedded simulator says of a config that needs it.
+#[cfg(not(feature = "sim"))]
+const SIM_NOT_BUILT: &str = "camera.source = \"sim\" needs a runtime built with the `sim` feature (on by default)";
+
+/// The error for a config that needs a crate feature this binary was built without (one
+/// wording for the run and for `--check-config`).
+fn not_built(what: &str, feature: &str) -> anyhow::Error {
+    anyhow::anyhow!("{what} needs a runtime built with the `{feature}` feature")
 }
 
 /// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
@@ -220,30 +221,21 @@ fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<Obser
 fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
     match &cfg.drive {
         DriveSinkConfig::Zenoh { .. } if !cfg!(feature = "zenoh") => {
-            bail!("drive.sink = \"zenoh\" needs a runtime built with the `zenoh` feature")
+            return Err(not_built("drive.sink = \"zenoh\"", "zenoh"));
         }
         DriveSinkConfig::Can { interface } if !cfg!(feature = "can") => {
-            bail!("drive.sink = \"can\" (interface {interface}) needs a runtime built with the `can` feature")
+            return Err(not_built(&format!("drive.sink = \"can\" (interface {interface})"), "can"));
         }
         _ => {}
     }
     let camera_model = match &cfg.camera {
         CameraSourceConfig::Sim { world, width, height, .. } => sim_camera_model(world, *width, *height)?,
         CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::tum::TumSource::open(dataset)?.camera(),
-        CameraSourceConfig::Zenoh { intrinsics: k, .. } => {
+        CameraSourceConfig::Zenoh { intrinsics, .. } => {
             if !cfg!(feature = "zenoh") {
-                bail!("camera.source = \"zenoh\" needs a runtime built with the `zenoh` feature");
+                return Err(not_built("camera.source = \"zenoh\"", "zenoh"));
             }
-            PinholeCamera {
-                width: k.width,
-                height: k.height,
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-                distortion: [0.0; 5],
-                bf: k.baseline_m * k.fx,
-            }
+            intrinsics.pinhole()
         }
     };
     runtime_spec(body, &camera_model)?;
@@ -258,7 +250,7 @@ fn sim_camera_model(world: &str, width: u32, height: u32) -> Result<PinholeCamer
 
 #[cfg(not(feature = "sim"))]
 fn sim_camera_model(_world: &str, _width: u32, _height: u32) -> Result<PinholeCamera> {
-    bail!("camera.source = \"sim\" needs a runtime built with the `sim` feature")
+    bail!(SIM_NOT_BUILT)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -325,7 +317,7 @@ fn run_sim(
     _size: (u32, u32),
     _noise_seed: u64,
 ) -> Result<RunSummary> {
-    bail!("camera.source = \"sim\" needs a runtime built with the `sim` feature (on by default)")
+    bail!(SIM_NOT_BUILT)
 }
 
 fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {

@@ -148,8 +148,8 @@ impl DatasetCamera {
         Ok(camera)
     }
 
-    /// Intrinsics SLAM can use: a zero or NaN focal length would still "track" (every
-    /// residual scaled away) and report nonsense, so it is refused here, naming the field.
+    /// A camera SLAM can use ([`crate::slam::PinholeCamera::intrinsics_problem`]) and depth
+    /// settings that are numbers, refused naming the field.
     fn validate(&self, path: &Path) -> Result<(), Error> {
         let k = &self.intrinsics;
         let bad = |field: &str, reason: String| dataset_err(path, format!("intrinsics.{field}: {reason}"));
@@ -159,20 +159,8 @@ impl DatasetCamera {
                 format!("{}x{}: each side must be 1–{} px", k.width, k.height, png_io::MAX_SIDE_PX),
             ));
         }
-        for (field, v) in [("fx", k.fx), ("fy", k.fy)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(field, format!("must be a positive focal length in pixels, got {v}")));
-            }
-        }
-        for (field, v, size) in [("cx", k.cx, k.width), ("cy", k.cy, k.height)] {
-            if !(v.is_finite() && (0.0..=f64::from(size)).contains(&v)) {
-                return Err(bad(field, format!("must be a pixel coordinate inside the image (0–{size}), got {v}")));
-            }
-        }
-        if let Some(d) = k.distortion
-            && d.iter().any(|c| !c.is_finite())
-        {
-            return Err(bad("distortion", "coefficients must be finite numbers".into()));
+        if let Some((field, reason)) = self.pinhole().intrinsics_problem() {
+            return Err(bad(field, reason));
         }
         if let Some(b) = self.depth.as_ref().and_then(|d| d.baseline_m)
             && !(b.is_finite() && b > 0.0)

@@ -28,6 +28,27 @@ fn default_bf() -> f64 {
 }
 
 impl PinholeCamera {
+    /// What makes these intrinsics unusable for SLAM, as (field, reason): a focal length that
+    /// is not a positive number, a principal point outside the image or a distortion
+    /// coefficient that is not finite. SLAM would "track" with such a camera (every residual
+    /// scaled away) and report nonsense, so every reader of intrinsics refuses them.
+    pub fn intrinsics_problem(&self) -> Option<(&'static str, String)> {
+        for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Some((field, format!("must be a positive focal length in pixels, got {v}")));
+            }
+        }
+        for (field, v, size) in [("cx", self.cx, self.width), ("cy", self.cy, self.height)] {
+            if !(v.is_finite() && (0.0..=f64::from(size)).contains(&v)) {
+                return Some((field, format!("must be a pixel coordinate inside the image (0–{size}), got {v}")));
+            }
+        }
+        if self.distortion.iter().any(|c| !c.is_finite()) {
+            return Some(("distortion", "coefficients must be finite numbers".into()));
+        }
+        None
+    }
+
     /// Square pixels, centred principal point, given horizontal field of view (no distortion).
     pub fn from_hfov(width: u32, height: u32, hfov_deg: f64, baseline_m: f64) -> Self {
         let f = (width as f64 / 2.0) / (hfov_deg.to_radians() / 2.0).tan();
