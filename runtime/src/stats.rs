@@ -3,11 +3,16 @@
 
 /// Nearest-rank quantile `q` ∈ [0, 1] of `xs` (sorts in place); 0 for an empty slice.
 pub fn quantile(xs: &mut [f64], q: f64) -> f64 {
-    if xs.is_empty() {
+    xs.sort_by(f64::total_cmp);
+    quantile_of_sorted(xs, q)
+}
+
+/// [`quantile`] of a slice already sorted ascending (several quantiles, one sort).
+pub fn quantile_of_sorted(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
         return 0.0;
     }
-    xs.sort_by(f64::total_cmp);
-    xs[((xs.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize]
+    sorted[((sorted.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize]
 }
 
 /// Median (the mean of the two middle values for an even count; sorts in place); 0 for an

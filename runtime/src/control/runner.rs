@@ -74,11 +74,9 @@ pub struct Percentiles {
 
 /// Median, 99th percentile and maximum of `v` (sorted in place); zeros when empty.
 pub fn percentiles(v: &mut [f64]) -> Percentiles {
-    if v.is_empty() {
-        return Percentiles::default();
-    }
-    let q = |v: &mut [f64], q: f64| crate::stats::quantile(v, q);
-    Percentiles { median_ms: q(v, 0.5), p99_ms: q(v, 0.99), max_ms: q(v, 1.0) }
+    v.sort_by(f64::total_cmp);
+    let q = |q: f64| crate::stats::quantile_of_sorted(v, q);
+    Percentiles { median_ms: q(0.5), p99_ms: q(0.99), max_ms: q(1.0) }
 }
 
 #[derive(Debug, Clone, Serialize)]
