@@ -7,31 +7,37 @@ fn configs() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs")
 }
 
-/// A policy runs at the control period it was trained at: a config with another loop period
-/// is refused before the robot moves, naming both periods.
-#[test]
-fn a_policy_trained_at_another_period_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(configs().join("sim.toml")).unwrap();
+/// configs/sim.toml with its policy path made absolute, so that an edited copy can live
+/// elsewhere.
+fn sim_config_text() -> String {
     let policy = configs().join("policies/ours-24.policy");
-    let text = text
-        .replace("period_s = 0.1 ", "period_s = 0.2 ")
-        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()));
-    let config = dir.path().join("slow.toml");
+    std::fs::read_to_string(configs().join("sim.toml"))
+        .unwrap()
+        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()))
+}
+
+/// `slamnav-runtime --check-config` on a config with this text: whether it passed, and stderr.
+fn check_config(text: &str) -> (bool, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("edited.toml");
     std::fs::write(&config, text).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
         .args(["--config", config.to_str().unwrap(), "--check-config"])
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "accepted: {err}");
+    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// A policy runs at the control period it was trained at: a config with another loop period
+/// is refused before the robot moves, naming both periods.
+#[test]
+fn a_policy_trained_at_another_period_is_refused() {
+    let (ok, err) = check_config(&sim_config_text().replace("period_s = 0.1 ", "period_s = 0.2 "));
+    assert!(!ok, "accepted: {err}");
     assert!(err.contains("control period of 0.1 s") && err.contains("0.2 s"), "{err}");
     // The shipped config passes the same check.
-    let ok = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
-        .args(["--config", configs().join("sim.toml").to_str().unwrap(), "--check-config"])
-        .output()
-        .unwrap();
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let (ok, err) = check_config(&sim_config_text());
+    assert!(ok, "{err}");
 }
 
 /// `can-frames --candump` prints the same frames as its JSON, as candump log lines
@@ -58,24 +64,11 @@ fn can_frames_print_as_a_candump_log() {
 }
 
 /// `--check-config` runs the checks the run would make before moving: a world that does not
-/// load and a drive whose crate feature is not in this build are refused, naming them.
+/// load and a TUM folder that does not open are refused, naming them.
 #[test]
 fn check_config_refuses_what_the_run_would_refuse() {
-    let dir = tempfile::tempdir().unwrap();
-    let policy = configs().join("policies/ours-24.policy");
-    let text = std::fs::read_to_string(configs().join("sim.toml"))
-        .unwrap()
-        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()));
-    let check = |edited: String| {
-        let config = dir.path().join("edited.toml");
-        std::fs::write(&config, edited).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
-            .args(["--config", config.to_str().unwrap(), "--check-config"])
-            .output()
-            .unwrap();
-        (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
-    };
-    let (ok, err) = check(text.replace("world = \"env1\"", "world = \"env9\""));
+    let text = sim_config_text();
+    let (ok, err) = check_config(&text.replace("world = \"env1\"", "world = \"env9\""));
     assert!(!ok && err.contains("env9"), "an unknown world: {err}");
     // The [camera] table replaced by a TUM camera, and a sink that goes with it.
     let (before, rest) = text.split_once("[camera]").unwrap();
@@ -84,6 +77,6 @@ fn check_config_refuses_what_the_run_would_refuse() {
         "{before}[camera]\nsource = \"tum\"\ndataset = \"/no/such/dataset\"\n[camera.mount]\nheight_m = 0.45\n\n[drive]{after}"
     )
     .replace("sink = \"sim\"", "sink = \"log\"");
-    let (ok, err) = check(tum);
+    let (ok, err) = check_config(&tum);
     assert!(!ok && err.contains("/no/such/dataset"), "a TUM folder that does not open: {err}");
 }
