@@ -34,9 +34,7 @@ pub fn write_safetensors(
         .map(|(n, shape, bytes)| Ok((n.clone(), TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(bad)?)))
         .collect::<Result<Vec<_>, SimError>>()?;
     let bytes = safetensors::serialize(views, None).map_err(bad)?;
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|source| SimError::Io { path: tmp.display().to_string(), source })?;
-    std::fs::rename(&tmp, path).map_err(|source| SimError::Io { path: path.display().to_string(), source })
+    crate::learn::run_folder::write_atomically(path, bytes)
 }
 
 /// Named f32 tensors: name → (shape, values).

@@ -122,15 +122,14 @@ pub fn trim_csv(path: &Path, keep: impl Fn(&str) -> bool) -> Result<(), SimError
     if out.len() == text.len() {
         return Ok(());
     }
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, out).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))
+    write_atomically(path, out)
 }
 
-/// Rewrites `path` atomically (a temporary file renamed over it).
-pub fn write_atomically(path: &Path, text: &str) -> Result<(), SimError> {
+/// Rewrites `path` atomically (a temporary file renamed over it), so that a kill leaves the
+/// old content or the new, never half of either.
+pub fn write_atomically(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), SimError> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(io_err(&tmp))?;
+    std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }
 

@@ -456,14 +456,13 @@ pub fn train_locked(
             ..Default::default()
         },
     };
-    // Rows a killed session wrote after the checkpoint describe steps that are trained again.
+    // Rows a killed session wrote after the checkpoint describe steps that are trained again
+    // (all of them when there is no checkpoint: the run starts over at step 0).
     let (steps, episodes) = (progress.steps, progress.episodes);
-    let up_to =
-        |limit: u64, resumed: bool| move |first: &str| resumed && first.parse::<u64>().is_ok_and(|v| v <= limit);
-    run_folder::trim_csv(&run.dir.join("eval.csv"), up_to(steps, resumed))?;
-    run_folder::trim_csv(&run.dir.join("train.csv"), up_to(steps, resumed))?;
-    let before_episode = move |first: &str| resumed && first.parse::<u64>().is_ok_and(|e| e < episodes);
-    run_folder::trim_csv(&run.dir.join("episodes.csv"), before_episode)?;
+    let kept = |first: &str, below: u64| resumed && first.parse::<u64>().is_ok_and(|v| v < below);
+    run_folder::trim_csv(&run.dir.join("eval.csv"), |step| kept(step, steps + 1))?;
+    run_folder::trim_csv(&run.dir.join("train.csv"), |step| kept(step, steps + 1))?;
+    run_folder::trim_csv(&run.dir.join("episodes.csv"), |episode| kept(episode, episodes))?;
     progress.sessions += 1;
     let (mut agent, mut replay) = if resumed {
         (
@@ -740,8 +739,5 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     let net = crate::learn::checkpoint::NETWORKS_FILE;
     std::fs::copy(ckpt.join(net), snap.join(net)).map_err(io_err(&snap))?;
     // A copy beside the checkpoint for people and scripts; resume reads checkpoint/progress.json.
-    let path = run.dir.join("progress.json");
-    let tmp_p = path.with_extension("json.tmp");
-    std::fs::write(&tmp_p, text).map_err(io_err(&tmp_p))?;
-    std::fs::rename(&tmp_p, &path).map_err(io_err(&path))
+    run_folder::write_atomically(&run.dir.join("progress.json"), text)
 }
