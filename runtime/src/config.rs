@@ -80,9 +80,57 @@ pub enum CameraSourceConfig {
         noise_seed: u64,
     },
     /// RgbdFrame messages on a zenoh key (crate feature `zenoh`).
-    Zenoh { key: String, intrinsics: Intrinsics, mount: Mount },
+    Zenoh {
+        key: String,
+        intrinsics: Intrinsics,
+        mount: Mount,
+        #[serde(default)]
+        clock: StampClock,
+    },
+    /// A ROS 2 camera driver's `sensor_msgs/Image` (colour and depth registered to it) and
+    /// `sensor_msgs/CameraInfo`, over zenoh with the keys of `[ros2]` (crate feature `zenoh`).
+    Ros2 {
+        color_topic: String,
+        depth_topic: String,
+        /// The colour camera's calibration: the intrinsics SLAM uses.
+        info_topic: String,
+        /// Colour and depth images pair when their stamps differ by at most this, seconds.
+        #[serde(default = "default_pair_tolerance")]
+        pair_tolerance_s: f64,
+        /// How long to wait for the first CameraInfo before giving up, seconds.
+        #[serde(default = "default_info_timeout")]
+        info_timeout_s: f64,
+        /// Projector–camera baseline of the depth sensor, metres (CameraInfo has no field for it).
+        #[serde(default = "default_baseline")]
+        baseline_m: f64,
+        mount: Mount,
+        #[serde(default)]
+        clock: StampClock,
+    },
     /// A TUM RGB-D dataset folder replayed at its timestamps (bench and debugging).
     Tum { dataset: PathBuf, mount: Mount },
+}
+
+/// What a camera's frame stamps are measured on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StampClock {
+    /// Capture times on a system clock synchronised with this computer's (one machine, or
+    /// chrony/NTP between camera host and runtime host): a frame is as old as its capture.
+    #[default]
+    System,
+    /// The camera's clock is not synchronised with ours: frames are aged from their arrival
+    /// only, and a camera link that delays every frame goes unnoticed. Use only where
+    /// synchronising clocks is impossible.
+    Unsynchronised,
+}
+
+fn default_pair_tolerance() -> f64 {
+    0.02
+}
+
+fn default_info_timeout() -> f64 {
+    30.0
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -228,6 +276,72 @@ pub struct GoalConfig {
     pub tolerance_m: f64,
 }
 
+/// Several goals driven in order (start-pose frame), and the rules for goals that arrive at
+/// run time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionConfig {
+    #[serde(default)]
+    pub goals: Vec<MissionGoal>,
+    /// Arrived when SLAM puts the robot this close, metres (training: 0.5).
+    pub tolerance_m: f64,
+    /// Goals farther than this from the robot are refused (the policy was trained on 1–5 m).
+    #[serde(default = "default_max_goal_distance")]
+    pub max_goal_distance_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionGoal {
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// 1.5 × the training goals' largest distance (5 m).
+fn default_max_goal_distance() -> f64 {
+    7.5
+}
+
+/// The runtime as a ROS 2 node over zenoh: how topics map to keys, where goals come from and
+/// where the pose goes (crate feature `zenoh`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Config {
+    /// `bridge` (zenoh-bridge-ros2dds) or `rmw-zenoh` (ROS 2 nodes on rmw_zenoh_cpp).
+    #[serde(default)]
+    pub key_style: crate::io::ros2::KeyStyle,
+    #[serde(default)]
+    pub domain_id: u32,
+    /// `geometry_msgs/PoseStamped` goals (rviz's "2D Goal Pose"); absent: no goals at run time.
+    #[serde(default)]
+    pub goal_topic: Option<String>,
+    /// SLAM's map frame (anchored at the start pose, x forward, y left), and the robot's.
+    #[serde(default = "default_map_frame")]
+    pub map_frame: String,
+    #[serde(default = "default_base_frame")]
+    pub base_frame: String,
+    /// `nav_msgs/Odometry` of SLAM's pose (absent: not published).
+    #[serde(default)]
+    pub odom_topic: Option<String>,
+    /// `geometry_msgs/PoseStamped` of SLAM's pose.
+    #[serde(default)]
+    pub pose_topic: Option<String>,
+    /// `std_msgs/String` with the status JSON (docs/runtime.md).
+    #[serde(default)]
+    pub status_topic: Option<String>,
+    /// Publish `map → base_frame` on `/tf`.
+    #[serde(default)]
+    pub tf: bool,
+}
+
+fn default_map_frame() -> String {
+    "map".into()
+}
+
+fn default_base_frame() -> String {
+    "base_link".into()
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PolicyConfig {
@@ -257,13 +371,19 @@ pub struct RuntimeConfig {
     pub control: LoopConfig,
     pub camera: CameraSourceConfig,
     pub drive: DriveSinkConfig,
-    pub goal: GoalConfig,
+    /// One goal; or `[mission]` for several, or goals from `ros2.goal_topic`.
+    #[serde(default)]
+    pub goal: Option<GoalConfig>,
+    #[serde(default)]
+    pub mission: Option<MissionConfig>,
     pub policy: PolicyConfig,
     pub limits: GovernorConfig,
     #[serde(default)]
     pub zenoh: Option<ZenohConfig>,
     #[serde(default)]
     pub telemetry: TelemetryConfig,
+    #[serde(default)]
+    pub ros2: Option<Ros2Config>,
 }
 
 impl RuntimeConfig {
@@ -354,11 +474,33 @@ impl RuntimeConfig {
                 format!("above a TurtleBot3's own limits ({TURTLEBOT_MAX_MPS} m/s, {TURTLEBOT_MAX_RADPS} rad/s)"),
             ));
         }
-        let g = &self.goal;
-        if !(g.x_m.is_finite() && g.y_m.is_finite()) {
-            return Err(bad("goal", "x_m and y_m must be finite".into()));
+        match (&self.goal, &self.mission) {
+            (Some(_), Some(_)) => {
+                return Err(bad("goal", "give either [goal] or [mission], not both".into()));
+            }
+            (Some(g), None) => {
+                if !(g.x_m.is_finite() && g.y_m.is_finite()) {
+                    return Err(bad("goal", "x_m and y_m must be finite".into()));
+                }
+                positive("goal.tolerance_m", g.tolerance_m)?;
+            }
+            (None, Some(m)) => {
+                positive("mission.tolerance_m", m.tolerance_m)?;
+                positive("mission.max_goal_distance_m", m.max_goal_distance_m)?;
+                for (i, g) in m.goals.iter().enumerate() {
+                    if !(g.x_m.is_finite() && g.y_m.is_finite()) {
+                        return Err(bad(&format!("mission.goals[{i}]"), "x_m and y_m must be finite".into()));
+                    }
+                }
+                let listening = self.ros2.as_ref().is_some_and(|r| r.goal_topic.is_some());
+                if m.goals.is_empty() && !listening {
+                    return Err(bad("mission.goals", "no goals, and no ros2.goal_topic to receive them from".into()));
+                }
+            }
+            (None, None) => {
+                return Err(bad("goal", "no goal: give [goal], or [mission] with goals or ros2.goal_topic".into()));
+            }
         }
-        positive("goal.tolerance_m", g.tolerance_m)?;
         if self.telemetry.status_every_s < 0.0 || !self.telemetry.status_every_s.is_finite() {
             return Err(bad("telemetry.status_every_s", "must be ≥ 0".into()));
         }
@@ -377,7 +519,44 @@ impl RuntimeConfig {
                     ));
                 }
             }
-            CameraSourceConfig::Zenoh { intrinsics, mount, key } => {
+            CameraSourceConfig::Ros2 {
+                color_topic,
+                depth_topic,
+                info_topic,
+                pair_tolerance_s,
+                info_timeout_s,
+                baseline_m,
+                mount,
+                ..
+            } => {
+                for (key, topic) in [
+                    ("camera.color_topic", color_topic),
+                    ("camera.depth_topic", depth_topic),
+                    ("camera.info_topic", info_topic),
+                ] {
+                    check_topic(topic).map_err(|r| bad(key, r))?;
+                }
+                positive("camera.pair_tolerance_s", *pair_tolerance_s)?;
+                if *pair_tolerance_s > c.period_s {
+                    return Err(bad(
+                        "camera.pair_tolerance_s",
+                        format!(
+                            "{pair_tolerance_s} s pairs images more than a control period ({} s) apart",
+                            c.period_s
+                        ),
+                    ));
+                }
+                positive("camera.info_timeout_s", *info_timeout_s)?;
+                positive("camera.baseline_m", *baseline_m)?;
+                check_mount(mount)?;
+                if self.ros2.is_none() {
+                    return Err(bad(
+                        "ros2",
+                        "camera.source = \"ros2\" needs a [ros2] section (key_style, domain_id)".into(),
+                    ));
+                }
+            }
+            CameraSourceConfig::Zenoh { intrinsics, mount, key, .. } => {
                 if key.is_empty() {
                     return Err(bad("camera.key", "must not be empty".into()));
                 }
@@ -398,17 +577,38 @@ impl RuntimeConfig {
             return Err(bad("drive.sink", "\"sim\" needs camera.source = \"sim\"".into()));
         }
         if let DriveSinkConfig::Zenoh { key, domain_id, .. } = &self.drive {
-            if key.trim_matches('/').is_empty() || key.contains(['*', '$', '#', '?']) {
-                return Err(bad("drive.key", format!("\"{key}\" is not a topic name")));
-            }
+            check_topic(key).map_err(|r| bad("drive.key", r))?;
             if *domain_id > MAX_ROS_DOMAIN_ID {
                 return Err(bad("drive.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {domain_id}")));
             }
         }
-        let needs_zenoh = matches!(self.camera, CameraSourceConfig::Zenoh { .. })
-            || matches!(self.drive, DriveSinkConfig::Zenoh { .. });
+        if let Some(r) = &self.ros2 {
+            if r.domain_id > MAX_ROS_DOMAIN_ID {
+                return Err(bad("ros2.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {}", r.domain_id)));
+            }
+            for (key, topic) in [
+                ("ros2.goal_topic", &r.goal_topic),
+                ("ros2.odom_topic", &r.odom_topic),
+                ("ros2.pose_topic", &r.pose_topic),
+                ("ros2.status_topic", &r.status_topic),
+            ] {
+                if let Some(t) = topic {
+                    check_topic(t).map_err(|reason| bad(key, reason))?;
+                }
+            }
+            for (key, frame) in [("ros2.map_frame", &r.map_frame), ("ros2.base_frame", &r.base_frame)] {
+                if frame.is_empty() || frame.contains(char::is_whitespace) {
+                    return Err(bad(key, format!("\"{frame}\" is not a frame name")));
+                }
+            }
+        }
+        let needs_zenoh = matches!(self.camera, CameraSourceConfig::Zenoh { .. } | CameraSourceConfig::Ros2 { .. })
+            || matches!(self.drive, DriveSinkConfig::Zenoh { .. })
+            || self.ros2.is_some();
         match (&self.zenoh, needs_zenoh) {
-            (None, true) => return Err(bad("zenoh", "a zenoh camera or drive needs a [zenoh] section".into())),
+            (None, true) => {
+                return Err(bad("zenoh", "a zenoh camera, drive or [ros2] section needs a [zenoh] section".into()));
+            }
             (Some(z), _) if z.mode != "peer" && z.mode != "client" => {
                 return Err(bad("zenoh.mode", format!("must be \"peer\" or \"client\", got \"{}\"", z.mode)));
             }
@@ -423,6 +623,33 @@ impl RuntimeConfig {
             return Err(bad("drive.interface", format!("\"{interface}\" is not a network interface name")));
         }
         Ok(())
+    }
+}
+
+/// A ROS 2 topic name that is also a valid part of a zenoh key: non-empty chunks of letters,
+/// digits and `_`, separated by `/` (ROS 2's own rule, which keeps zenoh's wildcards and
+/// separators out).
+fn check_topic(topic: &str) -> Result<(), String> {
+    let t = topic.trim_start_matches('/');
+    let chunk_ok = |c: &str| !c.is_empty() && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_');
+    if t.is_empty() || !t.split('/').all(chunk_ok) || t.starts_with(|c: char| c.is_ascii_digit()) {
+        return Err(format!("\"{topic}\" is not a ROS 2 topic name (letters, digits and _ in chunks separated by /)"));
+    }
+    Ok(())
+}
+
+impl RuntimeConfig {
+    /// The goals to drive and the arrival tolerance: `[goal]` as a mission of one.
+    pub fn goals(&self) -> (Vec<nalgebra::Point2<f64>>, f64, f64) {
+        match (&self.goal, &self.mission) {
+            (Some(g), _) => (vec![nalgebra::Point2::new(g.x_m, g.y_m)], g.tolerance_m, default_max_goal_distance()),
+            (None, Some(m)) => (
+                m.goals.iter().map(|g| nalgebra::Point2::new(g.x_m, g.y_m)).collect(),
+                m.tolerance_m,
+                m.max_goal_distance_m,
+            ),
+            (None, None) => (Vec::new(), 0.0, default_max_goal_distance()),
+        }
     }
 }
 

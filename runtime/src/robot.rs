@@ -2,12 +2,13 @@
 //! the config and runs the control loop until the goal, a fault, a timeout or a signal.
 
 use anyhow::{Context, Result, bail};
-use nalgebra::{Isometry3, Point3};
-use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig};
-use slamnav_runtime::control::governor::Governor;
+use nalgebra::Isometry3;
+use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig, StampClock};
+use slamnav_runtime::control::governor::{DriveCommand, Governor, StopReason};
+use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
 use slamnav_runtime::encode::ObservationSpec;
-use slamnav_runtime::io::{CameraSource, DriveSink, GroundTruth};
+use slamnav_runtime::io::{CameraSource, DriveSink, GoalInbox, GroundTruth, Tee};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
 use slamnav_runtime::slam::PinholeCamera;
@@ -74,59 +75,64 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&shutdown)).context("installing the signal handler")?;
     }
-    let goal = Point3::new(cfg.goal.x_m, cfg.goal.y_m, 0.0);
+    let (goals, goal_tolerance_m, max_goal_distance_m) = cfg.goals();
+    let ros2 = cfg.ros2.as_ref();
+    let rules = MissionRules {
+        map_frame: ros2.map_or_else(|| "map".to_string(), |r| r.map_frame.clone()),
+        max_goal_distance_m,
+    };
+    let listening = ros2.is_some_and(|r| r.goal_topic.is_some());
     let opts = RunOptions {
         period_s: cfg.control.period_s,
         realtime: cfg.control.pacing == Pacing::Realtime,
         max_duration_s: cfg.control.max_duration_s,
         lost_timeout_s: cfg.control.lost_timeout_s,
-        goal,
-        goal_tolerance_m: cfg.goal.tolerance_m,
+        goal_tolerance_m,
         status_every_s: cfg.telemetry.status_every_s,
         end_on_collision: cfg.control.end_on_collision,
         frame_wait_s: cfg.control.frame_wait_s,
         exit_without_frames_s: cfg.control.exit_without_frames_s,
     };
-    let governor = Governor::new(cfg.limits);
     let mut net = Net::default();
+    let (goal_inbox, telemetry) = ros2_node(&mut net, &cfg)?;
+    let mut run = Run {
+        body: &body,
+        actor: &mut actor,
+        governor: Governor::new(cfg.limits),
+        opts,
+        shutdown: &shutdown,
+        mission: Mission::new(goals, listening, rules),
+        goals: goal_inbox,
+        telemetry,
+    };
     let summary = match &cfg.camera {
         CameraSourceConfig::Sim { world, start, width, height, noise_seed } => {
-            run_sim(&cfg, &body, &mut actor, governor, &opts, &shutdown, world, *start, (*width, *height), *noise_seed)?
+            run_sim(&mut run, world, *start, (*width, *height), *noise_seed)?
         }
         CameraSourceConfig::Tum { dataset, mount } => {
             let mut camera = slamnav_runtime::io::tum::TumSource::open(dataset)?;
             let pinhole = camera.camera();
             let mut drive = make_drive(&mut net, &cfg)?;
-            drive_loop(
-                &body,
-                &mut actor,
-                governor,
-                &opts,
-                &shutdown,
-                pinhole,
-                mount.robot_from_camera(),
-                &mut camera,
-                drive.as_mut(),
-                None,
-            )?
+            run.drive(pinhole, mount.robot_from_camera(), &mut camera, drive.as_mut(), None)?
         }
-        CameraSourceConfig::Zenoh { key, intrinsics, mount } => {
+        CameraSourceConfig::Zenoh { key, intrinsics, mount, clock } => {
             let k = intrinsics;
             let pinhole = k.pinhole();
-            let mut camera = zenoh_camera(&mut net, &cfg, key, k.width, k.height, k.depth_units_per_m)?;
+            let mut camera = zenoh_camera(&mut net, &cfg, key, k, *clock)?;
             let mut drive = make_drive(&mut net, &cfg)?;
-            drive_loop(
-                &body,
-                &mut actor,
-                governor,
-                &opts,
-                &shutdown,
-                pinhole,
-                mount.robot_from_camera(),
-                camera.as_mut(),
-                drive.as_mut(),
-                None,
-            )?
+            run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
+        }
+        CameraSourceConfig::Ros2 { mount, info_timeout_s, .. } => {
+            let mut drive = make_drive(&mut net, &cfg)?;
+            let (mut camera, pinhole) = ros2_camera(&mut net, &cfg, *info_timeout_s, drive.as_mut())?;
+            tracing::info!(
+                width = pinhole.width,
+                height = pinhole.height,
+                fx = pinhole.fx,
+                hfov_deg = hfov_deg(&pinhole),
+                "camera calibration received"
+            );
+            run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
         }
     };
     report(&summary, summary_json)
@@ -156,16 +162,107 @@ fn zenoh_camera(
     net: &mut Net,
     cfg: &RuntimeConfig,
     key: &str,
-    w: u32,
-    h: u32,
-    units: f64,
+    k: &slamnav_runtime::config::Intrinsics,
+    clock: StampClock,
 ) -> Result<Box<dyn CameraSource>> {
-    Ok(Box::new(slamnav_runtime::io::zenoh::ZenohCamera::new(net.session(cfg)?, key, w, h, units)?))
+    let session = net.session(cfg)?;
+    let mut camera =
+        slamnav_runtime::io::zenoh::ZenohCamera::new(session, key, k.width, k.height, k.depth_units_per_m)?;
+    camera.set_system_clock(clock == StampClock::System);
+    Ok(Box::new(camera))
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn zenoh_camera(_: &mut Net, _: &RuntimeConfig, _: &str, _: u32, _: u32, _: f64) -> Result<Box<dyn CameraSource>> {
+fn zenoh_camera(
+    _: &mut Net,
+    _: &RuntimeConfig,
+    _: &str,
+    _: &slamnav_runtime::config::Intrinsics,
+    _: StampClock,
+) -> Result<Box<dyn CameraSource>> {
     Err(not_built("camera.source = \"zenoh\"", "zenoh"))
+}
+
+/// The ROS 2 camera, once its calibration has arrived (commanding zero while it waits).
+#[cfg(feature = "zenoh")]
+fn ros2_camera(
+    net: &mut Net,
+    cfg: &RuntimeConfig,
+    info_timeout_s: f64,
+    drive: &mut dyn DriveSink,
+) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
+    use slamnav_runtime::io::zenoh_ros2::{Ros2Camera, Ros2CameraTopics};
+    let CameraSourceConfig::Ros2 { color_topic, depth_topic, info_topic, pair_tolerance_s, baseline_m, clock, .. } =
+        &cfg.camera
+    else {
+        bail!("camera.source is not \"ros2\"")
+    };
+    let topics = Ros2CameraTopics {
+        colour: color_topic.clone(),
+        depth: depth_topic.clone(),
+        info: info_topic.clone(),
+        pair_tolerance_s: *pair_tolerance_s,
+        baseline_m: *baseline_m,
+        system_clock: *clock == StampClock::System,
+    };
+    let graph = graph_of(cfg)?;
+    let mut camera = Ros2Camera::new(net.session(cfg)?, graph, topics)?;
+    let tick = std::time::Duration::from_secs_f64(cfg.control.period_s);
+    let pinhole = camera
+        .wait_calibration(std::time::Duration::from_secs_f64(info_timeout_s), tick, || {
+            drive.send(DriveCommand::ZERO, Some(StopReason::NotInitialised))
+        })
+        .with_context(|| format!("camera.info_topic = \"{info_topic}\""))?;
+    Ok((Box::new(camera), pinhole))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn ros2_camera(
+    _: &mut Net,
+    _: &RuntimeConfig,
+    _: f64,
+    _: &mut dyn DriveSink,
+) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
+    Err(not_built("camera.source = \"ros2\"", "zenoh"))
+}
+
+#[cfg(feature = "zenoh")]
+fn graph_of(cfg: &RuntimeConfig) -> Result<slamnav_runtime::io::zenoh_ros2::Graph> {
+    let r = cfg.ros2.as_ref().context("camera.source = \"ros2\" needs a [ros2] section")?;
+    Ok(slamnav_runtime::io::zenoh_ros2::Graph { style: r.key_style, domain_id: r.domain_id })
+}
+
+/// What `[ros2]` adds besides the camera: the goal topic, and the pose and status publishers.
+type Ros2Node = (Option<Box<dyn GoalInbox>>, Option<Box<dyn DriveSink>>);
+
+#[cfg(feature = "zenoh")]
+fn ros2_node(net: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
+    use slamnav_runtime::io::ros2::PoseFrames;
+    use slamnav_runtime::io::zenoh_ros2::{Ros2Goals, Ros2Outputs, Ros2Telemetry};
+    let Some(r) = &cfg.ros2 else { return Ok((None, None)) };
+    let graph = graph_of(cfg)?;
+    let session = net.session(cfg)?;
+    let goals = match &r.goal_topic {
+        Some(t) => Some(Box::new(Ros2Goals::new(session, graph, t)?) as Box<dyn GoalInbox>),
+        None => None,
+    };
+    let outputs = Ros2Outputs {
+        odom: r.odom_topic.clone(),
+        pose: r.pose_topic.clone(),
+        status: r.status_topic.clone(),
+        tf: r.tf,
+    };
+    let frames = PoseFrames { map: r.map_frame.clone(), base: r.base_frame.clone() };
+    let telemetry = Box::new(Ros2Telemetry::new(session, graph, frames, &outputs)?) as Box<dyn DriveSink>;
+    Ok((goals, Some(telemetry)))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn ros2_node(_: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
+    match cfg.ros2 {
+        Some(_) => Err(not_built("[ros2]", "zenoh")),
+        None => Ok((None, None)),
+    }
 }
 
 fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
@@ -206,9 +303,12 @@ fn not_built(what: &str, feature: &str) -> anyhow::Error {
 
 /// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
 /// cannot run on this camera.
+fn hfov_deg(camera: &PinholeCamera) -> f64 {
+    2.0 * ((camera.width as f64 / 2.0) / camera.fx).atan().to_degrees()
+}
+
 fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<ObservationSpec> {
-    let hfov_deg = 2.0 * ((camera_model.width as f64 / 2.0) / camera_model.fx).atan().to_degrees();
-    let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg, ..body.observation };
+    let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg(camera_model), ..body.observation };
     let spec = if this_camera.t_sectors() == body.observation.t_sectors() { body.observation } else { this_camera };
     policy::check_spec(body, &spec, "policy.file")?;
     Ok(spec)
@@ -237,7 +337,18 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
             }
             intrinsics.pinhole()
         }
+        CameraSourceConfig::Ros2 { .. } => {
+            if !cfg!(feature = "zenoh") {
+                return Err(not_built("camera.source = \"ros2\"", "zenoh"));
+            }
+            // The intrinsics arrive with the first CameraInfo: the field of view is checked
+            // against the policy then, before the robot may move.
+            return Ok(());
+        }
     };
+    if cfg.ros2.is_some() && !cfg!(feature = "zenoh") {
+        return Err(not_built("[ros2]", "zenoh"));
+    }
     runtime_spec(body, &camera_model)?;
     Ok(())
 }
@@ -253,70 +364,92 @@ fn sim_camera_model(_world: &str, _width: u32, _height: u32) -> Result<PinholeCa
     bail!(SIM_NOT_BUILT)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn drive_loop(
-    body: &PolicyBody,
-    actor: &mut FrozenActor,
+/// One run: the policy, the governor, the goals and the telemetry, on whichever camera and drive
+/// the config names.
+struct Run<'a> {
+    body: &'a PolicyBody,
+    actor: &'a mut FrozenActor,
     governor: Governor,
-    opts: &RunOptions,
-    shutdown: &AtomicBool,
-    camera_model: PinholeCamera,
-    robot_from_camera: Isometry3<f64>,
-    camera: &mut dyn CameraSource,
-    drive: &mut dyn DriveSink,
-    truth: Option<&dyn GroundTruth>,
-) -> Result<RunSummary> {
-    // This runtime's encoder: the policy's layout on this camera. A camera with another field of
-    // view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
-    // The field of view only matters through the T regions it selects, so a calibrated camera
-    // whose FOV differs slightly from the training camera's is accepted when it selects the same.
-    let runtime_spec = runtime_spec(body, &camera_model)?;
-    let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
-    pipeline.reset(Isometry3::identity(), opts.goal);
-    let mut runner = Runner { pipeline: &mut pipeline, actor, action: body.action, governor, camera, drive, truth };
-    Ok(runner.run(opts, shutdown, print_status)?)
+    opts: RunOptions,
+    shutdown: &'a AtomicBool,
+    mission: Mission,
+    goals: Option<Box<dyn GoalInbox>>,
+    /// Pose and status publishers beside the drive (`[ros2]`).
+    telemetry: Option<Box<dyn DriveSink>>,
+}
+
+impl Run<'_> {
+    fn drive(
+        &mut self,
+        camera_model: PinholeCamera,
+        robot_from_camera: Isometry3<f64>,
+        camera: &mut dyn CameraSource,
+        drive: &mut dyn DriveSink,
+        truth: Option<&dyn GroundTruth>,
+    ) -> Result<RunSummary> {
+        // This runtime's encoder: the policy's layout on this camera. A camera with another field
+        // of view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
+        // The field of view only matters through the T regions it selects, so a calibrated
+        // camera whose FOV differs slightly from the training camera's is accepted when it
+        // selects the same.
+        let runtime_spec = match runtime_spec(self.body, &camera_model) {
+            Ok(spec) => spec,
+            Err(e) => {
+                let _ = drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                return Err(e);
+            }
+        };
+        let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
+        let first = self.mission.current().unwrap_or_default();
+        pipeline.reset(Isometry3::identity(), nalgebra::Point3::new(first.x, first.y, 0.0));
+        let mut tee;
+        let drive: &mut dyn DriveSink = match self.telemetry.as_mut() {
+            Some(telemetry) => {
+                tee = Tee { drive, telemetry: telemetry.as_mut() };
+                &mut tee
+            }
+            None => drive,
+        };
+        let mut runner = Runner {
+            pipeline: &mut pipeline,
+            actor: self.actor,
+            action: self.body.action,
+            governor: self.governor.clone(),
+            camera,
+            drive,
+            truth,
+            mission: &mut self.mission,
+            goals: self.goals.as_mut().map(|g| g.as_mut() as &mut dyn GoalInbox),
+        };
+        Ok(runner.run(&self.opts, self.shutdown, print_status)?)
+    }
 }
 
 #[cfg(feature = "sim")]
-#[allow(clippy::too_many_arguments)]
 fn run_sim(
-    _cfg: &RuntimeConfig,
-    body: &PolicyBody,
-    actor: &mut FrozenActor,
-    governor: Governor,
-    opts: &RunOptions,
-    shutdown: &AtomicBool,
+    run: &mut Run,
     world: &str,
     start: [f64; 3],
     (width, height): (u32, u32),
     noise_seed: u64,
 ) -> Result<RunSummary> {
     let w = slamnav_world::load_world(world)?;
-    let goal_world = nalgebra::Isometry2::new(nalgebra::Vector2::new(start[0], start[1]), start[2])
-        * nalgebra::Point2::new(opts.goal.x, opts.goal.y);
+    let world_from_start = nalgebra::Isometry2::new(nalgebra::Vector2::new(start[0], start[1]), start[2]);
+    let goal = run.mission.current().map_or("none yet".to_string(), |g| {
+        let g = world_from_start * g;
+        format!("({:.2}, {:.2})", g.x, g.y)
+    });
     eprintln!(
-        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal ({:.2}, {:.2}) in the world, {width}×{height}",
-        w.name, start[0], start[1], start[2], goal_world.x, goal_world.y
+        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal {goal} in the world, {width}×{height}",
+        w.name, start[0], start[1], start[2]
     );
     let (mut camera, mut drive, truth, pinhole, robot_from_camera) =
-        slamnav_runtime::io::sim::SimPlatform::new(w, width, height, start, opts.period_s, noise_seed);
-    drive_loop(body, actor, governor, opts, shutdown, pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
+        slamnav_runtime::io::sim::SimPlatform::new(w, width, height, start, run.opts.period_s, noise_seed);
+    run.drive(pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
 }
 
 #[cfg(not(feature = "sim"))]
-#[allow(clippy::too_many_arguments)]
-fn run_sim(
-    _cfg: &RuntimeConfig,
-    _body: &PolicyBody,
-    _actor: &mut FrozenActor,
-    _governor: Governor,
-    _opts: &RunOptions,
-    _shutdown: &AtomicBool,
-    _world: &str,
-    _start: [f64; 3],
-    _size: (u32, u32),
-    _noise_seed: u64,
-) -> Result<RunSummary> {
+fn run_sim(_: &mut Run, _: &str, _: [f64; 3], _: (u32, u32), _: u64) -> Result<RunSummary> {
     bail!(SIM_NOT_BUILT)
 }
 

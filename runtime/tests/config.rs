@@ -52,7 +52,25 @@ fn bad_configs_name_the_key_and_reason() {
     });
     assert!(m.contains("drive.domain_id: must be 0–232, got 300"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));
-    assert!(m.contains("drive.key") && m.contains("not a topic name"), "{m}");
+    assert!(m.contains("drive.key") && m.contains("not a ROS 2 topic name"), "{m}");
+    // Goals: one of [goal] and [mission], and a mission needs goals or a topic to get them from.
+    let m = error_for(|t| t.replace("[goal]", "[mission]\ntolerance_m = 0.5\n[goal]"));
+    assert!(m.contains("goal: give either [goal] or [mission]"), "{m}");
+    let m = error_for(|t| {
+        let start = t.find("[goal]").unwrap();
+        let end = start + t[start..].find("\n\n").unwrap();
+        format!("{}[mission]\ntolerance_m = 0.5\n{}", &t[..start], &t[end..])
+    });
+    assert!(m.contains("mission.goals: no goals, and no ros2.goal_topic"), "{m}");
+    // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
+    let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
+    assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("pair_tolerance_s = 0.02", "pair_tolerance_s = 0.5"));
+    assert!(m.contains("camera.pair_tolerance_s") && m.contains("more than a control period"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("[ros2]", "[ros2_unused]"));
+    assert!(m.contains("ros2_unused"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replacen("domain_id = 0 ", "domain_id = 233 ", 1));
+    assert!(m.contains("ros2.domain_id: must be 0–232, got 233"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("key_style = \"bridge\"", "key_style = \"dds\""));
     assert!(m.contains("drive") && m.contains("dds"), "{m}");
     let m = error_for(|t| t.replace("[loop]", "[loop\n"));
@@ -89,7 +107,8 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
     let (dx, dy) = (goal_x - start[0], goal_y - start[1]);
     let (cos, sin) = (start[2].cos(), start[2].sin());
     let (forward, left) = (cos * dx + sin * dy, -sin * dx + cos * dy);
-    assert!((cfg.goal.x_m - forward).abs() < 1e-9 && (cfg.goal.y_m - left).abs() < 1e-9, "goal {:?}", cfg.goal);
+    let goal = cfg.goal.expect("sim.toml has one [goal]");
+    assert!((goal.x_m - forward).abs() < 1e-9 && (goal.y_m - left).abs() < 1e-9, "goal {goal:?}");
 }
 
 /// Values that would silently disable a safety stop, or that are not numbers at all, are refused

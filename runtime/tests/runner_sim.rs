@@ -1,14 +1,17 @@
 //! The control loop on the embedded simulator: every exit ends with a zero command, a camera
 //! that stops delivering frames stops the robot within the frame timeout and it drives again
-//! when frames return, and lock-step runs reproduce exactly.
+//! when frames return, a frozen camera or frames captured long ago stop it too, a mission waits
+//! for its goal, and lock-step runs reproduce exactly.
 #![cfg(feature = "sim")]
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 use slamnav_runtime::control::governor::{DriveCommand, Governor, GovernorConfig, StopReason};
-use slamnav_runtime::control::runner::{RunOptions, RunOutcome, Runner};
+use slamnav_runtime::control::mission::{Mission, MissionRules};
+use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runner};
 use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::io::ros2::GoalMessage;
 use slamnav_runtime::io::sim::{SimCamera, SimPlatform};
-use slamnav_runtime::io::{CameraSource, DriveSink, Frame, IoError};
+use slamnav_runtime::io::{CameraSource, DriveSink, Frame, GoalInbox, IoError};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -26,19 +29,67 @@ impl<D: DriveSink> DriveSink for Recording<D> {
     }
 }
 
-/// Delivers no frames during periods [from, to).
-struct Stalling {
+/// What a test camera does to the simulator's frames, from period `from` to period `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fault {
+    None,
+    /// Delivers no frames.
+    Stall,
+    /// Re-sends the frame of period `from` with new timestamps (a frozen driver).
+    Freeze,
+    /// Stamps every frame as captured this long ago on the system clock.
+    CapturedAgo(f64),
+}
+
+struct Faulty {
     inner: SimCamera,
     period: u64,
     from: u64,
     to: u64,
+    fault: Fault,
+    frozen: Option<Frame>,
 }
 
-impl CameraSource for Stalling {
+impl CameraSource for Faulty {
     fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
         let p = self.period;
         self.period += 1;
-        if (self.from..self.to).contains(&p) { Ok(false) } else { self.inner.next_frame(frame) }
+        let active = (self.from..self.to).contains(&p);
+        match self.fault {
+            Fault::Stall if active => Ok(false),
+            Fault::Freeze if active => {
+                let got = self.inner.next_frame(frame)?;
+                let stamp = frame.timestamp_s;
+                let frozen = self.frozen.get_or_insert_with(|| frame.clone());
+                frame.clone_from(frozen);
+                frame.timestamp_s = stamp;
+                Ok(got)
+            }
+            Fault::CapturedAgo(age_s) => {
+                let got = self.inner.next_frame(frame)?;
+                frame.timestamp_s = slamnav_runtime::io::unix_now_s() - age_s;
+                Ok(got)
+            }
+            _ => self.inner.next_frame(frame),
+        }
+    }
+
+    fn stamps_on_system_clock(&self) -> bool {
+        matches!(self.fault, Fault::CapturedAgo(_))
+    }
+}
+
+/// Hands over one goal at a given period.
+struct GoalAt {
+    period: u64,
+    calls: u64,
+    goal: GoalMessage,
+}
+
+impl GoalInbox for GoalAt {
+    fn take(&mut self) -> Option<GoalMessage> {
+        self.calls += 1;
+        (self.calls == self.period + 1).then(|| self.goal.clone())
     }
 }
 
@@ -50,7 +101,6 @@ fn opts(max_duration_s: f64) -> RunOptions {
         realtime: false,
         max_duration_s,
         lost_timeout_s: 5.0,
-        goal: Point3::new(30.0, 0.0, 0.0),
         goal_tolerance_m: 0.5,
         status_every_s: PERIOD_S,
         end_on_collision: true,
@@ -59,11 +109,9 @@ fn opts(max_duration_s: f64) -> RunOptions {
     }
 }
 
-fn run(
-    stall: Option<(u64, u64)>,
-    stop_at_period: Option<u64>,
-    max_duration_s: f64,
-) -> (RunOutcome, Vec<(DriveCommand, Option<StopReason>)>) {
+type Sent = Vec<(DriveCommand, Option<StopReason>)>;
+
+fn run(stall: Option<(u64, u64)>, stop_at_period: Option<u64>, max_duration_s: f64) -> (RunOutcome, Sent) {
     run_with(stall, stop_at_period, max_duration_s, 1, GovernorConfig::default())
 }
 
@@ -73,39 +121,78 @@ fn run_with(
     max_duration_s: f64,
     action_repeat: u32,
     governor: GovernorConfig,
-) -> (RunOutcome, Vec<(DriveCommand, Option<StopReason>)>) {
+) -> (RunOutcome, Sent) {
+    let (from, to) = stall.unwrap_or((u64::MAX, u64::MAX));
+    let setup = Setup { fault: Fault::Stall, from, to, action_repeat, governor, ..Setup::default() };
+    let (summary, sent) = run_setup(setup, stop_at_period, &opts(max_duration_s));
+    (summary.outcome, sent)
+}
+
+struct Setup {
+    fault: Fault,
+    from: u64,
+    to: u64,
+    action_repeat: u32,
+    governor: GovernorConfig,
+    /// None: the far goal straight ahead.
+    mission: Option<Mission>,
+    goal_at: Option<GoalAt>,
+}
+
+impl Default for Setup {
+    fn default() -> Self {
+        Self {
+            fault: Fault::None,
+            from: 0,
+            to: u64::MAX,
+            action_repeat: 1,
+            governor: GovernorConfig::default(),
+            mission: None,
+            goal_at: None,
+        }
+    }
+}
+
+fn rules() -> MissionRules {
+    MissionRules { map_frame: "map".into(), max_goal_distance_m: 50.0 }
+}
+
+fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (RunSummary, Sent) {
     let world = slamnav_world::load_world("gallery").unwrap();
     let (camera, drive, truth, pinhole, robot_from_camera) =
         SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
     let mut body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
-    body.action.action_repeat = action_repeat;
+    body.action.action_repeat = setup.action_repeat;
     let mut actor = FrozenActor::new(&body, "synthetic").unwrap();
     let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();
     pipeline.reset(Isometry3::identity(), Point3::new(30.0, 0.0, 0.0));
-    let (from, to) = stall.unwrap_or((u64::MAX, u64::MAX));
-    let mut camera = Stalling { inner: camera, period: 0, from, to };
+    let mut camera =
+        Faulty { inner: camera, period: 0, from: setup.from, to: setup.to, fault: setup.fault, frozen: None };
+    let mut mission = setup.mission.unwrap_or_else(|| Mission::new(vec![Point2::new(30.0, 0.0)], false, rules()));
+    let mut goal_at = setup.goal_at;
     let mut drive = Recording { inner: drive, sent: Vec::new() };
     let shutdown = AtomicBool::new(false);
-    let outcome = {
+    let summary = {
         let mut runner = Runner {
             pipeline: &mut pipeline,
             actor: &mut actor,
             action: body.action,
-            governor: Governor::new(governor),
+            governor: Governor::new(setup.governor),
             camera: &mut camera,
             drive: &mut drive,
             truth: Some(&truth),
+            mission: &mut mission,
+            goals: goal_at.as_mut().map(|g| g as &mut dyn GoalInbox),
         };
         runner
-            .run(&opts(max_duration_s), &shutdown, |s| {
+            .run(opts, &shutdown, |s| {
                 if Some(s.period) == stop_at_period {
                     shutdown.store(true, Ordering::SeqCst);
                 }
             })
             .unwrap()
-            .outcome
     };
-    (outcome, drive.sent)
+    (summary, drive.sent)
 }
 
 #[test]
@@ -161,4 +248,71 @@ fn a_policy_trained_with_held_actions_decides_every_k_periods() {
     // Changes only at decisions: at most one per four periods (the first may fall anywhere).
     assert!(changes(&held) <= held.len() / 4 + 1, "{} changes in {} periods", changes(&held), held.len());
     assert!(changes(&every) > changes(&held), "deciding every period changes the command more often");
+}
+
+#[test]
+fn a_frozen_camera_stops_the_robot_although_frames_keep_coming() {
+    let (from, to) = (20, 60);
+    let setup = Setup { fault: Fault::Freeze, from, to, ..Setup::default() };
+    let (_, sent) = run_setup(setup, None, &opts(8.0));
+    assert!(sent[..from as usize].iter().any(|(c, r)| r.is_none() && c.linear_mps > 0.0), "drives before");
+    // Frame timeout 0.5 s: unchanged content for more than 5 periods stops.
+    let first = sent.iter().skip(from as usize).position(|(_, r)| *r == Some(StopReason::CameraFrozen));
+    assert!(first.is_some_and(|k| k <= 6), "stopped {first:?} periods into the freeze");
+    for (c, r) in &sent[from as usize + 7..to as usize] {
+        assert_eq!((*c, *r), (DriveCommand::ZERO, Some(StopReason::CameraFrozen)));
+    }
+    assert!(sent[to as usize + 1..].iter().any(|(c, r)| r.is_none() && c.linear_mps > 0.0), "drives again");
+}
+
+#[test]
+fn frames_captured_long_ago_stop_the_robot_in_real_time() {
+    let mut o = opts(1.5);
+    o.realtime = true;
+    let late = Setup { fault: Fault::CapturedAgo(1.0), ..Setup::default() };
+    let (_, sent) = run_setup(late, None, &o);
+    assert!(sent.len() >= 10);
+    assert!(
+        sent.iter().all(
+            |(c, r)| *c == DriveCommand::ZERO && matches!(r, Some(StopReason::FrameTimeout | StopReason::Shutdown))
+        ),
+        "every period stopped for stale frames: {:?}",
+        sent.iter().map(|(_, r)| *r).collect::<Vec<_>>()
+    );
+    // The same camera with fresh stamps is not stopped for its frames' age.
+    let fresh = Setup { fault: Fault::CapturedAgo(0.0), ..Setup::default() };
+    let (_, sent) = run_setup(fresh, None, &o);
+    assert!(!sent.iter().any(|(_, r)| *r == Some(StopReason::FrameTimeout)), "{sent:?}");
+}
+
+#[test]
+fn a_mission_without_a_goal_holds_still_until_one_arrives() {
+    let goal = GoalMessage { frame_id: "map".into(), x_m: 30.0, y_m: 0.0 };
+    let setup = Setup {
+        mission: Some(Mission::new(vec![], true, rules())),
+        goal_at: Some(GoalAt { period: 20, calls: 0, goal }),
+        ..Setup::default()
+    };
+    let (summary, sent) = run_setup(setup, None, &opts(6.0));
+    assert_eq!(summary.outcome, RunOutcome::Timeout);
+    // After SLAM initialises and before the goal: stopped for want of a goal.
+    assert!(
+        sent[5..20].iter().all(|(c, r)| *c == DriveCommand::ZERO && *r == Some(StopReason::NoGoal)),
+        "{:?}",
+        &sent[..20]
+    );
+    assert!(sent[20..].iter().any(|(c, r)| r.is_none() && c.linear_mps > 0.0), "drives once the goal arrives");
+    assert_eq!(summary.goals_refused, 0);
+}
+
+#[test]
+fn a_list_of_goals_is_driven_one_after_the_other() {
+    // Goals within the arrival tolerance of the start are reached in turn, one per period.
+    let goals = vec![Point2::new(0.1, 0.0), Point2::new(0.0, 0.2), Point2::new(0.2, 0.1)];
+    let setup = Setup { mission: Some(Mission::new(goals, false, rules())), ..Setup::default() };
+    let (summary, sent) = run_setup(setup, None, &opts(6.0));
+    assert_eq!(summary.outcome, RunOutcome::GoalReached);
+    assert_eq!(summary.goals_reached, 3);
+    let reached = sent.iter().filter(|(_, r)| *r == Some(StopReason::GoalReached)).count();
+    assert_eq!(reached, 3, "one goal-reached stop per goal");
 }

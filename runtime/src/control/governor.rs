@@ -17,8 +17,14 @@ pub enum StopReason {
     NotInitialised,
     /// SLAM lost tracking (no trusted pose).
     TrackingLost,
-    /// No camera frame within the frame timeout.
+    /// No camera frame within the frame timeout, or the newest was captured longer ago than that.
     FrameTimeout,
+    /// Frames keep arriving but their content has not changed for longer than the frame
+    /// timeout: one image re-sent under new stamps (a live depth sensor's noise changes every
+    /// frame), which would let the robot drive on a view it no longer has.
+    CameraFrozen,
+    /// No goal to drive to (a mission waiting for its next goal).
+    NoGoal,
     /// The last control period overran its budget.
     Overrun,
     /// The policy produced no usable command (refused or non-finite observation/output).
@@ -35,6 +41,8 @@ impl StopReason {
             Self::NotInitialised => "not-initialised",
             Self::TrackingLost => "tracking-lost",
             Self::FrameTimeout => "frame-timeout",
+            Self::CameraFrozen => "camera-frozen",
+            Self::NoGoal => "no-goal",
             Self::Overrun => "overrun",
             Self::InvalidCommand => "invalid-command",
             Self::GoalReached => "goal-reached",
@@ -92,9 +100,13 @@ pub struct GovernorInput {
     pub initialised: bool,
     /// Age of the newest frame, seconds (None: no frame yet).
     pub frame_age_s: Option<f64>,
+    /// The frames' content has not changed for longer than the frame timeout.
+    pub camera_frozen: bool,
     /// How long this period's processing took, seconds.
     pub processing_s: f64,
     pub goal_reached: bool,
+    /// There is no goal (a mission between goals): hold still.
+    pub no_goal: bool,
     pub shutdown: bool,
 }
 
@@ -127,6 +139,8 @@ impl Governor {
         } else if !input.frame_age_s.is_some_and(|a| a <= c.frame_timeout_s) {
             // (NaN ages fail the comparison and stop too.)
             Some(StopReason::FrameTimeout)
+        } else if input.camera_frozen {
+            Some(StopReason::CameraFrozen)
         } else if input.processing_s.is_nan() || input.processing_s > c.overrun_budget_s {
             Some(StopReason::Overrun)
         } else if !input.initialised {
@@ -135,6 +149,8 @@ impl Governor {
             Some(StopReason::TrackingLost)
         } else if input.goal_reached {
             Some(StopReason::GoalReached)
+        } else if input.no_goal {
+            Some(StopReason::NoGoal)
         } else {
             match input.command {
                 Some(cmd) if cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite() => None,
@@ -168,8 +184,10 @@ mod tests {
             tracking_ok: true,
             initialised: true,
             frame_age_s: Some(0.01),
+            camera_frozen: false,
             processing_s: 0.01,
             goal_reached: false,
+            no_goal: false,
             shutdown: false,
         }
     }
@@ -192,15 +210,17 @@ mod tests {
     #[test]
     fn every_fault_stops_at_once_with_its_reason() {
         type Fault = fn(&mut GovernorInput);
-        let cases: [(&str, Fault, StopReason); 9] = [
+        let cases: [(&str, Fault, StopReason); 11] = [
             ("shutdown", |i| i.shutdown = true, StopReason::Shutdown),
             ("no frame yet", |i| i.frame_age_s = None, StopReason::FrameTimeout),
             ("stale frame", |i| i.frame_age_s = Some(0.51), StopReason::FrameTimeout),
             ("NaN frame age", |i| i.frame_age_s = Some(f64::NAN), StopReason::FrameTimeout),
+            ("frozen camera", |i| i.camera_frozen = true, StopReason::CameraFrozen),
             ("overrun", |i| i.processing_s = 0.25, StopReason::Overrun),
             ("not initialised", |i| i.initialised = false, StopReason::NotInitialised),
             ("lost", |i| i.tracking_ok = false, StopReason::TrackingLost),
             ("goal", |i| i.goal_reached = true, StopReason::GoalReached),
+            ("no goal", |i| i.no_goal = true, StopReason::NoGoal),
             ("no command", |i| i.command = None, StopReason::InvalidCommand),
         ];
         for (name, fault, reason) in cases {

@@ -2,4 +2,5 @@
 //! encoder, actor, governor and drive together.
 
 pub mod governor;
+pub mod mission;
 pub mod runner;

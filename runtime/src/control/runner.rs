@@ -6,11 +6,12 @@
 //! error) a final zero with its reason.
 
 use crate::control::governor::{DriveCommand, Governor, GovernorInput, StopReason};
-use crate::io::{CameraSource, DriveSink, Frame, GroundTruth, Heartbeat, IoError};
+use crate::control::mission::Mission;
+use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError, RejectCounts};
 use crate::pipeline::Pipeline;
 use crate::policy::{ActionSpec, FrozenActor};
 use crate::slam::TrackingState;
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,8 +24,6 @@ pub struct RunOptions {
     pub realtime: bool,
     pub max_duration_s: f64,
     pub lost_timeout_s: f64,
-    /// Goal in the start-pose (map) frame.
-    pub goal: Point3<f64>,
     pub goal_tolerance_m: f64,
     pub status_every_s: f64,
     /// End the run when the simulator reports a collision (false for soak runs).
@@ -39,6 +38,7 @@ pub struct RunOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RunOutcome {
+    /// The goal, or the mission's last goal, is reached.
     GoalReached,
     /// Tracking stayed lost (or never initialised) for `lost_timeout_s`.
     Lost,
@@ -92,7 +92,12 @@ pub struct RunSummary {
     /// Periods spent stopped, by reason.
     pub stops: BTreeMap<String, u64>,
     pub frames_dropped: u64,
-    /// Distance to the goal by SLAM's pose at the end, metres.
+    /// The same by reason.
+    pub frames_rejected: RejectCounts,
+    pub goals_reached: u64,
+    /// Goals refused (wrong frame, too far for the policy).
+    pub goals_refused: u64,
+    /// Distance to the last goal by SLAM's pose at the end, metres.
     pub final_goal_distance_m: Option<f64>,
     /// Ground truth, where known.
     pub final_goal_distance_true_m: Option<f64>,
@@ -173,6 +178,25 @@ pub struct Runner<'a> {
     pub camera: &'a mut dyn CameraSource,
     pub drive: &'a mut dyn DriveSink,
     pub truth: Option<&'a dyn GroundTruth>,
+    /// The goals: the current one, those queued, and whether more may arrive.
+    pub mission: &'a mut Mission,
+    /// Goals that arrive while running (a ROS 2 goal topic).
+    pub goals: Option<&'a mut dyn GoalInbox>,
+}
+
+/// A digest of a frame's pixels, to tell a frozen camera (one image re-sent under new stamps)
+/// from a live one, whose depth noise changes every frame.
+fn content_digest(frame: &Frame) -> u64 {
+    const FNV_PRIME: u64 = 0x0000_0100_0000_01B3;
+    let mut h = u64::from(crc32fast::hash(&frame.gray.data));
+    for chunk in frame.depth_m.chunks(4) {
+        let mut word = 0u64;
+        for d in chunk {
+            word = word.rotate_left(16) ^ u64::from(d.to_bits());
+        }
+        h = (h ^ word).wrapping_mul(FNV_PRIME);
+    }
+    h
 }
 
 impl Runner<'_> {
@@ -214,6 +238,13 @@ impl Runner<'_> {
         // between (the governor still runs every period).
         let mut held: Option<DriveCommand> = None;
         let mut hold_left = 0u32;
+        // When the frames' content last changed (loop clock), and its digest.
+        let mut content: Option<(u64, f64)> = None;
+        let system_stamps = opts.realtime && self.camera.stamps_on_system_clock();
+        let mut warned_clock = false;
+        if let Some(g) = self.mission.current() {
+            self.pipeline.set_goal(Point3::new(g.x, g.y, 0.0));
+        }
         let outcome = loop {
             let t0 = Instant::now();
             let time_s = periods as f64 * opts.period_s;
@@ -240,8 +271,27 @@ impl Runner<'_> {
             let mut command = None;
             let mut slam_time = 0.0;
             let mut decided = false;
+            // Goals from outside, checked against the mission's rules where the robot is now.
+            if let Some(msg) = self.goals.as_mut().and_then(|g| g.take()) {
+                let here = last_pose.map_or(Point2::origin(), |p| Point2::new(p.translation.x, p.translation.y));
+                match self.mission.offer(&msg.frame_id, Point2::new(msg.x_m, msg.y_m), here) {
+                    Ok(()) => {
+                        tracing::info!(period = periods, x_m = msg.x_m, y_m = msg.y_m, "new goal");
+                        self.pipeline.set_goal(Point3::new(msg.x_m, msg.y_m, 0.0));
+                        // The new goal is decided on at once, not after the held action.
+                        hold_left = 0;
+                    }
+                    Err(reason) => tracing::warn!(period = periods, %reason, "goal refused"),
+                }
+            }
+            let goal = self.mission.current();
             if got {
-                last_frame_at = Some(clock(periods));
+                let now = clock(periods);
+                last_frame_at = Some(now);
+                let digest = content_digest(&frame);
+                if content.is_none_or(|(d, _)| d != digest) {
+                    content = Some((digest, now));
+                }
                 pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
                 slam_time = t_frame.elapsed().as_secs_f64();
                 if let Some(p) = pose {
@@ -249,7 +299,10 @@ impl Runner<'_> {
                         path += (p.translation.vector - q.translation.vector).xy().norm();
                     }
                     last_pose = Some(p);
-                    if hold_left > 0 && held.is_some() {
+                    if goal.is_none() {
+                        // Waiting for a goal: nothing to decide.
+                        command = None;
+                    } else if hold_left > 0 && held.is_some() {
                         // Between decisions the policy's last command stands, as in training.
                         hold_left -= 1;
                         command = held;
@@ -273,41 +326,62 @@ impl Runner<'_> {
                 }
             }
             let tracking = self.pipeline.tracker().state();
-            let goal_distance = last_pose.map(|p| {
-                let d = opts.goal.coords.xy() - p.translation.vector.xy();
-                d.norm()
-            });
+            let goal_distance = last_pose.zip(goal).map(|(p, g)| (g.coords - p.translation.vector.xy()).norm());
             let goal_reached = pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
             // A period without a new frame holds the last command until the frame timeout
             // stops it, as a base holds its last velocity: a lone dropped frame is no fault.
             let command = if got { command } else { Some(self.governor.last()) };
+            let timeout = self.governor.config().frame_timeout_s;
+            // With capture stamps on the system clock a frame is as old as its capture, not its
+            // arrival: a camera whose frames come regularly but late is stale. A stamp from the
+            // future by more than the timeout means the clocks disagree, and stops too.
+            let capture_age = system_stamps.then(|| crate::io::unix_now_s() - frame.timestamp_s);
+            if let Some(a) = capture_age.filter(|a| -a > timeout && !warned_clock) {
+                tracing::warn!(ahead_s = -a, "camera stamps are ahead of this clock: synchronise the clocks (chrony)");
+                warned_clock = true;
+            }
             let input = GovernorInput {
                 command,
                 tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
-                frame_age_s: last_frame_at.map(|t| clock(periods) - t),
+                frame_age_s: last_frame_at.map(|t| {
+                    let arrival = clock(periods) - t;
+                    capture_age.map_or(arrival, |c| arrival.max(c.abs()))
+                }),
+                camera_frozen: content.is_some_and(|(_, since)| clock(periods) - since > timeout),
                 processing_s: work_start.elapsed().as_secs_f64(),
                 goal_reached,
+                no_goal: goal.is_none(),
                 shutdown: interrupted,
             };
             let (out, stop) = self.governor.step(&input, opts.period_s);
-            self.drive.send(out, stop)?;
+            if let Err(e) = self.drive.send(out, stop) {
+                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                return Err(e);
+            }
             let t_sent = Instant::now();
             let tracked_points = self.pipeline.tracker().tracked_points().count();
             max_map_points = max_map_points.max(self.pipeline.tracker().map().points().len());
             let pose_xy_yaw = last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]);
-            self.drive.heartbeat(&Heartbeat {
+            let beat = Heartbeat {
                 period: periods + 1,
                 tracking,
                 tracked_points,
                 pose: pose_xy_yaw,
                 frame_timestamp_s: last_frame_at.map(|_| frame.timestamp_s),
+                goal: goal.map(|g| [g.x, g.y]),
+                frames_rejected: self.camera.rejects(),
                 command: out,
                 stop,
                 deadline_misses,
                 slam_ms: slam_time * 1e3,
                 overhead_ms: if got { ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3 } else { 0.0 },
-            })?;
+            };
+            if let Err(e) = self.drive.heartbeat(&beat) {
+                // A status that cannot go out is a fault like any other: stop first.
+                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                return Err(e);
+            }
             last_command = (out.linear_mps, out.angular_radps);
             if let Some(r) = stop {
                 *stops.entry(r.as_str().to_string()).or_default() += 1;
@@ -364,7 +438,15 @@ impl Runner<'_> {
                 break RunOutcome::Interrupted;
             }
             if goal_reached {
-                break RunOutcome::GoalReached;
+                match self.mission.goal_reached() {
+                    Some(next) => {
+                        tracing::info!(period = periods, x_m = next.x, y_m = next.y, "next goal");
+                        self.pipeline.set_goal(Point3::new(next.x, next.y, 0.0));
+                        hold_left = 0;
+                    }
+                    None if self.mission.finished() => break RunOutcome::GoalReached,
+                    None => tracing::info!(period = periods, "waiting for the next goal"),
+                }
             }
             if opts.end_on_collision && self.truth.is_some_and(|t| t.collided()) {
                 break RunOutcome::Collision;
@@ -398,12 +480,14 @@ impl Runner<'_> {
         // Whatever ended the run, the last command is zero.
         self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
         tracing::info!(?outcome, periods, "run ended; zero command sent");
-        let final_goal_distance_m = last_pose.map(|p| (opts.goal.coords.xy() - p.translation.vector.xy()).norm());
+        // The goal last driven to (the mission's current one, or the one just reached).
+        let last_goal = self.pipeline.goal().coords.xy();
+        let final_goal_distance_m = last_pose.map(|p| (last_goal - p.translation.vector.xy()).norm());
         let (true_distance, loc_error, collided) = match self.truth {
             Some(t) => {
                 let truth = t.pose();
                 let err = last_pose.map(|p| (p.translation.vector.xy() - truth.translation.vector).norm());
-                (Some((opts.goal.coords.xy() - truth.translation.vector).norm()), err, Some(t.collided()))
+                (Some((last_goal - truth.translation.vector).norm()), err, Some(t.collided()))
             }
             None => (None, None, None),
         };
@@ -415,7 +499,10 @@ impl Runner<'_> {
             path_length_m: path,
             deadline_misses,
             stops,
-            frames_dropped: self.camera.dropped(),
+            frames_dropped: self.camera.rejects().total(),
+            frames_rejected: self.camera.rejects(),
+            goals_reached: self.mission.reached,
+            goals_refused: self.mission.refused,
             final_goal_distance_m,
             final_goal_distance_true_m: true_distance,
             final_loc_error_m: loc_error,

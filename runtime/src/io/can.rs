@@ -33,6 +33,8 @@ pub fn reason_code(r: Option<StopReason>) -> u8 {
         Some(StopReason::InvalidCommand) => 5,
         Some(StopReason::GoalReached) => 6,
         Some(StopReason::Shutdown) => 7,
+        Some(StopReason::CameraFrozen) => 8,
+        Some(StopReason::NoGoal) => 9,
     }
 }
 
@@ -46,6 +48,8 @@ fn reason_of(code: u8, id: u16) -> Result<Option<StopReason>, CanCodecError> {
         5 => Some(StopReason::InvalidCommand),
         6 => Some(StopReason::GoalReached),
         7 => Some(StopReason::Shutdown),
+        8 => Some(StopReason::CameraFrozen),
+        9 => Some(StopReason::NoGoal),
         _ => return Err(CanCodecError::Reason { id, code }),
     })
 }

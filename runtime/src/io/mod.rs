@@ -4,12 +4,15 @@
 
 pub mod can;
 pub mod log;
+pub mod ros2;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod tum;
 pub mod wire;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_ros2;
 
 use crate::control::governor::{DriveCommand, StopReason};
 use crate::slam::image::GrayImage;
@@ -47,6 +50,28 @@ impl Frame {
     }
 }
 
+/// Counts of refused camera messages by reason (the run summary and the status carry it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RejectCounts {
+    pub malformed: u64,
+    pub encoding: u64,
+    pub step: u64,
+    pub size: u64,
+    pub endianness: u64,
+    /// Images with no partner (colour without depth, or depth without colour) within the
+    /// pairing tolerance, dropped when newer ones replaced them.
+    pub unpaired: u64,
+    /// Images stamped no later than the frame already used (out of order or repeated).
+    pub stale: u64,
+}
+
+impl RejectCounts {
+    pub fn total(&self) -> u64 {
+        self.malformed + self.encoding + self.step + self.size + self.endianness + self.unpaired + self.stale
+    }
+}
+
 /// A camera: hands over the newest frame, if one arrived since the last call.
 pub trait CameraSource {
     /// Writes the newest frame into `frame` and returns true, or returns false when no new
@@ -60,6 +85,45 @@ pub trait CameraSource {
     /// Messages dropped as malformed (wrong size, version, …) so far.
     fn dropped(&self) -> u64 {
         0
+    }
+    /// The same by reason (sources that tell reasons apart override this).
+    fn rejects(&self) -> RejectCounts {
+        RejectCounts { malformed: self.dropped(), ..RejectCounts::default() }
+    }
+    /// True when frame timestamps are capture times on the system clock (Unix time, as ROS 2
+    /// drivers stamp images on a robot whose clocks are synchronised): the loop then ages a
+    /// frame from its capture, so that frames that arrive regularly but late still stop the
+    /// robot. False for sources with their own clock (a dataset's, the simulator's).
+    fn stamps_on_system_clock(&self) -> bool {
+        false
+    }
+}
+
+/// Goals that arrive while the robot runs (a ROS 2 `goal_pose` topic).
+pub trait GoalInbox {
+    /// The newest goal received since the last call, if any.
+    fn take(&mut self) -> Option<ros2::GoalMessage>;
+}
+
+/// Seconds since the Unix epoch on the system clock.
+pub fn unix_now_s() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// Sends each period's heartbeat to a second sink as well (telemetry beside the drive).
+pub struct Tee<'a> {
+    pub drive: &'a mut dyn DriveSink,
+    pub telemetry: &'a mut dyn DriveSink,
+}
+
+impl DriveSink for Tee<'_> {
+    fn send(&mut self, command: DriveCommand, stop: Option<StopReason>) -> Result<(), IoError> {
+        self.drive.send(command, stop)
+    }
+
+    fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
+        self.drive.heartbeat(beat)?;
+        self.telemetry.heartbeat(beat)
     }
 }
 
@@ -91,6 +155,10 @@ pub struct Heartbeat {
     pub pose: Option<[f64; 3]>,
     /// Capture time of the newest frame used, seconds (the camera's clock).
     pub frame_timestamp_s: Option<f64>,
+    /// The goal being driven to, map frame [x m, y m]; null while waiting for one.
+    pub goal: Option<[f64; 2]>,
+    /// Camera messages refused so far, by reason.
+    pub frames_rejected: RejectCounts,
     pub command: DriveCommand,
     pub stop: Option<StopReason>,
     pub deadline_misses: u64,
@@ -160,6 +228,8 @@ mod status_tests {
             tracked_points: 0,
             pose: None,
             frame_timestamp_s: Some(0.2),
+            goal: Some([3.0, -1.0]),
+            frames_rejected: RejectCounts { encoding: 2, ..RejectCounts::default() },
             command: DriveCommand { linear_mps: 0.05, angular_radps: -0.1 },
             stop: Some(StopReason::NotInitialised),
             deadline_misses: 1,
@@ -169,7 +239,10 @@ mod status_tests {
         let json: serde_json::Value = serde_json::from_str(&beat.to_json()).unwrap();
         let expected = serde_json::json!({
             "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
-            "frame_timestamp_s": 0.2, "command": { "linear_mps": 0.05, "angular_radps": -0.1 },
+            "frame_timestamp_s": 0.2, "goal": [3.0, -1.0],
+            "frames_rejected": { "malformed": 0, "encoding": 2, "step": 0, "size": 0, "endianness": 0,
+                                 "unpaired": 0, "stale": 0 },
+            "command": { "linear_mps": 0.05, "angular_radps": -0.1 },
             "stop": "not-initialised", "deadline_misses": 1, "slam_ms": 2.5, "overhead_ms": 0.04,
         });
         assert_eq!(json, expected);

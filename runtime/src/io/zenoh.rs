@@ -54,13 +54,10 @@ pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, sour
 
 /// Publishes the governed command as `geometry_msgs/Twist` (or `TwistStamped`) in CDR.
 pub struct ZenohDrive {
-    publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: super::zenoh_ros2::RosPublisher,
     status: Option<zenoh::pubsub::Publisher<'static>>,
     stamped: bool,
-    key: String,
     start: std::time::Instant,
-    /// Set for rmw_zenoh: the publisher's GID (the session id) and the last sequence number.
-    rmw: Option<([u8; 16], i64)>,
 }
 
 impl ZenohDrive {
@@ -70,14 +67,12 @@ impl ZenohDrive {
         stamped: bool,
         status_key: Option<&str>,
     ) -> Result<Self, IoError> {
-        let (key, rmw) = match key {
-            DriveKey::Bridge(k) => (k, None),
+        let publisher = match key {
+            DriveKey::Bridge(k) => super::zenoh_ros2::RosPublisher::on_key(session, k, false)?,
             DriveKey::RmwZenoh { domain_id, topic } => {
-                (wire::rmw_zenoh_key(domain_id, &topic, stamped), Some((session.zid().to_le_bytes(), 0)))
+                super::zenoh_ros2::RosPublisher::on_key(session, wire::rmw_zenoh_key(domain_id, &topic, stamped), true)?
             }
         };
-        let publisher =
-            session.declare_publisher(key.clone()).wait().map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
         let status = match status_key {
             Some(k) => Some(
                 session
@@ -87,7 +82,7 @@ impl ZenohDrive {
             ),
             None => None,
         };
-        Ok(Self { publisher, status, stamped, key, start: std::time::Instant::now(), rmw })
+        Ok(Self { publisher, status, stamped, start: std::time::Instant::now() })
     }
 }
 
@@ -102,18 +97,7 @@ impl DriveSink for ZenohDrive {
             wire::to_cdr(&t)
         }
         .map_err(|e| unavailable("Twist", e))?;
-        let put = self.publisher.put(bytes);
-        let put = match &mut self.rmw {
-            Some((gid, seq)) => {
-                *seq += 1;
-                let now_ns = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
-                put.attachment(rmw_zenoh_attachment(*seq, now_ns, gid))
-            }
-            None => put,
-        };
-        put.wait().map_err(|e| unavailable(&format!("zenoh key {}", self.key), e))
+        self.publisher.put(bytes)
     }
 
     fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
@@ -147,6 +131,7 @@ pub struct ZenohCamera {
     depth_units_per_m: f64,
     last_timestamp_ns: Option<u64>,
     gray: Vec<u8>,
+    system_clock: bool,
 }
 
 impl ZenohCamera {
@@ -193,7 +178,14 @@ impl ZenohCamera {
             depth_units_per_m,
             last_timestamp_ns: None,
             gray: vec![0; (width * height) as usize],
+            system_clock: true,
         })
+    }
+
+    /// Whether the frames' `timestamp_ns` are capture times on a clock synchronised with ours
+    /// (Unix time; the default) or on a clock of their own.
+    pub fn set_system_clock(&mut self, system: bool) {
+        self.system_clock = system;
     }
 
     fn take(&mut self, bytes: Option<zenoh::bytes::ZBytes>, frame: &mut Frame) -> bool {
@@ -254,5 +246,9 @@ impl CameraSource for ZenohCamera {
 
     fn dropped(&self) -> u64 {
         self.shared.malformed.load(Ordering::Relaxed)
+    }
+
+    fn stamps_on_system_clock(&self) -> bool {
+        self.system_clock
     }
 }

@@ -297,6 +297,12 @@ fn parse_status(bytes: &[u8]) -> Option<Status> {
     Some(Status { frame_timestamp_s: m.frame_timestamp_s, pose: m.pose, stop: m.stop.map(|r| r.as_str().to_string()) })
 }
 
+fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
 fn decode_twist(bytes: &[u8]) -> Option<Twist> {
     wire::from_cdr::<Twist>(bytes)
         .ok()
@@ -679,7 +685,7 @@ impl Episode<'_> {
             }
             let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
             let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
-            link.put_truth(time_s, robot)?;
+            link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             // Lock-step frames go out at once; a delay would only slow the run down.
             let first = tally.commands.is_empty();
             // Kept only until the runtime answers, to offer the first frame again.
@@ -754,9 +760,11 @@ impl Episode<'_> {
             if time_s >= self.cfg.max_duration_s {
                 return Ok(ServeOutcome::Timeout);
             }
-            let timestamp_ns = counts.periods * period.as_nanos() as u64;
+            // Stamped at capture on the system clock, as a camera driver stamps its images: the
+            // runtime ages frames from this, so a delayed link stops the robot.
+            let timestamp_ns = unix_now_ns();
             let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
-            link.put_truth(time_s, robot)?;
+            link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             self.publish(link, plan, counts, frame, time_s, &mut pending)?;
             next_tick += period;
             // Until the next tick: publish delayed frames when due, take commands and status.
@@ -938,6 +946,8 @@ mod tests {
             tracked_points: 120,
             pose: Some([1.0, 2.0, 0.5]),
             frame_timestamp_s: Some(0.3),
+            goal: Some([3.0, 0.0]),
+            frames_rejected: slamnav_runtime::io::RejectCounts::default(),
             command: DriveCommand::ZERO,
             stop: Some(StopReason::GoalReached),
             deadline_misses: 0,

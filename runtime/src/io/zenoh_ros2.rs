@@ -1,0 +1,513 @@
+//! The runtime as a ROS 2 node over zenoh (crate feature `zenoh`): a camera driver's images and
+//! calibration in, rviz's goals in, SLAM's pose and the status out. Keys follow rmw_zenoh or
+//! zenoh-bridge-ros2dds ([`ros2::KeyStyle`]); no ROS installation is needed.
+
+use super::ros2::{self, KeyStyle, PoseFrames, RosType};
+use super::zenoh::rmw_zenoh_attachment;
+use super::{CameraSource, DriveSink, Frame, GoalInbox, Heartbeat, IoError, RejectCounts, wire};
+use crate::control::governor::{DriveCommand, StopReason};
+use std::borrow::Cow;
+use std::collections::VecDeque;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+fn unavailable(what: &str, e: impl std::fmt::Display) -> IoError {
+    IoError::Unavailable { what: what.into(), reason: e.to_string() }
+}
+
+fn poisoned(what: &str) -> IoError {
+    IoError::Unavailable { what: what.into(), reason: "subscriber state poisoned".into() }
+}
+
+/// Where a topic lives: key style and ROS domain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Graph {
+    pub style: KeyStyle,
+    pub domain_id: u32,
+}
+
+/// A publisher of one ROS 2 topic: CDR payloads on the topic's key, with rmw_zenoh's
+/// attachment (sequence number, source time, GID) when the keys are rmw_zenoh's.
+pub struct RosPublisher {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    key: String,
+    /// rmw_zenoh: the publisher's GID (the session id) and the last sequence number.
+    rmw: Option<([u8; 16], i64)>,
+}
+
+impl RosPublisher {
+    pub fn new(session: &zenoh::Session, graph: Graph, topic: &str, ty: RosType) -> Result<Self, IoError> {
+        let key = ros2::publish_key(graph.style, graph.domain_id, topic, ty);
+        Self::on_key(session, key, graph.style == KeyStyle::RmwZenoh)
+    }
+
+    /// On an explicit key (`rmw`: with rmw_zenoh's attachment).
+    pub fn on_key(session: &zenoh::Session, key: String, rmw: bool) -> Result<Self, IoError> {
+        let publisher =
+            session.declare_publisher(key.clone()).wait().map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
+        Ok(Self { publisher, key, rmw: rmw.then(|| (session.zid().to_le_bytes(), 0)) })
+    }
+
+    pub fn put(&mut self, cdr: Vec<u8>) -> Result<(), IoError> {
+        let put = self.publisher.put(cdr);
+        let put = match &mut self.rmw {
+            Some((gid, seq)) => {
+                *seq += 1;
+                let now_ns = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
+                put.attachment(rmw_zenoh_attachment(*seq, now_ns, gid))
+            }
+            None => put,
+        };
+        put.wait().map_err(|e| unavailable(&format!("zenoh key {}", self.key), e))
+    }
+}
+
+/// Images kept per role while waiting for a partner (a camera at 30 Hz, a loop at 10 Hz).
+const PAIR_QUEUE: usize = 6;
+
+/// A received image, checked against the calibration, waiting to be paired.
+struct Pending {
+    stamp_s: f64,
+    bytes: zenoh::bytes::ZBytes,
+    /// An image of the other role within the tolerance has been seen (the pair may be
+    /// superseded, but neither image is unpaired).
+    partnered: bool,
+}
+
+#[derive(Default)]
+struct Inbox {
+    colour: VecDeque<Pending>,
+    depth: VecDeque<Pending>,
+    info: Option<ros2::CameraInfo>,
+    /// Stamp of the last frame handed to the loop.
+    last_used_s: Option<f64>,
+    counts: RejectCounts,
+}
+
+impl Inbox {
+    fn queue(&mut self, in_depth: bool) -> &mut VecDeque<Pending> {
+        if in_depth { &mut self.depth } else { &mut self.colour }
+    }
+
+    /// Removes the oldest image of a role, counting it when it never had a partner.
+    fn evict_front(&mut self, in_depth: bool) {
+        if let Some(p) = self.queue(in_depth).pop_front()
+            && !p.partnered
+        {
+            self.counts.unpaired += 1;
+        }
+    }
+
+    /// Drops images older than `before_s` (superseded by a newer pair).
+    fn drop_older(&mut self, before_s: f64) {
+        for in_depth in [false, true] {
+            while self.queue(in_depth).front().is_some_and(|p| p.stamp_s < before_s) {
+                self.evict_front(in_depth);
+            }
+        }
+    }
+
+    /// Queues a checked image in stamp order, marking partners in the other role, and evicts
+    /// the oldest when full.
+    fn push(&mut self, in_depth: bool, mut image: Pending, tolerance_s: f64) {
+        if self.last_used_s.is_some_and(|t| image.stamp_s <= t) {
+            self.counts.stale += 1;
+            return;
+        }
+        for other in self.queue(!in_depth).iter_mut() {
+            if (other.stamp_s - image.stamp_s).abs() <= tolerance_s {
+                other.partnered = true;
+                image.partnered = true;
+            }
+        }
+        let q = self.queue(in_depth);
+        let at = q.iter().position(|p| p.stamp_s > image.stamp_s).unwrap_or(q.len());
+        q.insert(at, image);
+        if self.queue(in_depth).len() > PAIR_QUEUE {
+            self.evict_front(in_depth);
+        }
+    }
+
+    /// The newest colour/depth pair within the tolerance, taken out of the queues with
+    /// everything older.
+    fn take_pair(&mut self, tolerance_s: f64) -> Option<(Pending, Pending)> {
+        let (ci, di) = self.colour.iter().enumerate().rev().find_map(|(ci, c)| {
+            let di = self.depth.iter().enumerate().rev().find(|(_, d)| (d.stamp_s - c.stamp_s).abs() <= tolerance_s)?.0;
+            Some((ci, di))
+        })?;
+        let colour = self.colour.remove(ci)?;
+        let depth = self.depth.remove(di)?;
+        self.last_used_s = Some(colour.stamp_s);
+        self.drop_older(colour.stamp_s.max(depth.stamp_s));
+        Some((colour, depth))
+    }
+}
+
+struct Shared {
+    inbox: Mutex<Inbox>,
+    arrived: Condvar,
+}
+
+/// Keeps a payload that arrived in fragments joined, so that decoding borrows it.
+fn contiguous(payload: &zenoh::bytes::ZBytes) -> zenoh::bytes::ZBytes {
+    match payload.to_bytes() {
+        Cow::Borrowed(_) => payload.clone(),
+        Cow::Owned(joined) => zenoh::bytes::ZBytes::from(joined),
+    }
+}
+
+/// What a ROS 2 camera source needs to know.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ros2CameraTopics {
+    pub colour: String,
+    pub depth: String,
+    pub info: String,
+    pub pair_tolerance_s: f64,
+    pub baseline_m: f64,
+    /// Stamps are on the system clock (synchronised with this computer's).
+    pub system_clock: bool,
+}
+
+/// A ROS 2 RGB-D camera: colour and depth `sensor_msgs/Image` paired by stamp (approximate
+/// time, as `message_filters` pairs them) and the colour camera's `sensor_msgs/CameraInfo`.
+/// Every refused message is counted by reason; none reaches the tracker.
+pub struct Ros2Camera {
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    shared: Arc<Shared>,
+    topics: Ros2CameraTopics,
+    camera: Option<crate::slam::PinholeCamera>,
+}
+
+impl Ros2Camera {
+    pub fn new(session: &zenoh::Session, graph: Graph, topics: Ros2CameraTopics) -> Result<Self, IoError> {
+        let shared = Arc::new(Shared { inbox: Mutex::new(Inbox::default()), arrived: Condvar::new() });
+        let key = |topic: &str, ty| ros2::subscribe_key(graph.style, graph.domain_id, topic, ty);
+        let declare = |key: String, f: Box<dyn Fn(zenoh::sample::Sample) + Send + Sync>| {
+            session
+                .declare_subscriber(key.clone())
+                .callback(f)
+                .wait()
+                .map_err(|e| unavailable(&format!("zenoh key {key}"), e))
+        };
+        let tolerance = topics.pair_tolerance_s;
+        let mut subscribers = Vec::new();
+        for in_depth in [false, true] {
+            let cb = Arc::clone(&shared);
+            let topic = if in_depth { &topics.depth } else { &topics.colour };
+            subscribers.push(declare(
+                key(topic, ros2::IMAGE),
+                Box::new(move |sample| {
+                    let bytes = contiguous(sample.payload());
+                    let Ok(mut inbox) = cb.inbox.lock() else { return };
+                    let Some((w, h)) = inbox.info.as_ref().map(|i| (i.width, i.height)) else {
+                        // Until the calibration arrives, images cannot be checked or used.
+                        return;
+                    };
+                    let checked = {
+                        let raw = bytes.to_bytes();
+                        ros2::parse_image(&raw).and_then(|img| {
+                            if in_depth {
+                                ros2::check_depth(&img, w, h)?;
+                            } else {
+                                ros2::check_colour(&img, w, h)?;
+                            }
+                            Ok(img.stamp_s())
+                        })
+                    };
+                    match checked {
+                        Ok(stamp_s) => {
+                            inbox.push(in_depth, Pending { stamp_s, bytes, partnered: false }, tolerance);
+                            cb.arrived.notify_all();
+                        }
+                        Err(r) => inbox.counts.add(r),
+                    }
+                }),
+            )?);
+        }
+        let cb = Arc::clone(&shared);
+        subscribers.push(declare(
+            key(&topics.info, ros2::CAMERA_INFO),
+            Box::new(move |sample| {
+                let Ok(mut inbox) = cb.inbox.lock() else { return };
+                match wire::from_cdr::<ros2::CameraInfo>(&sample.payload().to_bytes()) {
+                    // The first calibration is kept: a camera whose calibration changes while
+                    // SLAM runs on it would silently corrupt the map.
+                    Ok(info) if inbox.info.is_none() => {
+                        inbox.info = Some(info);
+                        cb.arrived.notify_all();
+                    }
+                    Ok(_) => {}
+                    Err(_) => inbox.counts.malformed += 1,
+                }
+            }),
+        )?);
+        Ok(Self { _subscribers: subscribers, shared, topics, camera: None })
+    }
+
+    /// Waits for the camera's calibration and returns it as SLAM's camera, or why it cannot be
+    /// used. `keep_safe` runs every `tick` while waiting (the caller commands zero).
+    pub fn wait_calibration(
+        &mut self,
+        timeout: Duration,
+        tick: Duration,
+        mut keep_safe: impl FnMut() -> Result<(), IoError>,
+    ) -> Result<crate::slam::PinholeCamera, IoError> {
+        let what = format!("camera info on '{}'", self.topics.info);
+        let deadline = Instant::now() + timeout;
+        loop {
+            let info = {
+                let inbox = self.shared.inbox.lock().map_err(|_| poisoned(&what))?;
+                let left = deadline.saturating_duration_since(Instant::now());
+                if inbox.info.is_none() && !left.is_zero() {
+                    let (inbox, _) =
+                        self.shared.arrived.wait_timeout(inbox, tick.min(left)).map_err(|_| poisoned(&what))?;
+                    inbox.info.clone()
+                } else {
+                    inbox.info.clone()
+                }
+            };
+            if let Some(info) = info {
+                let camera = info
+                    .pinhole(self.topics.baseline_m)
+                    .map_err(|reason| IoError::Unavailable { what: what.clone(), reason })?;
+                self.camera = Some(camera);
+                return Ok(camera);
+            }
+            if Instant::now() >= deadline {
+                return Err(IoError::Unavailable {
+                    what,
+                    reason: format!("none within {} s: is the camera driver running?", timeout.as_secs_f64()),
+                });
+            }
+            keep_safe()?;
+        }
+    }
+
+    fn take(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
+        let pair =
+            self.shared.inbox.lock().map_err(|_| poisoned("ros2 camera"))?.take_pair(self.topics.pair_tolerance_s);
+        let Some((colour, depth)) = pair else { return Ok(false) };
+        let (w, h) = (frame.width() as u32, frame.height() as u32);
+        // Both were checked on arrival against the calibration, so conversion cannot fail on
+        // layout; a failure here means the frame is not this calibration's size.
+        let (colour_raw, depth_raw) = (colour.bytes.to_bytes(), depth.bytes.to_bytes());
+        let converted = ros2::parse_image(&colour_raw)
+            .and_then(|img| ros2::colour_to_gray(&img, w, h, &mut frame.gray.data))
+            .and_then(|()| ros2::parse_image(&depth_raw))
+            .and_then(|img| ros2::depth_to_metres(&img, w, h, &mut frame.depth_m));
+        match converted {
+            Ok(()) => {
+                frame.timestamp_s = colour.stamp_s;
+                Ok(true)
+            }
+            Err(r) => {
+                self.shared.inbox.lock().map_err(|_| poisoned("ros2 camera"))?.counts.add(r);
+                Ok(false)
+            }
+        }
+    }
+}
+
+impl CameraSource for Ros2Camera {
+    fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
+        self.take(frame)
+    }
+
+    fn wait_frame(&mut self, frame: &mut Frame, timeout: Duration) -> Result<bool, IoError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.take(frame)? {
+                return Ok(true);
+            }
+            let inbox = self.shared.inbox.lock().map_err(|_| poisoned("ros2 camera"))?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            drop(self.shared.arrived.wait_timeout(inbox, left).map_err(|_| poisoned("ros2 camera"))?);
+        }
+    }
+
+    fn dropped(&self) -> u64 {
+        self.rejects().total()
+    }
+
+    fn rejects(&self) -> RejectCounts {
+        self.shared.inbox.lock().map(|i| i.counts).unwrap_or_default()
+    }
+
+    fn stamps_on_system_clock(&self) -> bool {
+        self.topics.system_clock
+    }
+}
+
+/// Goals from a `geometry_msgs/PoseStamped` topic (rviz's "2D Goal Pose"): the newest one.
+pub struct Ros2Goals {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    latest: Arc<Mutex<Option<ros2::GoalMessage>>>,
+}
+
+impl Ros2Goals {
+    pub fn new(session: &zenoh::Session, graph: Graph, topic: &str) -> Result<Self, IoError> {
+        let key = ros2::subscribe_key(graph.style, graph.domain_id, topic, ros2::POSE_STAMPED);
+        let latest = Arc::new(Mutex::new(None));
+        let cb = Arc::clone(&latest);
+        let topic_name = topic.to_string();
+        let subscriber = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| match ros2::parse_goal(&sample.payload().to_bytes()) {
+                Ok(goal) => {
+                    if let Ok(mut l) = cb.lock() {
+                        *l = Some(goal);
+                    }
+                }
+                Err(e) => tracing::warn!(topic = %topic_name, error = %e, "goal refused: not a PoseStamped"),
+            })
+            .wait()
+            .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
+        Ok(Self { _subscriber: subscriber, latest })
+    }
+}
+
+impl GoalInbox for Ros2Goals {
+    fn take(&mut self) -> Option<ros2::GoalMessage> {
+        self.latest.lock().ok()?.take()
+    }
+}
+
+/// Topics the pose and status go out on (each optional).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Ros2Outputs {
+    pub odom: Option<String>,
+    pub pose: Option<String>,
+    pub status: Option<String>,
+    pub tf: bool,
+}
+
+/// SLAM's pose as `nav_msgs/Odometry`, `geometry_msgs/PoseStamped` and `/tf`, and the status
+/// JSON as `std_msgs/String`, once per period, stamped with the frame's capture time.
+pub struct Ros2Telemetry {
+    frames: PoseFrames,
+    odom: Option<RosPublisher>,
+    pose: Option<RosPublisher>,
+    status: Option<RosPublisher>,
+    tf: Option<RosPublisher>,
+    /// The last pose published and its stamp, for the odometry's velocity.
+    last: Option<(f64, [f64; 3])>,
+}
+
+impl Ros2Telemetry {
+    pub fn new(session: &zenoh::Session, graph: Graph, frames: PoseFrames, out: &Ros2Outputs) -> Result<Self, IoError> {
+        let make = |topic: &Option<String>, ty| -> Result<Option<RosPublisher>, IoError> {
+            topic.as_deref().map(|t| RosPublisher::new(session, graph, t, ty)).transpose()
+        };
+        Ok(Self {
+            odom: make(&out.odom, ros2::ODOMETRY)?,
+            pose: make(&out.pose, ros2::POSE_STAMPED)?,
+            status: make(&out.status, ros2::STRING)?,
+            tf: make(&out.tf.then(|| "tf".to_string()), ros2::TF_MESSAGE)?,
+            frames,
+            last: None,
+        })
+    }
+}
+
+/// Body-frame velocity (forward m/s, turn rad/s) between two poses `dt_s` apart.
+fn body_velocity(from: [f64; 3], to: [f64; 3], dt_s: f64) -> (f64, f64) {
+    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+    let forward = dx * from[2].cos() + dy * from[2].sin();
+    let turn = (to[2] - from[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    (forward / dt_s, turn / dt_s)
+}
+
+impl DriveSink for Ros2Telemetry {
+    fn send(&mut self, _command: DriveCommand, _stop: Option<StopReason>) -> Result<(), IoError> {
+        Ok(())
+    }
+
+    fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
+        if let Some(p) = &mut self.status {
+            p.put(wire::to_cdr(&ros2::RosString { data: beat.to_json() }).map_err(|e| unavailable("status", e))?)?;
+        }
+        let (Some(pose), Some(stamp)) = (beat.pose, beat.frame_timestamp_s) else { return Ok(()) };
+        // Once per new frame: periods without one would repeat the same stamp.
+        if self.last.is_some_and(|(t, _)| t >= stamp) {
+            return Ok(());
+        }
+        let twist = match self.last {
+            Some((t, from)) if stamp > t => body_velocity(from, pose, stamp - t),
+            _ => (0.0, 0.0),
+        };
+        self.last = Some((stamp, pose));
+        let cdr_error = |e| unavailable("pose messages", e);
+        if let Some(p) = &mut self.odom {
+            p.put(wire::to_cdr(&ros2::odometry(&self.frames, stamp, pose, twist)).map_err(cdr_error)?)?;
+        }
+        if let Some(p) = &mut self.pose {
+            p.put(wire::to_cdr(&ros2::pose_stamped(&self.frames, stamp, pose)).map_err(cdr_error)?)?;
+        }
+        if let Some(p) = &mut self.tf {
+            p.put(wire::to_cdr(&ros2::transform(&self.frames, stamp, pose)).map_err(cdr_error)?)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pending(stamp_s: f64) -> Pending {
+        Pending { stamp_s, bytes: zenoh::bytes::ZBytes::from(vec![0u8]), partnered: false }
+    }
+
+    #[test]
+    fn images_pair_by_stamp_and_the_unpaired_and_stale_are_counted() {
+        let tol = 0.02;
+        let mut inbox = Inbox::default();
+        inbox.push(false, pending(1.00), tol);
+        assert!(inbox.take_pair(tol).is_none(), "no depth yet");
+        inbox.push(true, pending(1.005), tol);
+        inbox.push(false, pending(1.10), tol);
+        inbox.push(true, pending(1.20), tol);
+        let (c, d) = inbox.take_pair(tol).unwrap();
+        assert_eq!((c.stamp_s, d.stamp_s), (1.00, 1.005), "the only pair within 20 ms");
+        // Colour 1.10 and depth 1.20 have no partner; a pair at 1.30 supersedes them.
+        inbox.push(false, pending(1.30), tol);
+        inbox.push(true, pending(1.31), tol);
+        let (c, _) = inbox.take_pair(tol).unwrap();
+        assert_eq!(c.stamp_s, 1.30);
+        assert_eq!(inbox.counts.unpaired, 2);
+        inbox.push(false, pending(1.25), tol);
+        assert_eq!(inbox.counts.stale, 1, "older than the frame already used");
+        assert!(inbox.colour.is_empty() && inbox.depth.is_empty());
+        // Pairs superseded by a newer pair are not unpaired.
+        for t in [2.0, 2.1, 2.2] {
+            inbox.push(false, pending(t), tol);
+            inbox.push(true, pending(t + 0.001), tol);
+        }
+        assert_eq!(inbox.take_pair(tol).unwrap().0.stamp_s, 2.2);
+        assert_eq!(inbox.counts.unpaired, 2, "two superseded pairs dropped, none counted");
+    }
+
+    #[test]
+    fn a_full_queue_evicts_its_oldest() {
+        let tol = 0.02;
+        let mut inbox = Inbox::default();
+        for i in 0..PAIR_QUEUE + 2 {
+            inbox.push(false, pending(i as f64), tol);
+        }
+        assert_eq!(inbox.colour.len(), PAIR_QUEUE);
+        assert_eq!(inbox.counts.unpaired, 2);
+    }
+
+    #[test]
+    fn velocity_is_in_the_body_frame() {
+        let (v, w) =
+            body_velocity([1.0, 1.0, std::f64::consts::FRAC_PI_2], [1.0, 1.5, std::f64::consts::FRAC_PI_2 + 0.1], 0.5);
+        assert!((v - 1.0).abs() < 1e-12 && (w - 0.2).abs() < 1e-12, "{v} {w}");
+    }
+}

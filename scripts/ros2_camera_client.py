@@ -1,0 +1,249 @@
+#!/usr/bin/env python3
+"""A ROS 2 camera driver and rviz, played by another zenoh implementation: publish a recorded TUM
+RGB-D sequence as sensor_msgs/Image (colour and depth) and sensor_msgs/CameraInfo, serialised by
+rosbags, on rmw_zenoh or zenoh-bridge-ros2dds keys; then a goal on goal_pose; and check what the
+runtime (configs/turtlebot4.toml) answers:
+
+- before the goal it holds still (status stop "no-goal"); after it, cmd_vel carries motion;
+- its nav_msgs/Odometry decodes with rosbags and follows the sequence's ground truth (ATE after a
+  rigid alignment);
+- a batch of malformed images (wrong encoding, truncated data) is counted by reason in its
+  status, and tracking goes on;
+- a goal far beyond the trained range is refused (the status keeps the earlier goal).
+
+    python3 scripts/ros2_camera_client.py --dataset SEQ --connect tcp/127.0.0.1:7450 --key-style rmw-zenoh
+
+The keys' type hashes come from rosbags, so a wrong hash in the runtime shows as silence. Exits
+non-zero, naming the check, when one fails.
+"""
+import argparse
+import json
+import math
+import queue
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import zenoh
+from PIL import Image
+from rosbags.typesys import Stores, get_typestore
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+T = STORE.types
+
+
+def key(style: str, domain: int, topic: str, msgtype: str) -> str:
+    topic = topic.strip("/")
+    if style == "bridge":
+        return topic
+    pkg, _, name = msgtype.split("/")
+    return f"{domain}/{topic}/{pkg}::msg::dds_::{name}_/{STORE.hash_rihs01(msgtype)}"
+
+
+def stamp(t: float):
+    sec = math.floor(t)
+    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def header(t: float, frame: str):
+    return T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=frame)
+
+
+def image(t: float, frame: str, pixels: np.ndarray, encoding: str, bpp: int, data: bytes | None = None):
+    h, w = pixels.shape[:2]
+    raw = pixels.tobytes() if data is None else data
+    return bytes(STORE.serialize_cdr(
+        T["sensor_msgs/msg/Image"](
+            header=header(t, frame), height=h, width=w, encoding=encoding, is_bigendian=0, step=w * bpp,
+            data=np.frombuffer(raw, dtype=np.uint8),
+        ),
+        "sensor_msgs/msg/Image",
+    ))
+
+
+def camera_info(t: float, k: dict):
+    fx, fy, cx, cy = k["fx"], k["fy"], k["cx"], k["cy"]
+    roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    msg = T["sensor_msgs/msg/CameraInfo"](
+        header=header(t, "camera_color_optical_frame"), height=k["height"], width=k["width"],
+        distortion_model="plumb_bob", d=np.zeros(5), k=np.array([fx, 0, cx, 0, fy, cy, 0, 0, 1.0]),
+        r=np.eye(3).flatten(), p=np.array([fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1.0, 0]),
+        binning_x=0, binning_y=0, roi=roi,
+    )
+    return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/CameraInfo"))
+
+
+def goal(t: float, x: float, y: float):
+    pose = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+    )
+    return bytes(STORE.serialize_cdr(T["geometry_msgs/msg/PoseStamped"](header=header(t, "map"), pose=pose),
+                                     "geometry_msgs/msg/PoseStamped"))
+
+
+def read_list(path: Path):
+    rows = []
+    for line in path.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            rows.append(line.split())
+    return rows
+
+
+def rigid_ate(est: np.ndarray, ref: np.ndarray) -> float:
+    """RMSE after the best rotation and translation (no scale) of est onto ref (Umeyama)."""
+    mu_e, mu_r = est.mean(0), ref.mean(0)
+    u, _, vt = np.linalg.svd((ref - mu_r).T @ (est - mu_e))
+    d = np.ones(est.shape[1])
+    d[-1] = np.sign(np.linalg.det(u @ vt))
+    rot = u @ np.diag(d) @ vt
+    aligned = (rot @ (est - mu_e).T).T + mu_r
+    return float(np.sqrt(np.mean(np.sum((aligned - ref) ** 2, axis=1))))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--dataset", required=True, type=Path)
+    ap.add_argument("--connect", required=True, help="the runtime's zenoh listen endpoint")
+    ap.add_argument("--key-style", choices=["rmw-zenoh", "bridge"], default="rmw-zenoh")
+    ap.add_argument("--domain", type=int, default=0)
+    ap.add_argument("--depth-encoding", choices=["16UC1", "32FC1"], default="16UC1")
+    ap.add_argument("--colour-encoding", choices=["rgb8", "bgr8"], default="rgb8")
+    ap.add_argument("--rate", type=float, default=10.0, help="frames per second published")
+    ap.add_argument("--malformed", type=int, default=10, help="bad images of each kind in the batch")
+    ap.add_argument("--max-ate", type=float, default=0.05, help="metres")
+    args = ap.parse_args()
+
+    cam = tomllib.loads((args.dataset / "camera.toml").read_text())
+    k, factor = cam["intrinsics"], cam["depth_factor"]
+    rgb = read_list(args.dataset / "rgb.txt")
+    depth = read_list(args.dataset / "depth.txt")
+    truth = {round(float(r[0]), 6): np.array([float(r[1]), float(r[2])]) for r in read_list(args.dataset / "groundtruth.txt")}
+    style, dom = args.key_style, args.domain
+    k_colour = key(style, dom, "camera/color/image_raw", "sensor_msgs/msg/Image")
+    k_depth = key(style, dom, "camera/depth/image_raw", "sensor_msgs/msg/Image")
+    k_info = key(style, dom, "camera/color/camera_info", "sensor_msgs/msg/CameraInfo")
+    k_goal = key(style, dom, "goal_pose", "geometry_msgs/msg/PoseStamped")
+    k_odom = key(style, dom, "slamnav/odom", "nav_msgs/msg/Odometry")
+    k_status = key(style, dom, "slamnav/status", "std_msgs/msg/String")
+    k_cmd = key(style, dom, "cmd_vel", "geometry_msgs/msg/Twist")
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    odom: "queue.Queue[bytes]" = queue.Queue()
+    status: "queue.Queue[bytes]" = queue.Queue()
+    cmds: "queue.Queue[bytes]" = queue.Queue()
+    failures = []
+    with zenoh.open(conf) as session:
+        session.declare_subscriber(k_odom, lambda s: odom.put(s.payload.to_bytes()))
+        session.declare_subscriber(k_status, lambda s: status.put(s.payload.to_bytes()))
+        session.declare_subscriber(k_cmd, lambda s: cmds.put(s.payload.to_bytes()))
+        pubs = {n: session.declare_publisher(kk) for n, kk in
+                [("colour", k_colour), ("depth", k_depth), ("info", k_info), ("goal", k_goal)]}
+        time.sleep(1.0)  # let the runtime's subscribers meet ours
+        stamps = {}  # published stamp -> ground-truth time
+        statuses = []  # (phase, status dict)
+        moving = {"before": 0, "between": 0, "after": 0}
+        n = min(len(rgb), len(depth))
+        goal_at, bad_at, far_at = n // 3, n // 2, (2 * n) // 3
+        goal_xy = (3.5, -0.5)
+
+        def drain(phase: str):
+            while True:
+                try:
+                    s = json.loads(STORE.deserialize_cdr(status.get_nowait(), "std_msgs/msg/String").data)
+                    statuses.append((phase, s))
+                except queue.Empty:
+                    break
+            while True:
+                try:
+                    tw = STORE.deserialize_cdr(cmds.get_nowait(), "geometry_msgs/msg/Twist")
+                    if abs(tw.linear.x) > 1e-9 or abs(tw.angular.z) > 1e-9:
+                        moving[phase] += 1
+                except queue.Empty:
+                    break
+
+        for i in range(n):
+            t0 = time.monotonic()
+            now = time.time()
+            col = np.asarray(Image.open(args.dataset / rgb[i][1]).convert("RGB"), dtype=np.uint8)
+            if args.colour_encoding == "bgr8":
+                col = np.ascontiguousarray(col[:, :, ::-1])
+            dep = np.asarray(Image.open(args.dataset / depth[i][1]), dtype=np.uint16)
+            if args.depth_encoding == "16UC1":
+                dimg = image(now, "camera_color_optical_frame", np.round(dep * (1000.0 / factor)).astype("<u2"), "16UC1", 2)
+            else:
+                dimg = image(now, "camera_color_optical_frame", (dep / factor).astype("<f4"), "32FC1", 4)
+            pubs["info"].put(camera_info(now, k))
+            pubs["colour"].put(image(now, "camera_color_optical_frame", col, args.colour_encoding, 3))
+            pubs["depth"].put(dimg)
+            stamps[round(now, 6)] = round(float(rgb[i][0]), 6)
+            # The goal takes a period or two to arrive: commands then belong to neither side.
+            phase = "before" if i < goal_at else "after" if i > goal_at + 5 else "between"
+            if i == goal_at:
+                drain("before")
+                pubs["goal"].put(goal(now, *goal_xy))
+            if i == bad_at:
+                shape = (k["height"], k["width"], 3)
+                for j in range(args.malformed):
+                    bad_t = now + 1e-4 * (j + 1)
+                    pubs["colour"].put(image(bad_t, "x", np.zeros(shape, np.uint8), "yuv422", 2))
+                    pubs["depth"].put(image(bad_t, "x", np.zeros(shape[:2], np.uint16), "16UC1", 2, data=b"\0" * 100))
+            if i == far_at:
+                pubs["goal"].put(goal(now, 40.0, 0.0))
+            drain(phase)
+            time.sleep(max(0.0, 1.0 / args.rate - (time.monotonic() - t0)))
+        time.sleep(1.0)
+        drain("after")
+
+    # Odometry against ground truth, matched by stamp.
+    est, ref = [], []
+    while not odom.empty():
+        m = STORE.deserialize_cdr(odom.get(), "nav_msgs/msg/Odometry")
+        if m.header.frame_id != "map" or m.child_frame_id != "base_link":
+            failures.append(f"odometry frames {m.header.frame_id} -> {m.child_frame_id}, expected map -> base_link")
+            break
+        t = round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6)
+        gt_t = stamps.get(t) or next((v for s, v in stamps.items() if abs(s - t) < 2e-6), None)
+        if gt_t is not None and gt_t in truth:
+            est.append([m.pose.pose.position.x, m.pose.pose.position.y])
+            ref.append(truth[gt_t])
+    if len(est) < n // 2:
+        failures.append(f"only {len(est)} odometry messages matched {n} published frames")
+    else:
+        ate = rigid_ate(np.array(est), np.array(ref))
+        print(f"odometry: {len(est)} poses, ATE {100 * ate:.2f} cm against ground truth")
+        if ate > args.max_ate:
+            failures.append(f"odometry ATE {ate:.3f} m > {args.max_ate} m")
+
+    before = [s for p, s in statuses if p == "before"]
+    after = [s for p, s in statuses if p == "after"]
+    if not before or not any(s["stop"] == "no-goal" for s in before):
+        failures.append(f"no 'no-goal' stop before the goal ({len(before)} statuses)")
+    if moving["before"]:
+        failures.append(f"{moving['before']} moving commands before any goal")
+    if not moving["after"]:
+        failures.append("no moving cmd_vel after the goal")
+    last = after[-1] if after else None
+    if last is None:
+        failures.append("no status after the goal")
+    else:
+        rej = last["frames_rejected"]
+        print(f"status: tracking {last['tracking']}, goal {last['goal']}, rejected {rej}, {moving['after']} moving commands")
+        if rej["encoding"] < args.malformed or rej["step"] < args.malformed:
+            failures.append(f"malformed images not counted by reason: {rej}")
+        if last["tracking"] != "ok":
+            failures.append(f"tracking {last['tracking']} at the end")
+        if last["goal"] is None or abs(last["goal"][0] - goal_xy[0]) > 1e-9 or abs(last["goal"][1] - goal_xy[1]) > 1e-9:
+            failures.append(f"goal {last['goal']} at the end: expected {goal_xy} (the far goal refused)")
+    for f in failures:
+        print(f"FAIL: {f}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
