@@ -78,6 +78,26 @@ fn a_camera_stall_stops_the_robot_within_two_periods_and_it_resumes() {
 }
 
 #[test]
+fn frames_a_second_late_stop_the_robot_although_one_arrives_every_period() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    hil.sim_flag("--max-duration", 6.0).sim_flag("--delay", 1.0);
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    let summary = hil.runtime_summary();
+    let periods = summary["periods"].as_u64().unwrap();
+    let stopped: u64 = summary["stops"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let stale = summary["stops"]["frame-timeout"].as_u64().unwrap_or(0);
+    // Frames are stamped at capture and reach the runtime a second later (frame timeout 0.15 s):
+    // no period may drive on them.
+    assert_eq!(stopped, periods, "every period stopped: {summary}");
+    assert!(stale + 2 >= periods, "stopped for stale frames: {summary}");
+}
+
+#[test]
 fn a_thousand_malformed_messages_are_counted_and_the_robot_stays_stopped() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);

@@ -209,6 +209,8 @@ mod tests {
             StopReason::InvalidCommand,
             StopReason::GoalReached,
             StopReason::Shutdown,
+            StopReason::CameraFrozen,
+            StopReason::NoGoal,
         ] {
             assert_eq!(decode_drive(&encode_drive(cmd, Some(r), 0)).unwrap().stop, Some(r));
         }
