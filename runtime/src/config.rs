@@ -264,7 +264,19 @@ pub struct ZenohConfig {
     pub listen: Vec<String>,
     #[serde(default)]
     pub multicast_scouting: bool,
+    /// Largest message zenoh reassembles, bytes: a bigger one is dropped by the transport
+    /// instead of being buffered (a 64 MB payload would otherwise sit in memory before our
+    /// size check refuses it). The default holds a 1920×1080 32FC1 depth image (8.3 MB).
+    #[serde(default = "default_max_message_bytes")]
+    pub max_message_bytes: u64,
 }
+
+fn default_max_message_bytes() -> u64 {
+    16 * 1024 * 1024
+}
+
+/// A message below this cannot carry a 320×240 RGB-D frame.
+pub const MIN_MESSAGE_BYTES: u64 = 256 * 1024;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -504,6 +516,9 @@ impl RuntimeConfig {
         if self.telemetry.status_every_s < 0.0 || !self.telemetry.status_every_s.is_finite() {
             return Err(bad("telemetry.status_every_s", "must be ≥ 0".into()));
         }
+        if let Some(k) = &self.telemetry.status_key {
+            check_key(k).map_err(|r| bad("telemetry.status_key", r))?;
+        }
         match &self.camera {
             CameraSourceConfig::Sim { width, height, start, .. } => {
                 if !(16..=4096).contains(width) || !(16..=4096).contains(height) {
@@ -557,9 +572,7 @@ impl RuntimeConfig {
                 }
             }
             CameraSourceConfig::Zenoh { intrinsics, mount, key, .. } => {
-                if key.is_empty() {
-                    return Err(bad("camera.key", "must not be empty".into()));
-                }
+                check_key(key).map_err(|r| bad("camera.key", r))?;
                 let k = intrinsics;
                 if !(16..=4096).contains(&k.width) || !(16..=4096).contains(&k.height) {
                     return Err(bad("camera.intrinsics.width", "each side must be 16–4096 px".into()));
@@ -615,6 +628,12 @@ impl RuntimeConfig {
             (Some(z), _) if z.mode == "client" && z.connect.is_empty() => {
                 return Err(bad("zenoh.connect", "client mode needs at least one endpoint".into()));
             }
+            (Some(z), _) if z.max_message_bytes < MIN_MESSAGE_BYTES => {
+                return Err(bad(
+                    "zenoh.max_message_bytes",
+                    format!("{} is below {MIN_MESSAGE_BYTES}, too small for a camera frame", z.max_message_bytes),
+                ));
+            }
             _ => {}
         }
         if let DriveSinkConfig::Can { interface } = &self.drive
@@ -629,6 +648,15 @@ impl RuntimeConfig {
 /// A ROS 2 topic name that is also a valid part of a zenoh key: non-empty chunks of letters,
 /// digits and `_`, separated by `/` (ROS 2's own rule, which keeps zenoh's wildcards and
 /// separators out).
+/// A zenoh key to publish or subscribe on without wildcards: non-empty `/`-separated chunks
+/// free of zenoh's special characters (`*`, `$`, `#`, `?`).
+fn check_key(key: &str) -> Result<(), String> {
+    if key.is_empty() || key.split('/').any(|c| c.is_empty() || c.contains(['*', '$', '#', '?'])) {
+        return Err(format!("\"{key}\" is not a zenoh key (non-empty chunks separated by /, no * $ # ?)"));
+    }
+    Ok(())
+}
+
 fn check_topic(topic: &str) -> Result<(), String> {
     let t = topic.trim_start_matches('/');
     let chunk_ok = |c: &str| !c.is_empty() && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_');

@@ -62,6 +62,16 @@ fn bad_configs_name_the_key_and_reason() {
         format!("{}[mission]\ntolerance_m = 0.5\n{}", &t[..start], &t[end..])
     });
     assert!(m.contains("mission.goals: no goals, and no ros2.goal_topic"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("key = \"slamnav/camera/rgbd\"", "key = \"slamnav/**\""));
+    assert!(m.contains("camera.key") && m.contains("not a zenoh key"), "{m}");
+    let m = error_in("turtlebot.toml", |t| {
+        t.replace("status_key = \"slamnav/status\"", "status_key = \"slamnav//status\"")
+    });
+    assert!(m.contains("telemetry.status_key"), "{m}");
+    let m = error_in("turtlebot.toml", |t| {
+        t.replace("multicast_scouting = false", "multicast_scouting = false\nmax_message_bytes = 1000")
+    });
+    assert!(m.contains("zenoh.max_message_bytes") && m.contains("too small"), "{m}");
     // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
     let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
     assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");

@@ -39,6 +39,8 @@ enum Fault {
     Freeze,
     /// Stamps every frame as captured this long ago on the system clock.
     CapturedAgo(f64),
+    /// Panics in period `from` (a bug in a source).
+    Panic,
 }
 
 struct Faulty {
@@ -57,6 +59,7 @@ impl CameraSource for Faulty {
         let active = (self.from..self.to).contains(&p);
         match self.fault {
             Fault::Stall if active => Ok(false),
+            Fault::Panic if active => panic!("a camera source bug"),
             Fault::Freeze if active => {
                 let got = self.inner.next_frame(frame)?;
                 let stamp = frame.timestamp_s;
@@ -315,4 +318,36 @@ fn a_list_of_goals_is_driven_one_after_the_other() {
     assert_eq!(summary.goals_reached, 3);
     let reached = sent.iter().filter(|(_, r)| *r == Some(StopReason::GoalReached)).count();
     assert_eq!(reached, 3, "one goal-reached stop per goal");
+}
+
+#[test]
+fn a_panic_in_the_loop_still_ends_with_a_zero_command() {
+    let world = slamnav_world::load_world("gallery").unwrap();
+    let (camera, drive, _truth, pinhole, robot_from_camera) =
+        SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
+    let body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
+    let mut actor = FrozenActor::new(&body, "synthetic").unwrap();
+    let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();
+    pipeline.reset(Isometry3::identity(), Point3::new(30.0, 0.0, 0.0));
+    let mut camera = Faulty { inner: camera, period: 0, from: 30, to: 31, fault: Fault::Panic, frozen: None };
+    let mut drive = Recording { inner: drive, sent: Vec::new() };
+    let mut mission = Mission::new(vec![Point2::new(30.0, 0.0)], false, rules());
+    let shutdown = AtomicBool::new(false);
+    let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut runner = Runner {
+            pipeline: &mut pipeline,
+            actor: &mut actor,
+            action: body.action,
+            governor: Governor::new(GovernorConfig::default()),
+            camera: &mut camera,
+            drive: &mut drive,
+            truth: None,
+            mission: &mut mission,
+            goals: None,
+        };
+        runner.run(&opts(10.0), &shutdown, |_| {})
+    }));
+    assert!(panicked.is_err(), "the panic goes on after the zero");
+    assert!(drive.sent.iter().any(|(c, _)| c.linear_mps > 0.0), "it was driving");
+    assert_eq!(drive.sent.last(), Some(&(DriveCommand::ZERO, Some(StopReason::Shutdown))));
 }

@@ -16,6 +16,11 @@ fn free_port() -> u16 {
 
 /// A listening session and a client session connected to it on loopback.
 fn pair() -> (zenoh::Session, zenoh::Session) {
+    pair_capped(16 * 1024 * 1024)
+}
+
+/// The same, the listener reassembling messages of at most `max_message_bytes`.
+fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let listener = open_session(&ZenohConfig {
@@ -23,6 +28,7 @@ fn pair() -> (zenoh::Session, zenoh::Session) {
         connect: vec![],
         listen: vec![endpoint.clone()],
         multicast_scouting: false,
+        max_message_bytes,
     })
     .unwrap();
     let robot = open_session(&ZenohConfig {
@@ -30,9 +36,36 @@ fn pair() -> (zenoh::Session, zenoh::Session) {
         connect: vec![endpoint],
         listen: vec![],
         multicast_scouting: false,
+        max_message_bytes: 16 * 1024 * 1024,
     })
     .unwrap();
     (listener, robot)
+}
+
+/// A payload beyond `zenoh.max_message_bytes` is dropped by the transport, not buffered: the
+/// subscriber sees the small messages around it and never the big one.
+#[test]
+fn messages_beyond_the_size_cap_never_reach_the_subscriber() {
+    const CAP: u64 = 1024 * 1024;
+    let (listener, robot) = pair_capped(CAP);
+    let subscriber = listener.declare_subscriber("slamnav/test/big").wait().unwrap();
+    let publisher = robot.declare_publisher("slamnav/test/big").wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    for size in [1000usize, 4 * CAP as usize, 2000] {
+        publisher.put(vec![7u8; size]).wait().unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let mut sizes = Vec::new();
+    while sizes.len() < 2 && Instant::now() < deadline {
+        if let Ok(Some(s)) = subscriber.recv_timeout(Duration::from_millis(100)) {
+            sizes.push(s.payload().len());
+        }
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    while let Ok(Some(s)) = subscriber.try_recv() {
+        sizes.push(s.payload().len());
+    }
+    assert_eq!(sizes, [1000, 2000], "the 4 MB message is dropped");
 }
 
 #[test]

@@ -159,6 +159,7 @@ pub fn session_to(port: u16) -> zenoh::Session {
         connect: vec![format!("tcp/127.0.0.1:{port}")],
         listen: vec![],
         multicast_scouting: false,
+        max_message_bytes: 16 * 1024 * 1024,
     };
     slamnav_runtime::io::zenoh::open_session(&z).expect("test session")
 }

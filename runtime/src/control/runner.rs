@@ -201,8 +201,26 @@ fn content_digest(frame: &Frame) -> u64 {
 
 impl Runner<'_> {
     /// Runs until the goal, a timeout, loss, a source error or `shutdown`. Every exit sends a
-    /// zero command first. `on_status` sees every period.
+    /// zero command first, a panic inside the loop included (a zero, then the panic goes on).
+    /// `on_status` sees every period.
     pub fn run(
+        &mut self,
+        opts: &RunOptions,
+        shutdown: &AtomicBool,
+        on_status: impl FnMut(&Status),
+    ) -> Result<RunSummary, IoError> {
+        let outcome =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_loop(opts, shutdown, on_status)));
+        match outcome {
+            Ok(summary) => summary,
+            Err(panic) => {
+                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                std::panic::resume_unwind(panic)
+            }
+        }
+    }
+
+    fn run_loop(
         &mut self,
         opts: &RunOptions,
         shutdown: &AtomicBool,

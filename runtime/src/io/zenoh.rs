@@ -26,6 +26,7 @@ pub fn open_session(cfg: &ZenohConfig) -> Result<zenoh::Session, IoError> {
     set(&mut c, "connect/endpoints", list(&cfg.connect))?;
     set(&mut c, "listen/endpoints", list(&cfg.listen))?;
     set(&mut c, "scouting/multicast/enabled", cfg.multicast_scouting.to_string())?;
+    set(&mut c, "transport/link/rx/max_message_size", cfg.max_message_bytes.to_string())?;
     zenoh::open(c).wait().map_err(|e| unavailable("zenoh session", e))
 }
 
