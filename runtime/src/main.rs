@@ -236,10 +236,55 @@ fn main() -> Result<()> {
                 header: Header { stamp: Time { sec: 12, nanosec: 345 }, frame_id: "base_link".into() },
                 twist: t,
             };
+            use slamnav_runtime::io::ros2;
+            let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
+            let pose = [1.5, -0.25, 0.5];
+            let pixels: Vec<u8> = (0..24u8).collect();
+            let image = ros2::ImageView {
+                stamp: Time { sec: 12, nanosec: 345 },
+                height: 2,
+                width: 3,
+                encoding: "16UC1",
+                is_bigendian: false,
+                step: 8,
+                data: &pixels[..16],
+            };
+            let camera = slamnav_runtime::slam::PinholeCamera {
+                width: 640,
+                height: 480,
+                fx: 577.3,
+                fy: 577.3,
+                cx: 319.5,
+                cy: 239.5,
+                distortion: [0.0; 5],
+                bf: 0.0,
+            };
+            let info = ros2::camera_info_of(Time { sec: 12, nanosec: 345 }, &camera);
+            // Each sample: the message's type, its bytes, and fields (dotted paths) with the
+            // values meant, for an independent decoder to compare.
             let samples = serde_json::json!([
-                { "type": "geometry_msgs/msg/Twist", "data": to_cdr(&t)?, "linear_x": 0.05, "angular_z": -0.1 },
-                { "type": "geometry_msgs/msg/TwistStamped", "data": to_cdr(&stamped)?, "linear_x": 0.05, "angular_z": -0.1,
-                  "sec": 12, "nanosec": 345, "frame_id": "base_link" },
+                { "type": "geometry_msgs/msg/Twist", "data": to_cdr(&t)?,
+                  "fields": { "linear.x": 0.05, "angular.z": -0.1 } },
+                { "type": "geometry_msgs/msg/TwistStamped", "data": to_cdr(&stamped)?,
+                  "fields": { "twist.linear.x": 0.05, "twist.angular.z": -0.1, "header.stamp.sec": 12,
+                              "header.stamp.nanosec": 345, "header.frame_id": "base_link" } },
+                { "type": "nav_msgs/msg/Odometry", "data": to_cdr(&ros2::odometry(&frames, 12.5, pose, (0.05, 0.1)))?,
+                  "fields": { "header.frame_id": "map", "child_frame_id": "base_link", "header.stamp.sec": 12,
+                              "header.stamp.nanosec": 500_000_000, "pose.pose.position.x": 1.5,
+                              "pose.pose.position.y": -0.25, "pose.pose.orientation.z": (0.25f64).sin(),
+                              "twist.twist.linear.x": 0.05, "twist.twist.angular.z": 0.1 } },
+                { "type": "geometry_msgs/msg/PoseStamped", "data": to_cdr(&ros2::pose_stamped(&frames, 12.5, pose))?,
+                  "fields": { "header.frame_id": "map", "pose.position.x": 1.5, "pose.orientation.w": (0.25f64).cos() } },
+                { "type": "tf2_msgs/msg/TFMessage", "data": to_cdr(&ros2::transform(&frames, 12.5, pose))?,
+                  "fields": { "transforms.0.child_frame_id": "base_link", "transforms.0.transform.translation.y": -0.25 } },
+                { "type": "std_msgs/msg/String", "data": to_cdr(&ros2::RosString { data: "{\"period\": 1}".into() })?,
+                  "fields": { "data": "{\"period\": 1}" } },
+                { "type": "sensor_msgs/msg/Image", "data": ros2::encode_image(&image),
+                  "fields": { "height": 2, "width": 3, "encoding": "16UC1", "step": 8, "header.stamp.nanosec": 345,
+                              "header.frame_id": ros2::IMAGE_FRAME_ID } },
+                { "type": "sensor_msgs/msg/CameraInfo", "data": to_cdr(&info)?,
+                  "fields": { "width": 640, "k.0": 577.3, "k.2": 319.5, "k.5": 239.5, "distortion_model": "plumb_bob",
+                              "p.10": 1.0 } },
             ]);
             println!("{samples}");
         }

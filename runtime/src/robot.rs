@@ -208,9 +208,13 @@ fn ros2_camera(
     let graph = graph_of(cfg)?;
     let mut camera = Ros2Camera::new(net.session(cfg)?, graph, topics)?;
     let tick = std::time::Duration::from_secs_f64(cfg.control.period_s);
+    // In real time a zero goes out every period while waiting. In lock-step a command advances
+    // the simulated robot by a period, so none is sent before the loop starts: the robot does
+    // not move without one, and the run stays the same as with any other camera source.
+    let realtime = cfg.control.pacing == Pacing::Realtime;
     let pinhole = camera
         .wait_calibration(std::time::Duration::from_secs_f64(info_timeout_s), tick, || {
-            drive.send(DriveCommand::ZERO, Some(StopReason::NotInitialised))
+            if realtime { drive.send(DriveCommand::ZERO, Some(StopReason::NotInitialised)) } else { Ok(()) }
         })
         .with_context(|| format!("camera.info_topic = \"{info_topic}\""))?;
     Ok((Box::new(camera), pinhole))

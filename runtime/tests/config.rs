@@ -9,7 +9,7 @@ fn configs() -> PathBuf {
 
 #[test]
 fn shipped_configs_load() {
-    for name in ["sim.toml", "turtlebot.toml"] {
+    for name in ["sim.toml", "turtlebot.toml", "turtlebot4.toml", "hil.toml"] {
         let cfg = RuntimeConfig::load(&configs().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert!(cfg.policy.file.ends_with("policies/ours-24.policy"), "{name}: resolved beside the config");
         assert!(cfg.policy.file.starts_with(configs()), "{name}: {}", cfg.policy.file.display());

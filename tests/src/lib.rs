@@ -233,6 +233,28 @@ impl Hil {
         set(&mut self.runtime_config, "goal.y_m", toml::Value::Float(y));
     }
 
+    /// Both sides speak ROS 2 instead of `RgbdFrame`: `serve` publishes colour and depth
+    /// `sensor_msgs/Image` and `CameraInfo` on `style` keys (`rmw-zenoh` or `bridge`), and the
+    /// runtime reads them with its ROS 2 camera and publishes `cmd_vel` on the same kind of key.
+    pub fn speak_ros2(&mut self, style: &str) -> &mut Self {
+        let mut ros = toml::Table::new();
+        ros.insert("key_style".into(), style.into());
+        ros.insert("domain_id".into(), toml::Value::Integer(0));
+        self.sim_config.insert("ros2".into(), toml::Value::Table(ros.clone()));
+        ros.insert("odom_topic".into(), "slamnav/odom".into());
+        self.runtime_config.insert("ros2".into(), toml::Value::Table(ros));
+        let mount = self.runtime_config["camera"]["mount"].clone();
+        let mut camera = toml::Table::new();
+        camera.insert("source".into(), "ros2".into());
+        camera.insert("color_topic".into(), "camera/color/image_raw".into());
+        camera.insert("depth_topic".into(), "camera/depth/image_raw".into());
+        camera.insert("info_topic".into(), "camera/color/camera_info".into());
+        camera.insert("mount".into(), mount);
+        self.runtime_config.insert("camera".into(), toml::Value::Table(camera));
+        set(&mut self.runtime_config, "drive.key_style", style.into());
+        self
+    }
+
     pub fn sim_flag(&mut self, flag: &str, value: impl ToString) -> &mut Self {
         self.sim_flags.push(flag.into());
         self.sim_flags.push(value.to_string());

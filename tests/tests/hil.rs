@@ -40,6 +40,26 @@ fn lockstep_episode_reaches_the_goal_and_reproduces_bit_for_bit() {
     assert_eq!(digests[0], digests[1], "two lock-step runs sent different commands");
 }
 
+/// The simulator as a ROS 2 robot: its camera as `sensor_msgs/Image` + `CameraInfo`, the
+/// runtime on its ROS 2 camera, `cmd_vel` on rmw_zenoh keys. The same pixels and calibration
+/// travel another way, so the commands must be those of the `RgbdFrame` path bit for bit.
+#[test]
+fn as_a_ros2_robot_the_sim_gives_the_same_episode_as_over_rgbd_frames() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut digests = Vec::new();
+    for ros in [false, true] {
+        let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+        if ros {
+            hil.speak_ros2("rmw-zenoh");
+        }
+        let (sim, rt) = hil.run_to_end(Duration::from_secs(120));
+        assert_eq!(sim["outcome"], "success", "ros2 {ros}: {sim}");
+        assert_eq!(rt["frames_dropped"], 0, "ros2 {ros}: {rt}");
+        digests.push(sim["command_digest"].as_str().unwrap_or_default().to_string());
+    }
+    assert_eq!(digests[0], digests[1], "the ROS 2 camera path sent other commands");
+}
+
 #[test]
 fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
     let _one_at_a_time = slamnav_tests::exclusive();

@@ -195,6 +195,75 @@ impl<'a> CdrReader<'a> {
     }
 }
 
+/// Writes CDR (little-endian, with the encapsulation header), aligning from the body's start.
+struct CdrWriter {
+    out: Vec<u8>,
+}
+
+impl CdrWriter {
+    fn with_capacity(n: usize) -> Self {
+        let mut out = Vec::with_capacity(4 + n);
+        out.extend_from_slice(&wire::CDR_LE_HEADER);
+        Self { out }
+    }
+
+    fn align(&mut self, to: usize) {
+        let body = self.out.len() - 4;
+        self.out.resize(4 + body.next_multiple_of(to), 0);
+    }
+
+    fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.out.extend_from_slice(&v.to_le_bytes());
+    }
+
+    fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32 + 1);
+        self.out.extend_from_slice(s.as_bytes());
+        self.out.push(0);
+    }
+
+    fn bytes(&mut self, b: &[u8]) {
+        self.u32(b.len() as u32);
+        self.out.extend_from_slice(b);
+    }
+}
+
+/// Encodes a `sensor_msgs/Image` (rows of `step` bytes, little-endian pixels), copying the
+/// pixels once; the inverse of [`parse_image`].
+pub fn encode_image(image: &ImageView) -> Vec<u8> {
+    let mut w = CdrWriter::with_capacity(64 + image.encoding.len() + image.data.len());
+    w.u32(image.stamp.sec as u32);
+    w.u32(image.stamp.nanosec);
+    w.string(IMAGE_FRAME_ID);
+    w.u32(image.height);
+    w.u32(image.width);
+    w.string(image.encoding);
+    w.out.push(u8::from(image.is_bigendian));
+    w.u32(image.step);
+    w.bytes(image.data);
+    w.out
+}
+
+/// The optical frame images and their calibration are published in.
+pub const IMAGE_FRAME_ID: &str = "camera_color_optical_frame";
+
+/// CameraInfo for an undistorted pinhole camera of `width × height`.
+pub fn camera_info_of(stamp: Time, camera: &crate::slam::PinholeCamera) -> CameraInfo {
+    let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
+    CameraInfo {
+        header: Header { stamp, frame_id: IMAGE_FRAME_ID.into() },
+        height: camera.height,
+        width: camera.width,
+        distortion_model: "plumb_bob".into(),
+        d: camera.distortion.to_vec(),
+        k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..CameraInfo::default()
+    }
+}
+
 /// Parses a CDR `sensor_msgs/Image` without copying its pixels. Never panics on any input.
 pub fn parse_image(bytes: &[u8]) -> Result<ImageView<'_>, ImageReject> {
     let parse = || {
@@ -582,6 +651,7 @@ mod tests {
         }
         let bytes = image_cdr(t, 3, 2, "bgr8", 11, &data);
         let img = parse_image(&bytes).unwrap();
+        assert_eq!(encode_image(&img), bytes, "our encoder writes what serde's CDR writes");
         assert_eq!((img.width, img.height, img.encoding, img.stamp_s()), (3, 2, "bgr8", 5.25));
         let mut gray = vec![0u8; 6];
         colour_to_gray(&img, 3, 2, &mut gray).unwrap();

@@ -12,6 +12,7 @@ use crate::commands::episodes;
 use nalgebra::{Isometry2, Point2, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::config::ZenohConfig;
+use slamnav_runtime::io::ros2::{self, KeyStyle};
 use slamnav_runtime::io::wire::{self, Twist, TwistStamped};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World};
 use std::collections::VecDeque;
@@ -91,6 +92,34 @@ impl Default for RobotSide {
     }
 }
 
+/// The camera as a ROS 2 driver publishes it (`[ros2]` in serve's config): mono8 colour,
+/// 16UC1 depth registered to it, and CameraInfo, on rmw_zenoh or bridge keys; cmd_vel is read on
+/// the same kind of key. Without it the camera goes out as slamnav's `RgbdFrame`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ros2Camera {
+    #[serde(default)]
+    pub key_style: slamnav_runtime::io::ros2::KeyStyle,
+    #[serde(default)]
+    pub domain_id: u32,
+    #[serde(default = "default_color_topic")]
+    pub color_topic: String,
+    #[serde(default = "default_depth_topic")]
+    pub depth_topic: String,
+    #[serde(default = "default_info_topic")]
+    pub info_topic: String,
+}
+
+fn default_color_topic() -> String {
+    "camera/color/image_raw".into()
+}
+fn default_depth_topic() -> String {
+    "camera/depth/image_raw".into()
+}
+fn default_info_topic() -> String {
+    "camera/color/camera_info".into()
+}
+
 /// `serve`'s config file (configs/hil-sim.toml).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -115,6 +144,8 @@ pub struct ServeConfig {
     pub robot: RobotSide,
     #[serde(default)]
     pub faults: FaultConfig,
+    #[serde(default)]
+    pub ros2: Option<Ros2Camera>,
 }
 
 impl ServeConfig {
@@ -143,6 +174,20 @@ impl ServeConfig {
         }
         if !(16..=4096).contains(&self.width) || !(16..=4096).contains(&self.height) {
             return Err(bad("width", format!("{}×{} is not a camera size (16–4096)", self.width, self.height)));
+        }
+        if let Some(r) = &self.ros2 {
+            if r.domain_id > slamnav_runtime::config::MAX_ROS_DOMAIN_ID {
+                return Err(bad("ros2.domain_id", format!("must be 0–232, got {}", r.domain_id)));
+            }
+            for (k, t) in [
+                ("ros2.color_topic", &r.color_topic),
+                ("ros2.depth_topic", &r.depth_topic),
+                ("ros2.info_topic", &r.info_topic),
+            ] {
+                if t.trim_matches('/').is_empty() || t.contains(['*', '$', '#', '?', ' ']) {
+                    return Err(bad(k, format!("\"{t}\" is not a topic name")));
+                }
+            }
         }
         self.faults.validate(file).map_err(SimError::Invalid)
     }
@@ -265,6 +310,23 @@ pub fn episode_of(world: &World, index: usize) -> Result<([f64; 3], [f64; 2]), S
 pub fn runtime_camera_toml(cfg: &ServeConfig, world: &World) -> String {
     let k = CameraConfig::xtion(cfg.width, cfg.height);
     let robot = RobotConfig::default();
+    if let Some(r) = &cfg.ros2 {
+        // The intrinsics travel in CameraInfo; the runtime needs the topics and the mount.
+        return format!(
+            "[camera]\nsource = \"ros2\"\ncolor_topic = \"{}\"\ndepth_topic = \"{}\"\ninfo_topic = \"{}\"\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n\n[ros2]\nkey_style = \"{}\"\ndomain_id = {}\n",
+            r.color_topic,
+            r.depth_topic,
+            r.info_topic,
+            k.depth.baseline_m,
+            world.camera_height_m,
+            robot.camera_forward_m,
+            match r.key_style {
+                KeyStyle::Bridge => "bridge",
+                KeyStyle::RmwZenoh => "rmw-zenoh",
+            },
+            r.domain_id
+        );
+    }
     format!(
         "[camera]\nsource = \"zenoh\"\nkey = \"{}\"\n\n[camera.intrinsics]\nwidth = {}\nheight = {}\nfx = {}\nfy = {}\ncx = {}\ncy = {}\ndepth_units_per_m = 1000.0\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n",
         cfg.keys.camera,
@@ -318,8 +380,9 @@ fn zerr(what: &str, e: impl std::fmt::Display) -> SimError {
 /// The network side: session, frame publisher, and the two subscriptions.
 struct Link {
     session: zenoh::Session,
-    camera: Option<zenoh::pubsub::Publisher<'static>>,
-    camera_key: String,
+    /// One publisher per camera channel (the RgbdFrame; or colour, depth and CameraInfo).
+    camera: Option<Vec<zenoh::pubsub::Publisher<'static>>>,
+    camera_keys: Vec<String>,
     truth: zenoh::pubsub::Publisher<'static>,
     _commands: zenoh::pubsub::Subscriber<()>,
     _status: zenoh::pubsub::Subscriber<()>,
@@ -332,8 +395,15 @@ impl Link {
         status: std::sync::mpsc::Sender<Status>,
     ) -> Result<Self, SimError> {
         let session = slamnav_runtime::io::zenoh::open_session(&cfg.zenoh).map_err(|e| zerr("session", e))?;
+        let cmd_vel_key = match &cfg.ros2 {
+            // Twist or TwistStamped, any type hash.
+            Some(r) if r.key_style == KeyStyle::RmwZenoh => {
+                format!("{}/{}/*/*", r.domain_id, cfg.keys.cmd_vel.trim_matches('/'))
+            }
+            _ => cfg.keys.cmd_vel.clone(),
+        };
         let commands = session
-            .declare_subscriber(cfg.keys.cmd_vel.clone())
+            .declare_subscriber(cmd_vel_key)
             .callback(move |sample| {
                 let at = Instant::now();
                 let msg = match decode_twist(&sample.payload().to_bytes()) {
@@ -354,14 +424,18 @@ impl Link {
             .wait()
             .map_err(|e| zerr(&cfg.keys.status, e))?;
         let truth = session.declare_publisher(cfg.keys.truth.clone()).wait().map_err(|e| zerr(&cfg.keys.truth, e))?;
-        let mut link = Self {
-            session,
-            camera: None,
-            camera_key: cfg.keys.camera.clone(),
-            truth,
-            _commands: commands,
-            _status: status_sub,
+        let camera_keys = match &cfg.ros2 {
+            None => vec![cfg.keys.camera.clone()],
+            Some(r) => {
+                let key = |topic: &str, ty| ros2::publish_key(r.key_style, r.domain_id, topic, ty);
+                vec![
+                    key(&r.color_topic, ros2::IMAGE),
+                    key(&r.depth_topic, ros2::IMAGE),
+                    key(&r.info_topic, ros2::CAMERA_INFO),
+                ]
+            }
         };
+        let mut link = Self { session, camera: None, camera_keys, truth, _commands: commands, _status: status_sub };
         link.up()?;
         Ok(link)
     }
@@ -369,19 +443,23 @@ impl Link {
     fn up(&mut self) -> Result<(), SimError> {
         // Blocking congestion control: on loopback nothing should be lost to the transport, so
         // that every drop in a run is an injected one and counts are exact.
-        let p = self
-            .session
-            .declare_publisher(self.camera_key.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .wait()
-            .map_err(|e| zerr(&self.camera_key, e))?;
-        self.camera = Some(p);
+        let mut publishers = Vec::new();
+        for key in &self.camera_keys {
+            let p = self
+                .session
+                .declare_publisher(key.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .map_err(|e| zerr(key, e))?;
+            publishers.push(p);
+        }
+        self.camera = Some(publishers);
         Ok(())
     }
 
     fn down(&mut self) -> Result<(), SimError> {
-        if let Some(p) = self.camera.take() {
-            p.undeclare().wait().map_err(|e| zerr(&self.camera_key, e))?;
+        for (p, key) in self.camera.take().unwrap_or_default().into_iter().zip(&self.camera_keys) {
+            p.undeclare().wait().map_err(|e| zerr(key, e))?;
         }
         Ok(())
     }
@@ -399,9 +477,17 @@ impl Link {
         self.truth.put(msg.to_string()).wait().map_err(|e| zerr("truth", e))
     }
 
-    fn put(&self, bytes: Vec<u8>) -> Result<(), SimError> {
-        match &self.camera {
-            Some(p) => p.put(bytes).wait().map_err(|e| zerr(&self.camera_key, e)),
+    /// Publishes one frame's messages, each on its channel.
+    fn put(&self, frame: Outgoing) -> Result<(), SimError> {
+        for (channel, bytes) in frame {
+            self.put_on(channel, bytes)?;
+        }
+        Ok(())
+    }
+
+    fn put_on(&self, channel: usize, bytes: Vec<u8>) -> Result<(), SimError> {
+        match self.camera.as_ref().and_then(|c| c.get(channel)) {
+            Some(p) => p.put(bytes).wait().map_err(|e| zerr(&self.camera_keys[channel], e)),
             None => Ok(()),
         }
     }
@@ -421,16 +507,34 @@ struct Robot {
     path_m: f64,
 }
 
+/// One frame's messages, each with the camera channel it goes out on.
+type Outgoing = Vec<(usize, Vec<u8>)>;
+/// The RgbdFrame, or the colour image: where malformed messages are injected too.
+const CHANNEL_FRAME: usize = 0;
+const CHANNEL_DEPTH: usize = 1;
+const CHANNEL_INFO: usize = 2;
+
 /// Frames whose ground truth is kept for matching against the runtime's status.
 const TRUTH_HISTORY: usize = 512;
 
 impl Robot {
+    fn renderer_camera(&self) -> CameraConfig {
+        *self.renderer.camera()
+    }
+
     fn true_in_start(&self) -> Isometry2<f64> {
         self.world_from_start.inverse() * self.drive.world_from_robot
     }
 
-    /// Renders the current pose and encodes it with `timestamp_ns`.
-    fn frame(&mut self, timestamp_ns: u64, width: u32, height: u32) -> Result<Vec<u8>, SimError> {
+    /// Renders the current pose and encodes it with `timestamp_ns`: one `RgbdFrame`, or (with
+    /// `ros2`, the camera's calibration) CameraInfo, colour and depth images.
+    fn frame(
+        &mut self,
+        timestamp_ns: u64,
+        width: u32,
+        height: u32,
+        ros2: Option<&slamnav_runtime::slam::PinholeCamera>,
+    ) -> Result<Outgoing, SimError> {
         let world_from_camera = self.drive.world_from_camera(&self.world);
         self.renderer.render(&self.world, &world_from_camera, self.frame_index, &mut self.image);
         self.frame_index += 1;
@@ -439,8 +543,34 @@ impl Robot {
         if self.truth.len() > TRUTH_HISTORY {
             self.truth.pop_front();
         }
-        wire::encode_rgbd(&wire::rgbd_header(timestamp_ns, width, height, 0), &self.image.gray, &self.image.depth_mm)
-            .map_err(|e| SimError::Invalid(e.to_string()))
+        let Some(camera) = ros2 else {
+            let frame = wire::encode_rgbd(
+                &wire::rgbd_header(timestamp_ns, width, height, 0),
+                &self.image.gray,
+                &self.image.depth_mm,
+            )
+            .map_err(|e| SimError::Invalid(e.to_string()))?;
+            return Ok(vec![(CHANNEL_FRAME, frame)]);
+        };
+        let stamp = ros2::time_of(timestamp_ns as f64 * 1e-9);
+        let depth: Vec<u8> = self.image.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
+        let image = |encoding, bpp: u32, data| {
+            ros2::encode_image(&ros2::ImageView {
+                stamp,
+                height,
+                width,
+                encoding,
+                is_bigendian: false,
+                step: width * bpp,
+                data,
+            })
+        };
+        let info = wire::to_cdr(&ros2::camera_info_of(stamp, camera)).map_err(|e| SimError::Invalid(e.to_string()))?;
+        Ok(vec![
+            (CHANNEL_INFO, info),
+            (CHANNEL_FRAME, image("mono8", 1, &self.image.gray)),
+            (CHANNEL_DEPTH, image("16UC1", 2, &depth)),
+        ])
     }
 
     /// Moves one period; true on collision.
@@ -530,7 +660,8 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         status_messages: 0,
     };
     let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
-    let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now() };
+    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(&robot.renderer_camera()));
+    let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now(), ros2_camera };
     let mut counts = Counts::default();
     let outcome = match cfg.pacing {
         ServePacing::Lockstep => run.lockstep(&mut robot, &mut link, &mut plan, &mut tally, &mut counts)?,
@@ -586,6 +717,8 @@ struct Episode<'a> {
     commands: &'a Receiver<Inbound>,
     statuses: &'a Receiver<Status>,
     started: Instant,
+    /// The camera's calibration, when it goes out as ROS 2 messages.
+    ros2_camera: Option<slamnav_runtime::slam::PinholeCamera>,
 }
 
 /// Where the loop's checks end the episode.
@@ -620,9 +753,9 @@ impl Episode<'_> {
         link: &mut Link,
         plan: &mut FaultPlan,
         counts: &mut Counts,
-        frame: Vec<u8>,
+        frame: Outgoing,
         time_s: f64,
-        pending: &mut VecDeque<(Instant, Vec<u8>)>,
+        pending: &mut VecDeque<(Instant, Outgoing)>,
     ) -> Result<bool, SimError> {
         let fate = plan.fate(counts.periods, time_s);
         if fate == FrameFate::Down {
@@ -658,9 +791,10 @@ impl Episode<'_> {
             }
             FrameFate::Malformed(n) => {
                 let c = plan.config();
+                let image = frame.iter().find(|(ch, _)| *ch == CHANNEL_FRAME).map_or(&[][..], |(_, b)| b);
                 for i in 0..n {
-                    let m = malformed_message(c.malformed_kind, counts.malformed as u32 + i, &frame, c.seed);
-                    link.put(m)?;
+                    let m = malformed_message(c.malformed_kind, counts.malformed as u32 + i, image, c.seed);
+                    link.put_on(CHANNEL_FRAME, m)?;
                 }
                 counts.malformed += u64::from(n);
                 Ok(false)
@@ -684,7 +818,7 @@ impl Episode<'_> {
                 return Ok(ServeOutcome::Timeout);
             }
             let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
-            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref())?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             // Lock-step frames go out at once; a delay would only slow the run down.
             let first = tally.commands.is_empty();
@@ -749,7 +883,7 @@ impl Episode<'_> {
         counts: &mut Counts,
     ) -> Result<ServeOutcome, SimError> {
         let period = Duration::from_secs_f64(self.cfg.period_s);
-        let mut pending: VecDeque<(Instant, Vec<u8>)> = VecDeque::new();
+        let mut pending: VecDeque<(Instant, Outgoing)> = VecDeque::new();
         let mut current = (0.0, 0.0);
         let mut last_command_at: Option<Instant> = None;
         let mut next_tick = Instant::now();
@@ -763,7 +897,7 @@ impl Episode<'_> {
             // Stamped at capture on the system clock, as a camera driver stamps its images: the
             // runtime ages frames from this, so a delayed link stops the robot.
             let timestamp_ns = unix_now_ns();
-            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height)?;
+            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref())?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             self.publish(link, plan, counts, frame, time_s, &mut pending)?;
             next_tick += period;
