@@ -145,3 +145,34 @@ fn the_learner_checks_differ_only_in_the_learner() {
     let without_norm = Td3Config { critic_layer_norm: false, ..small_ln.training.learner.clone() };
     assert_eq!(without_norm, small.training.learner, "small-ln is small plus LayerNorm");
 }
+
+/// Every training preset trains with the learner the check chose (small-ln: its networks,
+/// batch and LayerNorm, and one update per decision), so that the methods compare at one
+/// learner; the DDPG ablation changes only the algorithm.
+#[test]
+fn every_training_preset_uses_the_chosen_learner() {
+    let chosen = preset("checks/gallery-learner-small-ln").training;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.strip_suffix(".toml").map(String::from))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 14, "{names:?}");
+    for name in names {
+        let t = preset(&name).training;
+        let l = &t.learner;
+        let sizes = (&l.actor_hidden, &l.critic_hidden, l.batch_size, l.critic_layer_norm);
+        let want = (
+            &chosen.learner.actor_hidden,
+            &chosen.learner.critic_hidden,
+            chosen.learner.batch_size,
+            chosen.learner.critic_layer_norm,
+        );
+        assert_eq!(sizes, want, "{name}");
+        assert_eq!(t.updates_per_step, chosen.updates_per_step, "{name}");
+        if name != "ours-24-ddpg" {
+            assert_eq!(*l, chosen.learner, "{name}: only the DDPG ablation changes the algorithm");
+        }
+    }
+}
