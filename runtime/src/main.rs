@@ -22,6 +22,11 @@ struct Cli {
     /// Write the run summary (outcome, time, path, deadline misses, timings) as JSON.
     #[arg(long, requires = "config")]
     summary_json: Option<PathBuf>,
+    /// Record here whether a run is under way; a run that finds the last one did not end
+    /// cleanly (a crash, a kill, a fault exit, then a restart) does not drive the config's goals,
+    /// which were anchored at that run's start pose, and waits for a goal on `goal_pose`.
+    #[arg(long, requires = "config")]
+    state_file: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -332,7 +337,7 @@ fn main() -> Result<()> {
             }
         }
         None => match cli.config {
-            Some(path) => robot::run(&path, cli.check_config, cli.summary_json.as_deref())?,
+            Some(path) => robot::run(&path, cli.check_config, cli.summary_json.as_deref(), cli.state_file.as_deref())?,
             None => bail!("nothing to do: give --config FILE (e.g. configs/sim.toml) or a subcommand (see --help)"),
         },
     }

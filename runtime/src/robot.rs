@@ -49,7 +49,41 @@ fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenAc
     Ok((body, actor))
 }
 
-pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result<()> {
+/// What `--state-file` holds: whether a run is under way, so that a restart can tell it follows
+/// one that did not end cleanly.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct RunState {
+    running: bool,
+    pid: u32,
+    started_unix_s: f64,
+    #[serde(default)]
+    outcome: Option<String>,
+}
+
+fn write_state(path: &Path, state: &RunState) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(state)?).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The run before this one, if it did not end cleanly (its state still says running, or the
+/// file cannot be read: then the safe answer is that it did not).
+fn unclean_predecessor(path: &Path) -> Option<String> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        Err(e) => return Some(format!("{} cannot be read ({e})", path.display())),
+    };
+    match serde_json::from_str::<RunState>(&text) {
+        Ok(s) if !s.running => None,
+        Ok(s) => {
+            Some(format!("the run of pid {} started at Unix time {:.0} did not end cleanly", s.pid, s.started_unix_s))
+        }
+        Err(e) => Some(format!("{} is not a run state ({e})", path.display())),
+    }
+}
+
+pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_file: Option<&Path>) -> Result<()> {
     let cfg = RuntimeConfig::load(path)?;
     let (body, mut actor) = load_policy(&cfg, path)?;
     tracing::info!(
@@ -75,13 +109,32 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&shutdown)).context("installing the signal handler")?;
     }
-    let (goals, goal_tolerance_m, max_goal_distance_m) = cfg.goals();
+    let (mut goals, goal_tolerance_m, max_goal_distance_m) = cfg.goals();
+    let mut restarted = false;
+    let started_unix_s = slamnav_runtime::io::unix_now_s();
+    if let Some(state) = state_file {
+        if let Some(why) = unclean_predecessor(state) {
+            // The config's goals are in the start-pose frame of the run that began them: from
+            // wherever the robot stands now they would be other places.
+            tracing::warn!(
+                %why,
+                goals = goals.len(),
+                "restarted: the configured goals are not driven (anchored at the earlier run's start); \
+                 waiting for a goal on ros2.goal_topic (remove the state file to drive them again)"
+            );
+            goals.clear();
+            restarted = true;
+        }
+        write_state(state, &RunState { running: true, pid: std::process::id(), started_unix_s, outcome: None })?;
+    }
     let ros2 = cfg.ros2.as_ref();
     let rules = MissionRules {
         map_frame: ros2.map_or_else(|| "map".to_string(), |r| r.map_frame.clone()),
         max_goal_distance_m,
     };
-    let listening = ros2.is_some_and(|r| r.goal_topic.is_some());
+    // After a restart the mission waits even without a goal topic: holding still, commanding
+    // zero, until the run's time is up or it is stopped.
+    let listening = ros2.is_some_and(|r| r.goal_topic.is_some()) || restarted;
     let opts = RunOptions {
         period_s: cfg.control.period_s,
         realtime: cfg.control.pacing == Pacing::Realtime,
@@ -135,6 +188,15 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>) -> Result
             run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
         }
     };
+    if let Some(state) = state_file {
+        let ended = RunState {
+            running: false,
+            pid: std::process::id(),
+            started_unix_s,
+            outcome: Some(summary.outcome.name().to_string()),
+        };
+        write_state(state, &ended)?;
+    }
     report(&summary, summary_json)
 }
 

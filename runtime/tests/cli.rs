@@ -80,3 +80,40 @@ fn check_config_refuses_what_the_run_would_refuse() {
     let (ok, err) = check_config(&tum);
     assert!(!ok && err.contains("/no/such/dataset"), "a TUM folder that does not open: {err}");
 }
+
+/// With `--state-file`, a runtime restarted after a run that did not end cleanly does not drive
+/// the config's goal (anchored at the earlier run's start pose): it holds still with `no-goal`.
+/// A clean end lets the next run drive it again.
+#[test]
+fn a_restart_after_an_unclean_exit_waits_instead_of_driving_the_old_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("short.toml");
+    std::fs::write(&config, sim_config_text().replace("max_duration_s = 300.0", "max_duration_s = 3.0")).unwrap();
+    let state = dir.path().join("state.json");
+    let run = |summary: &str| {
+        let summary = dir.path().join(summary);
+        let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+            .args(["--config", config.to_str().unwrap(), "--state-file", state.to_str().unwrap()])
+            .args(["--summary-json", summary.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+        let st: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+        assert_eq!(st["running"], false, "a clean end is recorded: {st}");
+        (s, String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (first, _) = run("first.json");
+    assert!(first["path_length_m"].as_f64().unwrap() > 0.01, "the first run drives: {first}");
+    assert!(first["stops"].get("no-goal").is_none(), "{first}");
+    // As a crash or a kill leaves it.
+    std::fs::write(&state, r#"{"running": true, "pid": 4242, "started_unix_s": 1.0}"#).unwrap();
+    let (second, log) = run("second.json");
+    assert!(log.contains("restarted") && log.contains("4242"), "says why it waits: {log}");
+    // Every period commanded zero for want of a goal (SLAM's path length is its jitter only).
+    assert_eq!(second["stops"]["no-goal"], second["periods"], "holds still: {second}");
+    assert_eq!(second["goals_reached"], 0);
+    // It ended cleanly, so the next run drives the goal again.
+    let (third, _) = run("third.json");
+    assert!(third["path_length_m"].as_f64().unwrap() > 0.01, "{third}");
+}
