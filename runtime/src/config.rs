@@ -269,6 +269,28 @@ pub struct ZenohConfig {
     /// size check refuses it). The default holds a 1920×1080 32FC1 depth image (8.3 MB).
     #[serde(default = "default_max_message_bytes")]
     pub max_message_bytes: u64,
+    /// TLS for `tls/` endpoints (crate feature `zenoh-tls`).
+    #[serde(default)]
+    pub tls: Option<ZenohTls>,
+}
+
+/// zenoh over TLS. With `mutual` (the default) both sides present a certificate signed by
+/// `root_ca_certificate`, so a session without one cannot connect, and cannot publish
+/// `cmd_vel`. Paths are relative to the config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohTls {
+    /// PEM: the CA whose certificates this side accepts.
+    pub root_ca_certificate: PathBuf,
+    /// PEM: this side's certificate and private key (used to connect and to listen).
+    pub certificate: PathBuf,
+    pub private_key: PathBuf,
+    /// Require the other side's certificate too (mutual TLS).
+    #[serde(default = "yes")]
+    pub mutual: bool,
+    /// Check that the listener's certificate names the host connected to.
+    #[serde(default = "yes")]
+    pub verify_name: bool,
 }
 
 fn default_max_message_bytes() -> u64 {
@@ -406,6 +428,11 @@ impl RuntimeConfig {
         let mut cfg: Self = parse_toml(&text, &file)?;
         let base = path.parent().unwrap_or(Path::new("."));
         cfg.policy.file = resolve(base, &cfg.policy.file);
+        if let Some(tls) = cfg.zenoh.as_mut().and_then(|z| z.tls.as_mut()) {
+            for p in [&mut tls.root_ca_certificate, &mut tls.certificate, &mut tls.private_key] {
+                *p = resolve(base, p);
+            }
+        }
         if let CameraSourceConfig::Tum { dataset, .. } = &mut cfg.camera {
             *dataset = resolve(base, dataset);
         }
@@ -627,6 +654,9 @@ impl RuntimeConfig {
             }
             (Some(z), _) if z.mode == "client" && z.connect.is_empty() => {
                 return Err(bad("zenoh.connect", "client mode needs at least one endpoint".into()));
+            }
+            (Some(z), _) if z.tls.is_none() && z.listen.iter().chain(&z.connect).any(|e| e.starts_with("tls/")) => {
+                return Err(bad("zenoh.tls", "tls/ endpoints need a [zenoh.tls] section (certificates)".into()));
             }
             (Some(z), _) if z.max_message_bytes < MIN_MESSAGE_BYTES => {
                 return Err(bad(

@@ -72,6 +72,8 @@ fn bad_configs_name_the_key_and_reason() {
         t.replace("multicast_scouting = false", "multicast_scouting = false\nmax_message_bytes = 1000")
     });
     assert!(m.contains("zenoh.max_message_bytes") && m.contains("too small"), "{m}");
+    let m = error_in("turtlebot.toml", |t| t.replace("tcp/127.0.0.1:7447", "tls/robot.local:7447"));
+    assert!(m.contains("zenoh.tls") && m.contains("certificates"), "{m}");
     // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
     let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
     assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");

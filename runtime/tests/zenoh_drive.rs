@@ -29,6 +29,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         listen: vec![endpoint.clone()],
         multicast_scouting: false,
         max_message_bytes,
+        tls: None,
     })
     .unwrap();
     let robot = open_session(&ZenohConfig {
@@ -37,6 +38,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         listen: vec![],
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
+        tls: None,
     })
     .unwrap();
     (listener, robot)

@@ -160,6 +160,7 @@ pub fn session_to(port: u16) -> zenoh::Session {
         listen: vec![],
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
+        tls: None,
     };
     slamnav_runtime::io::zenoh::open_session(&z).expect("test session")
 }

@@ -27,6 +27,16 @@ pub fn open_session(cfg: &ZenohConfig) -> Result<zenoh::Session, IoError> {
     set(&mut c, "listen/endpoints", list(&cfg.listen))?;
     set(&mut c, "scouting/multicast/enabled", cfg.multicast_scouting.to_string())?;
     set(&mut c, "transport/link/rx/max_message_size", cfg.max_message_bytes.to_string())?;
+    if let Some(tls) = &cfg.tls {
+        let path = |p: &std::path::Path| serde_json::to_string(&p.display().to_string()).unwrap_or_default();
+        set(&mut c, "transport/link/tls/root_ca_certificate", path(&tls.root_ca_certificate))?;
+        for side in ["listen", "connect"] {
+            set(&mut c, &format!("transport/link/tls/{side}_certificate"), path(&tls.certificate))?;
+            set(&mut c, &format!("transport/link/tls/{side}_private_key"), path(&tls.private_key))?;
+        }
+        set(&mut c, "transport/link/tls/enable_mtls", tls.mutual.to_string())?;
+        set(&mut c, "transport/link/tls/verify_name_on_connect", tls.verify_name.to_string())?;
+    }
     zenoh::open(c).wait().map_err(|e| unavailable("zenoh session", e))
 }
 
