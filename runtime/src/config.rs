@@ -675,9 +675,6 @@ impl RuntimeConfig {
     }
 }
 
-/// A ROS 2 topic name that is also a valid part of a zenoh key: non-empty chunks of letters,
-/// digits and `_`, separated by `/` (ROS 2's own rule, which keeps zenoh's wildcards and
-/// separators out).
 /// A zenoh key to publish or subscribe on without wildcards: non-empty `/`-separated chunks
 /// free of zenoh's special characters (`*`, `$`, `#`, `?`).
 fn check_key(key: &str) -> Result<(), String> {
@@ -687,7 +684,11 @@ fn check_key(key: &str) -> Result<(), String> {
     Ok(())
 }
 
-fn check_topic(topic: &str) -> Result<(), String> {
+/// A ROS 2 topic name that is also a valid part of a zenoh key: non-empty chunks of letters,
+/// digits and `_`, separated by `/` (ROS 2's own rule, which keeps zenoh's wildcards and
+/// separators out).
+/// The one rule for topic names, used by the runtime's config and by `serve`'s.
+pub fn check_topic(topic: &str) -> Result<(), String> {
     let t = topic.trim_start_matches('/');
     let chunk_ok = |c: &str| !c.is_empty() && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_');
     if t.is_empty() || !t.split('/').all(chunk_ok) || t.starts_with(|c: char| c.is_ascii_digit()) {

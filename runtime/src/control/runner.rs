@@ -201,8 +201,9 @@ fn content_digest(frame: &Frame) -> u64 {
 
 impl Runner<'_> {
     /// Runs until the goal, a timeout, loss, a source error or `shutdown`. Every exit sends a
-    /// zero command first, a panic inside the loop included (a zero, then the panic goes on).
-    /// `on_status` sees every period.
+    /// zero command: the loop's own ends send it last, and here, for every way out of the loop
+    /// the loop cannot finish itself — an error (a source, drive or status failure) and a panic
+    /// (the zero, then the panic goes on). `on_status` sees every period.
     pub fn run(
         &mut self,
         opts: &RunOptions,
@@ -212,7 +213,11 @@ impl Runner<'_> {
         let outcome =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_loop(opts, shutdown, on_status)));
         match outcome {
-            Ok(summary) => summary,
+            Ok(Ok(summary)) => Ok(summary),
+            Ok(Err(e)) => {
+                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
+                Err(e)
+            }
             Err(panic) => {
                 let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
                 std::panic::resume_unwind(panic)
@@ -274,13 +279,8 @@ impl Runner<'_> {
             };
             let got = match fetched {
                 Ok(g) => g,
-                Err(e) => {
-                    let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
-                    if matches!(e, IoError::Ended { .. }) {
-                        break RunOutcome::SourceEnded;
-                    }
-                    return Err(e);
-                }
+                Err(IoError::Ended { .. }) => break RunOutcome::SourceEnded,
+                Err(e) => return Err(e),
             };
             let t_frame = Instant::now();
             // The period's own work: in lock-step the wait for a frame is the sim's time, not ours.
@@ -373,10 +373,7 @@ impl Runner<'_> {
                 shutdown: interrupted,
             };
             let (out, stop) = self.governor.step(&input, opts.period_s);
-            if let Err(e) = self.drive.send(out, stop) {
-                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
-                return Err(e);
-            }
+            self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             let tracked_points = self.pipeline.tracker().tracked_points().count();
             max_map_points = max_map_points.max(self.pipeline.tracker().map().points().len());
@@ -395,11 +392,8 @@ impl Runner<'_> {
                 slam_ms: slam_time * 1e3,
                 overhead_ms: if got { ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3 } else { 0.0 },
             };
-            if let Err(e) = self.drive.heartbeat(&beat) {
-                // A status that cannot go out is a fault like any other: stop first.
-                let _ = self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
-                return Err(e);
-            }
+            // A status that cannot go out is a fault like any other (`run` sends the zero).
+            self.drive.heartbeat(&beat)?;
             last_command = (out.linear_mps, out.angular_radps);
             if let Some(r) = stop {
                 *stops.entry(r.as_str().to_string()).or_default() += 1;
@@ -509,6 +503,7 @@ impl Runner<'_> {
             }
             None => (None, None, None),
         };
+        let rejected = self.camera.rejects();
         Ok(RunSummary {
             outcome,
             periods,
@@ -517,8 +512,8 @@ impl Runner<'_> {
             path_length_m: path,
             deadline_misses,
             stops,
-            frames_dropped: self.camera.rejects().total(),
-            frames_rejected: self.camera.rejects(),
+            frames_dropped: rejected.total(),
+            frames_rejected: rejected,
             goals_reached: self.mission.reached,
             goals_refused: self.mission.refused,
             final_goal_distance_m,

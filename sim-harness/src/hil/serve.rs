@@ -184,9 +184,7 @@ impl ServeConfig {
                 ("ros2.depth_topic", &r.depth_topic),
                 ("ros2.info_topic", &r.info_topic),
             ] {
-                if t.trim_matches('/').is_empty() || t.contains(['*', '$', '#', '?', ' ']) {
-                    return Err(bad(k, format!("\"{t}\" is not a topic name")));
-                }
+                slamnav_runtime::config::check_topic(t).map_err(|reason| bad(k, reason))?;
             }
         }
         self.faults.validate(file).map_err(SimError::Invalid)
@@ -518,10 +516,6 @@ const CHANNEL_INFO: usize = 2;
 const TRUTH_HISTORY: usize = 512;
 
 impl Robot {
-    fn renderer_camera(&self) -> CameraConfig {
-        *self.renderer.camera()
-    }
-
     fn true_in_start(&self) -> Isometry2<f64> {
         self.world_from_start.inverse() * self.drive.world_from_robot
     }
@@ -660,7 +654,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         status_messages: 0,
     };
     let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
-    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(&robot.renderer_camera()));
+    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(robot.renderer.camera()));
     let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now(), ros2_camera };
     let mut counts = Counts::default();
     let outcome = match cfg.pacing {
