@@ -2,12 +2,13 @@
 # Makes the robot's CA and the certificates its zenoh peers present (mutual TLS):
 #   deploy/tls/make-certs.sh OUT_DIR ROBOT_HOSTNAME [CLIENT_NAME ...]
 # OUT_DIR/ca.pem is the CA both sides trust; OUT_DIR/robot.{pem,key} is the listening side (the
-# zenoh router or bridge on the robot, named ROBOT_HOSTNAME); each CLIENT_NAME (default:
-# runtime) gets OUT_DIR/CLIENT_NAME.{pem,key}. Keep ca.key offline: whoever holds it can mint a
-# certificate that drives the robot.
+# zenoh router or bridge on the robot, named ROBOT_HOSTNAME); each CLIENT_NAME gets
+# OUT_DIR/CLIENT_NAME.{pem,key} with CLIENT_NAME as its common name (default: slamnav-runtime,
+# the name deploy/zenoh/zenoh-bridge-ros2dds-tls.json5 lets publish). Keep ca.key offline:
+# whoever holds it can mint a certificate that drives the robot.
 set -euo pipefail
 out="${1:?OUT_DIR}"; host="${2:?ROBOT_HOSTNAME}"; shift 2
-clients=("${@:-runtime}")
+clients=("${@:-slamnav-runtime}")
 mkdir -p "$out" && cd "$out"
 ec=(-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes)
 openssl req -x509 "${ec[@]}" -keyout ca.key -out ca.pem -days 3650 -subj "/CN=slamnav robot CA" \

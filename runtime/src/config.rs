@@ -119,9 +119,13 @@ pub enum StampClock {
     /// chrony/NTP between camera host and runtime host): a frame is as old as its capture.
     #[default]
     System,
-    /// The camera's clock is not synchronised with ours: frames are aged from their arrival
-    /// only, and a camera link that delays every frame goes unnoticed. Use only where
-    /// synchronising clocks is impossible.
+    /// The camera's clock is not synchronised with ours, and its offset is estimated from the
+    /// frames within ±0.5 s (`control::frame_age`): a delay up to that present from the start
+    /// passes for offset, one that appears later stops the robot for a while, a larger one for
+    /// good. For network cameras whose clocks cannot be synchronised.
+    Estimated,
+    /// Stamps are not used: frames are aged from their arrival only, and a camera link that
+    /// delays every frame goes unnoticed. Use only where neither of the above can work.
     Unsynchronised,
 }
 
@@ -272,6 +276,26 @@ pub struct ZenohConfig {
     /// TLS for `tls/` endpoints (crate feature `zenoh-tls`).
     #[serde(default)]
     pub tls: Option<ZenohTls>,
+    /// A zenoh configuration file (JSON5, zenoh's own format) read first; the keys of this
+    /// table are then written over it. Where zenoh's access control lives: which certificate
+    /// may publish or subscribe on which key (`deploy/zenoh/robot-access.json5`). Relative to
+    /// the config file.
+    #[serde(default)]
+    pub config_file: Option<PathBuf>,
+}
+
+impl ZenohConfig {
+    /// Makes the certificate and zenoh-config paths relative to `base` (the config's folder).
+    pub fn resolve_paths(&mut self, base: &Path) {
+        if let Some(tls) = self.tls.as_mut() {
+            for p in [&mut tls.root_ca_certificate, &mut tls.certificate, &mut tls.private_key] {
+                *p = resolve(base, p);
+            }
+        }
+        if let Some(f) = self.config_file.as_mut() {
+            *f = resolve(base, f);
+        }
+    }
 }
 
 /// zenoh over TLS. With `mutual` (the default) both sides present a certificate signed by
@@ -428,10 +452,8 @@ impl RuntimeConfig {
         let mut cfg: Self = parse_toml(&text, &file)?;
         let base = path.parent().unwrap_or(Path::new("."));
         cfg.policy.file = resolve(base, &cfg.policy.file);
-        if let Some(tls) = cfg.zenoh.as_mut().and_then(|z| z.tls.as_mut()) {
-            for p in [&mut tls.root_ca_certificate, &mut tls.certificate, &mut tls.private_key] {
-                *p = resolve(base, p);
-            }
+        if let Some(z) = cfg.zenoh.as_mut() {
+            z.resolve_paths(base);
         }
         if let CameraSourceConfig::Tum { dataset, .. } = &mut cfg.camera {
             *dataset = resolve(base, dataset);
@@ -658,6 +680,14 @@ impl RuntimeConfig {
             (Some(z), _) if z.tls.is_none() && z.listen.iter().chain(&z.connect).any(|e| e.starts_with("tls/")) => {
                 return Err(bad("zenoh.tls", "tls/ endpoints need a [zenoh.tls] section (certificates)".into()));
             }
+            (Some(z), _) if z.tls.is_some() && z.listen.iter().any(|e| open_plain_endpoint(e)) => {
+                return Err(bad(
+                    "zenoh.listen",
+                    "a plain tcp/ or udp/ endpoint off loopback beside [zenoh.tls]: a client connecting there could \
+                     publish through this session past the robot's TLS; listen on 127.0.0.1 or on tls/"
+                        .into(),
+                ));
+            }
             (Some(z), _) if z.max_message_bytes < MIN_MESSAGE_BYTES => {
                 return Err(bad(
                     "zenoh.max_message_bytes",
@@ -673,6 +703,16 @@ impl RuntimeConfig {
         }
         Ok(())
     }
+}
+
+/// Whether a zenoh endpoint is unencrypted and reachable from other computers.
+fn open_plain_endpoint(endpoint: &str) -> bool {
+    let Some(address) = endpoint.strip_prefix("tcp/").or_else(|| endpoint.strip_prefix("udp/")) else {
+        return false;
+    };
+    let host = address.split('#').next().unwrap_or_default();
+    let host = host.rsplit_once(':').map_or(host, |(h, _)| h);
+    !(host.starts_with("127.") || host == "localhost" || host == "[::1]")
 }
 
 /// A zenoh key to publish or subscribe on without wildcards: non-empty `/`-separated chunks

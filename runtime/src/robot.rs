@@ -230,7 +230,7 @@ fn zenoh_camera(
     let session = net.session(cfg)?;
     let mut camera =
         slamnav_runtime::io::zenoh::ZenohCamera::new(session, key, k.width, k.height, k.depth_units_per_m)?;
-    camera.set_system_clock(clock == StampClock::System);
+    camera.set_stamp_clock(clock);
     Ok(Box::new(camera))
 }
 
@@ -265,7 +265,7 @@ fn ros2_camera(
         info: info_topic.clone(),
         pair_tolerance_s: *pair_tolerance_s,
         baseline_m: *baseline_m,
-        system_clock: *clock == StampClock::System,
+        clock: *clock,
     };
     let graph = graph_of(cfg)?;
     let mut camera = Ros2Camera::new(net.session(cfg)?, graph, topics)?;
@@ -409,13 +409,29 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
             }
             // The intrinsics arrive with the first CameraInfo: the field of view is checked
             // against the policy then, before the robot may move.
-            return Ok(());
+            return check_zenoh(cfg);
         }
     };
     if cfg.ros2.is_some() && !cfg!(feature = "zenoh") {
         return Err(not_built("[ros2]", "zenoh"));
     }
+    check_zenoh(cfg)?;
     runtime_spec(body, &camera_model)?;
+    Ok(())
+}
+
+/// The zenoh session's configuration as the run builds it (the config file parsed, every
+/// endpoint read), without opening a session.
+#[cfg(feature = "zenoh")]
+fn check_zenoh(cfg: &RuntimeConfig) -> Result<()> {
+    if let Some(z) = &cfg.zenoh {
+        slamnav_runtime::io::zenoh::session_config(z)?;
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn check_zenoh(_cfg: &RuntimeConfig) -> Result<()> {
     Ok(())
 }
 

@@ -74,6 +74,21 @@ fn bad_configs_name_the_key_and_reason() {
     assert!(m.contains("zenoh.max_message_bytes") && m.contains("too small"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("tcp/127.0.0.1:7447", "tls/robot.local:7447"));
     assert!(m.contains("zenoh.tls") && m.contains("certificates"), "{m}");
+    // TLS to the robot and an open plain port beside it: a way around the certificates.
+    let with_tls = |listen: &str| {
+        let listen = format!("multicast_scouting = false\nlisten = [\"{listen}\"]");
+        move |t: String| {
+            t.replace("tcp/127.0.0.1:7447", "tls/robot.local:7447").replace("multicast_scouting = false", &listen)
+                + "\n[zenoh.tls]\nroot_ca_certificate = \"ca.pem\"\ncertificate = \"c.pem\"\nprivate_key = \"c.key\"\n"
+        }
+    };
+    let m = error_in("turtlebot.toml", with_tls("tcp/0.0.0.0:7450"));
+    assert!(m.contains("zenoh.listen") && m.contains("past the robot's TLS"), "{m}");
+    let text = with_tls("tcp/127.0.0.1:7450")(std::fs::read_to_string(configs().join("turtlebot.toml")).unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("turtlebot.toml");
+    std::fs::write(&path, text).unwrap();
+    RuntimeConfig::load(&path).expect("loopback beside TLS is fine");
     // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
     let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
     assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");

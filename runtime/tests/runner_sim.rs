@@ -11,7 +11,7 @@ use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runne
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::ros2::GoalMessage;
 use slamnav_runtime::io::sim::{SimCamera, SimPlatform};
-use slamnav_runtime::io::{CameraSource, DriveSink, Frame, GoalInbox, IoError};
+use slamnav_runtime::io::{CameraSource, DriveSink, Frame, GoalInbox, IoError, StampClock};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -39,6 +39,8 @@ enum Fault {
     Freeze,
     /// Stamps every frame as captured this long ago on the system clock.
     CapturedAgo(f64),
+    /// Stamps on a camera clock this far behind ours (estimated clock, every frame on time).
+    ClockBehind(f64),
     /// Panics in period `from` (a bug in a source).
     Panic,
 }
@@ -68,7 +70,7 @@ impl CameraSource for Faulty {
                 frame.timestamp_s = stamp;
                 Ok(got)
             }
-            Fault::CapturedAgo(age_s) => {
+            Fault::CapturedAgo(age_s) | Fault::ClockBehind(age_s) => {
                 let got = self.inner.next_frame(frame)?;
                 frame.timestamp_s = slamnav_runtime::io::unix_now_s() - age_s;
                 Ok(got)
@@ -77,8 +79,12 @@ impl CameraSource for Faulty {
         }
     }
 
-    fn stamps_on_system_clock(&self) -> bool {
-        matches!(self.fault, Fault::CapturedAgo(_))
+    fn stamp_clock(&self) -> StampClock {
+        match self.fault {
+            Fault::CapturedAgo(_) => StampClock::System,
+            Fault::ClockBehind(_) => StampClock::Estimated,
+            _ => StampClock::Unsynchronised,
+        }
     }
 }
 
@@ -286,6 +292,25 @@ fn frames_captured_long_ago_stop_the_robot_in_real_time() {
     let fresh = Setup { fault: Fault::CapturedAgo(0.0), ..Setup::default() };
     let (_, sent) = run_setup(fresh, None, &o);
     assert!(!sent.iter().any(|(_, r)| *r == Some(StopReason::FrameTimeout)), "{sent:?}");
+}
+
+#[test]
+fn an_estimated_camera_clock_absorbs_a_small_offset_and_not_a_large_one() {
+    let mut o = opts(1.5);
+    o.realtime = true;
+    // 0.3 s behind, within the estimate's bound: the frames are on time and the robot drives.
+    let (_, sent) = run_setup(Setup { fault: Fault::ClockBehind(0.3), ..Setup::default() }, None, &o);
+    assert!(!sent.iter().any(|(_, r)| *r == Some(StopReason::FrameTimeout)), "{sent:?}");
+    assert!(sent.iter().any(|(c, _)| c.linear_mps > 0.0), "drives");
+    // 3 s behind: beyond the bound, so every frame counts as 2.5 s old.
+    let (_, sent) = run_setup(Setup { fault: Fault::ClockBehind(3.0), ..Setup::default() }, None, &o);
+    assert!(
+        sent.iter().all(
+            |(c, r)| *c == DriveCommand::ZERO && matches!(r, Some(StopReason::FrameTimeout | StopReason::Shutdown))
+        ),
+        "{:?}",
+        sent.iter().map(|(_, r)| *r).collect::<Vec<_>>()
+    );
 }
 
 #[test]

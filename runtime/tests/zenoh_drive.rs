@@ -30,6 +30,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         multicast_scouting: false,
         max_message_bytes,
         tls: None,
+        config_file: None,
     })
     .unwrap();
     let robot = open_session(&ZenohConfig {
@@ -39,6 +40,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
         tls: None,
+        config_file: None,
     })
     .unwrap();
     (listener, robot)

@@ -45,6 +45,7 @@ fn session(
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
         tls,
+        config_file: None,
     };
     open_session(&cfg).map_err(|e| e.to_string())
 }

@@ -355,6 +355,12 @@ struct ServeArgs {
     stall_at: Option<f64>,
     #[arg(long)]
     stall_for: Option<f64>,
+    /// Frozen camera: from this time (sim seconds) for --freeze-for seconds the camera re-sends
+    /// its last image under new stamps, as a driver stuck on one frame.
+    #[arg(long)]
+    freeze_at: Option<f64>,
+    #[arg(long)]
+    freeze_for: Option<f64>,
     /// Send this many malformed messages in place of frames, from --malformed-at.
     #[arg(long)]
     malformed: Option<u32>,
@@ -397,11 +403,15 @@ impl ServeArgs {
         set!(f.delay_s, self.delay);
         set!(f.jitter_s, self.jitter);
         set!(f.stall_s, self.stall_for);
+        set!(f.freeze_s, self.freeze_for);
         set!(f.malformed_count, self.malformed);
         set!(f.malformed_kind, self.malformed_kind);
         set!(f.restart_down_s, self.restart_down);
         if self.stall_at.is_some() {
             f.stall_at_s = self.stall_at;
+        }
+        if self.freeze_at.is_some() {
+            f.freeze_at_s = self.freeze_at;
         }
         if self.malformed_at.is_some() {
             f.malformed_at_s = self.malformed_at;

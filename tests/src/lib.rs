@@ -161,8 +161,61 @@ pub fn session_to(port: u16) -> zenoh::Session {
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
         tls: None,
+        config_file: None,
     };
     slamnav_runtime::io::zenoh::open_session(&z).expect("test session")
+}
+
+/// The deploy recipe's certificates (`deploy/tls/make-certs.sh DIR localhost CLIENT...`): a CA,
+/// `robot.{pem,key}` for the listening side, and one pair per client, its name as common name.
+pub fn make_certs(dir: &Path, clients: &[&str]) {
+    let out = Command::new("bash")
+        .arg(workspace().join("deploy/tls/make-certs.sh"))
+        .arg(dir)
+        .arg("localhost")
+        .args(clients)
+        .output()
+        .expect("running bash deploy/tls/make-certs.sh");
+    assert!(out.status.success(), "make-certs.sh: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// The `[zenoh.tls]` table for certificate `name` of the CA in `certs`.
+fn tls_table(certs: &Path, name: &str) -> toml::Value {
+    let mut t = toml::Table::new();
+    let path = |f: String| toml::Value::String(certs.join(f).display().to_string());
+    t.insert("root_ca_certificate".into(), path("ca.pem".into()));
+    t.insert("certificate".into(), path(format!("{name}.pem")));
+    t.insert("private_key".into(), path(format!("{name}.key")));
+    toml::Value::Table(t)
+}
+
+/// A client session of the test's own over mutual TLS to `port` on loopback, holding
+/// certificate `name` of the CA in `certs`; tried until `within` has passed (the other side may
+/// still be starting).
+pub fn tls_session_to(port: u16, certs: &Path, name: &str, within: Duration) -> Result<zenoh::Session, String> {
+    let z = slamnav_runtime::config::ZenohConfig {
+        mode: "client".into(),
+        connect: vec![format!("tls/localhost:{port}")],
+        listen: vec![],
+        multicast_scouting: false,
+        max_message_bytes: 16 * 1024 * 1024,
+        tls: Some(slamnav_runtime::config::ZenohTls {
+            root_ca_certificate: certs.join("ca.pem"),
+            certificate: certs.join(format!("{name}.pem")),
+            private_key: certs.join(format!("{name}.key")),
+            mutual: true,
+            verify_name: true,
+        }),
+        config_file: None,
+    };
+    let deadline = Instant::now() + within;
+    loop {
+        match slamnav_runtime::io::zenoh::open_session(&z) {
+            Ok(s) => return Ok(s),
+            Err(e) if Instant::now() > deadline => return Err(format!("no TLS session to port {port}: {e}")),
+            Err(_) => std::thread::sleep(Duration::from_millis(200)),
+        }
+    }
 }
 
 /// Pacing for both sides.
@@ -253,6 +306,21 @@ impl Hil {
         camera.insert("mount".into(), mount);
         self.runtime_config.insert("camera".into(), toml::Value::Table(camera));
         set(&mut self.runtime_config, "drive.key_style", style.into());
+        self
+    }
+
+    /// The robot link as deployed for a runtime on another computer: `serve` plays the robot's
+    /// bridge with the deploy recipe itself as its zenoh config
+    /// (`deploy/zenoh/zenoh-bridge-ros2dds-tls.json5`: mutual TLS, access control), listening
+    /// on loopback; the runtime connects with the `slamnav-runtime` certificate of `certs`.
+    pub fn secure(&mut self, certs: &Path) -> &mut Self {
+        let endpoint = toml::Value::Array(vec![format!("tls/localhost:{}", self.sim_port).into()]);
+        let recipe = workspace().join("deploy/zenoh/zenoh-bridge-ros2dds-tls.json5");
+        set(&mut self.sim_config, "zenoh.listen", endpoint.clone());
+        set(&mut self.sim_config, "zenoh.config_file", recipe.display().to_string().into());
+        set(&mut self.sim_config, "zenoh.tls", tls_table(certs, "robot"));
+        set(&mut self.runtime_config, "zenoh.connect", endpoint);
+        set(&mut self.runtime_config, "zenoh.tls", tls_table(certs, "slamnav-runtime"));
         self
     }
 

@@ -7,6 +7,7 @@
 
 use slamnav_tests::{Hil, Pacing};
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 const SOLVED_EPISODE: u64 = 76;
 const LONG_EPISODE: u64 = 0;
@@ -115,6 +116,74 @@ fn frames_a_second_late_stop_the_robot_although_one_arrives_every_period() {
     // no period may drive on them.
     assert_eq!(stopped, periods, "every period stopped: {summary}");
     assert!(stale + 2 >= periods, "stopped for stale frames: {summary}");
+}
+
+/// A camera driver stuck on one image, re-sending it under new stamps: the content check stops
+/// the robot once the image has not changed for `frame_timeout_s` (0.15 s), so the first zero
+/// comes within three periods of the freeze, and it drives again after.
+#[test]
+fn a_frozen_camera_stops_the_robot_within_three_periods_and_it_resumes() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+    hil.sim_flag("--max-duration", 9.0).sim_flag("--freeze-at", 4.0).sim_flag("--freeze-for", 2.0);
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    let freeze = &report["faults"][0];
+    assert_eq!(freeze["fault"], "freeze");
+    // Frames kept coming: this is not a stall.
+    assert_eq!(report["frames_stalled"], 0, "{report}");
+    let first_zero = f(freeze, "first_zero_after_s");
+    assert!(first_zero <= 3.0 * PERIOD_S + SLACK_S, "first zero {first_zero} s into the freeze: {report}");
+    assert_eq!(freeze["moving_commands_after_stop"], 0, "moved on a frozen image: {report}");
+    let again = f(freeze, "moving_again_after_s");
+    assert!(again <= 1.0, "moving again {again} s after the freeze");
+    let summary = hil.runtime_summary();
+    assert!(summary["stops"]["camera-frozen"].as_u64().unwrap_or(0) >= 15, "stop reason: {summary}");
+}
+
+/// Who may drive: the robot's side runs the deploy recipe (mutual TLS and zenoh access control,
+/// `deploy/zenoh/zenoh-bridge-ros2dds-tls.json5`). A second client holding a certificate of the
+/// robot's own CA, so connected and able to read, publishes `cmd_vel` at 0.26 m/s all episode
+/// long (every 20 ms): none of it reaches the robot, whose lock-step episode is bit for bit the one without it.
+#[test]
+fn an_unauthorised_publisher_cannot_move_the_robot() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let (reference, _) = Hil::new(SOLVED_EPISODE, Pacing::Lockstep).run_to_end(Duration::from_secs(120));
+    let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+    let certs = hil.path("tls");
+    slamnav_tests::make_certs(&certs, &["slamnav-runtime", "operator"]);
+    hil.secure(&certs);
+    let mut sim = hil.start_sim();
+    let rogue = slamnav_tests::tls_session_to(hil.sim_port, &certs, "operator", Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("{e}: {}", slamnav_tests::tail(&sim.log_text())));
+    let truth = rogue.declare_subscriber("slamnav/sim/truth").wait().expect("subscriber");
+    let cmd_vel = rogue.declare_publisher("cmd_vel").wait().expect("publisher");
+    let twist = slamnav_runtime::io::wire::to_cdr(&slamnav_runtime::io::wire::twist(0.26, 0.0)).expect("cdr");
+    let mut rt = hil.start_runtime();
+    let (mut sent, mut seen) = (0u64, 0u64);
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = sim.wait(Duration::from_millis(20)) {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "serve did not finish: {}", slamnav_tests::tail(&sim.log_text()));
+        cmd_vel.put(twist.clone()).wait().expect("put");
+        sent += 1;
+        while let Ok(Some(_)) = truth.try_recv() {
+            seen += 1;
+        }
+    };
+    assert!(status.success(), "{}", slamnav_tests::tail(&sim.log_text()));
+    assert!(rt.expect_exit(Duration::from_secs(20)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    assert_eq!(report["outcome"], "success", "{report}");
+    assert_eq!(report["commands_received"], report["periods"], "one command per period, the runtime's: {report}");
+    assert_eq!(report["command_digest"], reference["command_digest"], "the episode changed: {report}");
+    assert!(sent > 20 && seen > 10, "the rogue was connected: {sent} commands sent, {seen} truth messages read");
 }
 
 #[test]

@@ -5,6 +5,8 @@
 //! the governor's stops, and on the way out of the loop (goal, timeout, shutdown, a source
 //! error) a final zero with its reason.
 
+use crate::config::StampClock;
+use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
 use crate::control::governor::{DriveCommand, Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
 use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError, RejectCounts};
@@ -263,8 +265,10 @@ impl Runner<'_> {
         let mut hold_left = 0u32;
         // When the frames' content last changed (loop clock), and its digest.
         let mut content: Option<(u64, f64)> = None;
-        let system_stamps = opts.realtime && self.camera.stamps_on_system_clock();
-        let mut warned_clock = false;
+        // Frames are aged from their capture stamps in real time; in lock-step the sim's clock
+        // is not ours.
+        let mut ages =
+            FrameAge::new(if opts.realtime { self.camera.stamp_clock() } else { StampClock::Unsynchronised });
         if let Some(g) = self.mission.current() {
             self.pipeline.set_goal(Point3::new(g.x, g.y, 0.0));
         }
@@ -306,6 +310,18 @@ impl Runner<'_> {
             if got {
                 let now = clock(periods);
                 last_frame_at = Some(now);
+                match ages.observe(crate::io::unix_now_s(), frame.timestamp_s, self.governor.config().frame_timeout_s) {
+                    Some(ClockWarning::Ahead(s)) => tracing::warn!(
+                        ahead_s = s,
+                        "camera stamps are ahead of this clock: synchronise the clocks (chrony), or set camera.clock = \"estimated\""
+                    ),
+                    Some(ClockWarning::OffsetBeyondBound(s)) => tracing::warn!(
+                        lag_s = s,
+                        bound_s = MAX_CLOCK_OFFSET_S,
+                        "camera clock offset (or link delay) beyond what the estimate absorbs: frames count as stale; synchronise the clocks"
+                    ),
+                    None => {}
+                }
                 let digest = content_digest(&frame);
                 if content.is_none_or(|(d, _)| d != digest) {
                     content = Some((digest, now));
@@ -350,21 +366,17 @@ impl Runner<'_> {
             // stops it, as a base holds its last velocity: a lone dropped frame is no fault.
             let command = if got { command } else { Some(self.governor.last()) };
             let timeout = self.governor.config().frame_timeout_s;
-            // With capture stamps on the system clock a frame is as old as its capture, not its
-            // arrival: a camera whose frames come regularly but late is stale. A stamp from the
-            // future by more than the timeout means the clocks disagree, and stops too.
-            let capture_age = system_stamps.then(|| crate::io::unix_now_s() - frame.timestamp_s);
-            if let Some(a) = capture_age.filter(|a| -a > timeout && !warned_clock) {
-                tracing::warn!(ahead_s = -a, "camera stamps are ahead of this clock: synchronise the clocks (chrony)");
-                warned_clock = true;
-            }
+            // With capture stamps a frame is as old as its capture, not its arrival: a camera
+            // whose frames come regularly but late is stale. A stamp from the future by more
+            // than the timeout means the clocks disagree, and stops too.
+            let capture_age = ages.age_s(crate::io::unix_now_s(), frame.timestamp_s);
             let input = GovernorInput {
                 command,
                 tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
                 frame_age_s: last_frame_at.map(|t| {
                     let arrival = clock(periods) - t;
-                    capture_age.map_or(arrival, |c| arrival.max(c.abs()))
+                    capture_age.map_or(arrival, |c| arrival.max(c))
                 }),
                 camera_frozen: content.is_some_and(|(_, since)| clock(periods) - since > timeout),
                 processing_s: work_start.elapsed().as_secs_f64(),

@@ -14,6 +14,7 @@ pub mod zenoh;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_ros2;
 
+pub use crate::config::StampClock;
 use crate::control::governor::{DriveCommand, StopReason};
 use crate::slam::image::GrayImage;
 use nalgebra::Isometry2;
@@ -90,12 +91,13 @@ pub trait CameraSource {
     fn rejects(&self) -> RejectCounts {
         RejectCounts { malformed: self.dropped(), ..RejectCounts::default() }
     }
-    /// True when frame timestamps are capture times on the system clock (Unix time, as ROS 2
-    /// drivers stamp images on a robot whose clocks are synchronised): the loop then ages a
-    /// frame from its capture, so that frames that arrive regularly but late still stop the
-    /// robot. False for sources with their own clock (a dataset's, the simulator's).
-    fn stamps_on_system_clock(&self) -> bool {
-        false
+    /// What the frame timestamps are measured on. With capture times on the system clock (Unix
+    /// time, as ROS 2 drivers stamp images on a robot whose clocks are synchronised) or on a
+    /// clock whose offset can be estimated, the loop ages a frame from its capture, so that
+    /// frames that arrive regularly but late still stop the robot. Sources with a clock of their
+    /// own (a dataset's, the simulator's) are aged from arrival.
+    fn stamp_clock(&self) -> StampClock {
+        StampClock::Unsynchronised
     }
 }
 

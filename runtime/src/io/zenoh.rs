@@ -2,7 +2,7 @@
 //! zenoh-bridge-ros2dds maps `/cmd_vel` to, and a JSON status message.
 
 use super::wire::{self, Header, Time, TwistStamped};
-use super::{CameraSource, DriveSink, Frame, Heartbeat, IoError};
+use super::{CameraSource, DriveSink, Frame, Heartbeat, IoError, StampClock};
 use crate::config::ZenohConfig;
 use crate::control::governor::{DriveCommand, StopReason};
 use std::borrow::Cow;
@@ -17,7 +17,20 @@ fn unavailable(what: &str, e: impl std::fmt::Display) -> IoError {
 
 /// Opens a session: peer or client, explicit endpoints, multicast scouting off unless asked.
 pub fn open_session(cfg: &ZenohConfig) -> Result<zenoh::Session, IoError> {
-    let mut c = zenoh::Config::default();
+    let c = session_config(cfg)?;
+    zenoh::open(c).wait().map_err(|e| unavailable("zenoh session", e))
+}
+
+/// The session's zenoh configuration: `config_file` (zenoh's own JSON5: access control, and
+/// anything else zenoh offers) if given, with the `[zenoh]` table's keys written over it. Builds
+/// nothing, so `--check-config` runs it: a file that does not parse, or an endpoint zenoh would
+/// refuse, is an error before the run.
+pub fn session_config(cfg: &ZenohConfig) -> Result<zenoh::Config, IoError> {
+    let mut c = match &cfg.config_file {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| unavailable(&format!("zenoh config file {}", path.display()), e))?,
+        None => zenoh::Config::default(),
+    };
     let set = |c: &mut zenoh::Config, key: &str, value: String| {
         c.insert_json5(key, &value).map_err(|e| unavailable(&format!("zenoh config {key}"), e))
     };
@@ -37,7 +50,7 @@ pub fn open_session(cfg: &ZenohConfig) -> Result<zenoh::Session, IoError> {
         set(&mut c, "transport/link/tls/enable_mtls", tls.mutual.to_string())?;
         set(&mut c, "transport/link/tls/verify_name_on_connect", tls.verify_name.to_string())?;
     }
-    zenoh::open(c).wait().map_err(|e| unavailable("zenoh session", e))
+    Ok(c)
 }
 
 /// Where drive commands go.
@@ -142,7 +155,7 @@ pub struct ZenohCamera {
     depth_units_per_m: f64,
     last_timestamp_ns: Option<u64>,
     gray: Vec<u8>,
-    system_clock: bool,
+    clock: StampClock,
 }
 
 impl ZenohCamera {
@@ -189,14 +202,14 @@ impl ZenohCamera {
             depth_units_per_m,
             last_timestamp_ns: None,
             gray: vec![0; (width * height) as usize],
-            system_clock: true,
+            clock: StampClock::System,
         })
     }
 
-    /// Whether the frames' `timestamp_ns` are capture times on a clock synchronised with ours
-    /// (Unix time; the default) or on a clock of their own.
-    pub fn set_system_clock(&mut self, system: bool) {
-        self.system_clock = system;
+    /// What the frames' `timestamp_ns` are measured on: capture times on a clock synchronised
+    /// with ours (Unix time; the default), or on a clock of their own.
+    pub fn set_stamp_clock(&mut self, clock: StampClock) {
+        self.clock = clock;
     }
 
     fn take(&mut self, bytes: Option<zenoh::bytes::ZBytes>, frame: &mut Frame) -> bool {
@@ -259,7 +272,7 @@ impl CameraSource for ZenohCamera {
         self.shared.malformed.load(Ordering::Relaxed)
     }
 
-    fn stamps_on_system_clock(&self) -> bool {
-        self.system_clock
+    fn stamp_clock(&self) -> StampClock {
+        self.clock
     }
 }

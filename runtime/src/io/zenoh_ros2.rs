@@ -167,8 +167,8 @@ pub struct Ros2CameraTopics {
     pub info: String,
     pub pair_tolerance_s: f64,
     pub baseline_m: f64,
-    /// Stamps are on the system clock (synchronised with this computer's).
-    pub system_clock: bool,
+    /// What the image stamps are measured on.
+    pub clock: super::StampClock,
 }
 
 /// A ROS 2 RGB-D camera: colour and depth `sensor_msgs/Image` paired by stamp (approximate
@@ -339,8 +339,8 @@ impl CameraSource for Ros2Camera {
         self.shared.inbox.lock().map(|i| i.counts).unwrap_or_default()
     }
 
-    fn stamps_on_system_clock(&self) -> bool {
-        self.topics.system_clock
+    fn stamp_clock(&self) -> super::StampClock {
+        self.topics.clock
     }
 }
 

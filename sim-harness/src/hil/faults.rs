@@ -31,6 +31,10 @@ pub struct FaultConfig {
     /// A camera stall: no frames from `stall_at_s` for `stall_s`.
     pub stall_at_s: Option<f64>,
     pub stall_s: f64,
+    /// A frozen camera: from `freeze_at_s` for `freeze_s` every frame carries the image of the
+    /// last one before it, under a new stamp (a driver stuck on one frame).
+    pub freeze_at_s: Option<f64>,
+    pub freeze_s: f64,
     /// A burst of malformed messages in place of frames from `malformed_at_s`.
     pub malformed_at_s: Option<f64>,
     pub malformed_count: u32,
@@ -53,6 +57,8 @@ impl Default for FaultConfig {
             jitter_s: 0.0,
             stall_at_s: None,
             stall_s: 0.0,
+            freeze_at_s: None,
+            freeze_s: 0.0,
             malformed_at_s: None,
             malformed_count: 0,
             malformed_per_period: 50,
@@ -70,7 +76,12 @@ impl FaultConfig {
         if !(0.0..=1.0).contains(&self.drop_rate) {
             return bad("drop_rate", format!("must be in [0, 1], got {}", self.drop_rate));
         }
-        for (k, v) in [("delay_s", self.delay_s), ("jitter_s", self.jitter_s), ("stall_s", self.stall_s)] {
+        for (k, v) in [
+            ("delay_s", self.delay_s),
+            ("jitter_s", self.jitter_s),
+            ("stall_s", self.stall_s),
+            ("freeze_s", self.freeze_s),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, format!("must be ≥ 0 seconds, got {v}"));
             }
@@ -97,6 +108,15 @@ impl FaultConfig {
 
     pub fn stall_window(&self) -> Option<(f64, f64)> {
         Self::window(self.stall_at_s, self.stall_s)
+    }
+
+    pub fn freeze_window(&self) -> Option<(f64, f64)> {
+        Self::window(self.freeze_at_s, self.freeze_s)
+    }
+
+    /// Whether the frame taken at `time_s` repeats the last image (a frozen camera).
+    pub fn frozen(&self, time_s: f64) -> bool {
+        inside(self.freeze_window(), time_s)
     }
 
     pub fn restart_window(&self) -> Option<(f64, f64)> {
@@ -247,6 +267,16 @@ mod tests {
         assert_eq!(fates[23], FrameFate::Publish { delay_s: 0.0 });
         let (a, b) = c.malformed_window(0.1).unwrap();
         assert!((a - 2.0).abs() < 1e-12 && (b - 2.3).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_freeze_covers_its_window_and_does_not_withhold_frames() {
+        let c = FaultConfig { freeze_at_s: Some(1.0), freeze_s: 0.5, ..Default::default() };
+        let frozen: Vec<bool> = (0..20).map(|k| c.frozen(k as f64 * 0.1)).collect();
+        assert!(!frozen[9] && frozen[10..15].iter().all(|f| *f) && !frozen[15], "{frozen:?}");
+        // A frozen frame still goes out.
+        let mut p = FaultPlan::new(c, 0.1);
+        assert!((0..20).all(|k| p.fate(k, k as f64 * 0.1) == FrameFate::Publish { delay_s: 0.0 }));
     }
 
     #[test]

@@ -152,8 +152,10 @@ impl ServeConfig {
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: file.clone(), source })?;
-        let cfg: Self =
+        let mut cfg: Self =
             slamnav_runtime::config::parse_toml(&text, &file).map_err(|e| SimError::Invalid(e.to_string()))?;
+        // Certificates and the zenoh config file, relative to this file as in the runtime's.
+        cfg.zenoh.resolve_paths(path.parent().unwrap_or(Path::new(".")));
         cfg.validate(&file)?;
         Ok(cfg)
     }
@@ -500,6 +502,7 @@ struct Robot {
     world_from_start: Isometry2<f64>,
     goal_world: Point2<f64>,
     frame_index: u64,
+    frames_taken: u64,
     /// Ground truth in the start frame by frame timestamp (ns), the most recent frames.
     truth: VecDeque<(u64, Isometry2<f64>)>,
     path_m: f64,
@@ -528,10 +531,15 @@ impl Robot {
         width: u32,
         height: u32,
         ros2: Option<&slamnav_runtime::slam::PinholeCamera>,
+        frozen: bool,
     ) -> Result<Outgoing, SimError> {
-        let world_from_camera = self.drive.world_from_camera(&self.world);
-        self.renderer.render(&self.world, &world_from_camera, self.frame_index, &mut self.image);
-        self.frame_index += 1;
+        // A frozen camera sends the image it last took (its noise included) again.
+        if !(frozen && self.frames_taken > 0) {
+            let world_from_camera = self.drive.world_from_camera(&self.world);
+            self.renderer.render(&self.world, &world_from_camera, self.frame_index, &mut self.image);
+            self.frame_index += 1;
+            self.frames_taken += 1;
+        }
         let pose = self.true_in_start();
         self.truth.push_back((timestamp_ns, pose));
         if self.truth.len() > TRUTH_HISTORY {
@@ -638,6 +646,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         world_from_start,
         goal_world,
         frame_index: cfg.noise_seed.wrapping_mul(1_000_003),
+        frames_taken: 0,
         truth: VecDeque::new(),
         path_m: 0.0,
     };
@@ -812,7 +821,9 @@ impl Episode<'_> {
                 return Ok(ServeOutcome::Timeout);
             }
             let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
-            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref())?;
+            let frozen = plan.config().frozen(time_s);
+            let frame =
+                robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref(), frozen)?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             // Lock-step frames go out at once; a delay would only slow the run down.
             let first = tally.commands.is_empty();
@@ -891,7 +902,9 @@ impl Episode<'_> {
             // Stamped at capture on the system clock, as a camera driver stamps its images: the
             // runtime ages frames from this, so a delayed link stops the robot.
             let timestamp_ns = unix_now_ns();
-            let frame = robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref())?;
+            let frozen = plan.config().frozen(time_s);
+            let frame =
+                robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref(), frozen)?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
             self.publish(link, plan, counts, frame, time_s, &mut pending)?;
             next_tick += period;
@@ -983,6 +996,7 @@ fn fault_responses(cfg: &ServeConfig, commands: &[CommandRecord]) -> Vec<FaultRe
     let f = &cfg.faults;
     let windows = [
         ("stall", f.stall_window()),
+        ("freeze", f.freeze_window()),
         ("malformed", f.malformed_window(cfg.period_s)),
         ("publisher-restart", f.restart_window()),
     ];
