@@ -12,7 +12,7 @@ use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
 use crate::control::governor::{DriveCommand, StopReason};
 use crate::slam::PinholeCamera;
 use nalgebra::{Isometry2, Isometry3, Vector2};
-use slamnav_world::{CameraConfig, DiffDrive, Renderer, RgbdImage, RobotConfig, World};
+use slamnav_world::{CameraConfig, RobotConfig, SimRobot, World};
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -34,14 +34,9 @@ pub fn pinhole_of(camera: &CameraConfig) -> PinholeCamera {
 }
 
 struct State {
-    world: World,
-    renderer: Renderer,
-    image: RgbdImage,
-    robot: DiffDrive,
-    world_from_start: Isometry2<f64>,
+    robot: SimRobot,
     period_s: f64,
     time_s: f64,
-    frame_index: u64,
     collided: bool,
     /// The command sent in the last period, not yet executed.
     pending: Option<DriveCommand>,
@@ -51,7 +46,7 @@ impl State {
     /// Executes the pending command over one control period.
     fn advance(&mut self) {
         if let Some(c) = self.pending.take() {
-            let moved = self.robot.step(&self.world, c.linear_mps, c.angular_radps, self.period_s);
+            let moved = self.robot.step(c.linear_mps, c.angular_radps, self.period_s);
             self.collided |= moved.collided;
             self.time_s += self.period_s;
         }
@@ -72,21 +67,16 @@ impl SimPlatform {
         period_s: f64,
         noise_seed: u64,
     ) -> (SimCamera, SimDrive, SimTruth, PinholeCamera, Isometry3<f64>) {
-        let camera = CameraConfig { noise_seed, ..CameraConfig::xtion(width, height) };
+        // The noise seed picks the camera's noise stream as an episode's seed does in training
+        // (`SimRobot`), so a run with an evaluation episode's seed sees that episode's frames.
+        let camera = CameraConfig::xtion(width, height);
         let robot_config = RobotConfig::default();
         let world_from_start = Isometry2::new(Vector2::new(start[0], start[1]), start[2]);
         let robot_from_camera = robot_config.robot_from_camera(world.camera_height_m);
-        let renderer = Renderer::new(camera);
-        let image = renderer.new_image();
         let state = Rc::new(RefCell::new(State {
-            robot: DiffDrive::new(robot_config, world_from_start),
-            world,
-            renderer,
-            image,
-            world_from_start,
+            robot: SimRobot::new(world, camera, robot_config, world_from_start, noise_seed),
             period_s,
             time_s: 0.0,
-            frame_index: noise_seed.wrapping_mul(1_000_003),
             collided: false,
             pending: None,
         }));
@@ -103,17 +93,13 @@ impl CameraSource for SimCamera {
         let mut s = self.0.borrow_mut();
         let st = &mut *s;
         st.advance();
-        if frame.width() != st.image.width as usize || frame.height() != st.image.height as usize {
-            *frame = Frame::new(st.image.width as usize, st.image.height as usize);
+        let image = st.robot.render();
+        if frame.width() != image.width as usize || frame.height() != image.height as usize {
+            *frame = Frame::new(image.width as usize, image.height as usize);
         }
-        let world_from_camera = st.robot.world_from_camera(&st.world);
-        st.renderer.render(&st.world, &world_from_camera, st.frame_index, &mut st.image);
-        st.frame_index += 1;
+        frame.gray.data.copy_from_slice(&image.gray);
+        st.robot.depth_m(&mut frame.depth_m);
         frame.timestamp_s = st.time_s;
-        frame.gray.data.copy_from_slice(&st.image.gray);
-        for (d, &mm) in frame.depth_m.iter_mut().zip(&st.image.depth_mm) {
-            *d = f32::from(mm) / 1000.0;
-        }
         Ok(true)
     }
 }
@@ -129,8 +115,7 @@ impl DriveSink for SimDrive {
 
 impl GroundTruth for SimTruth {
     fn pose(&self) -> Isometry2<f64> {
-        let s = self.0.borrow();
-        s.world_from_start.inverse() * s.robot.world_from_robot
+        self.0.borrow().robot.start_from_robot()
     }
 
     fn collided(&self) -> bool {

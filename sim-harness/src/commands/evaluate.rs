@@ -37,13 +37,7 @@ pub fn run(
     keep_trajectories: bool,
 ) -> Result<EvalReport, SimError> {
     let actor = FrozenActor::new(policy, policy_name)?;
-    let episode = EpisodeConfig {
-        control_period_s: policy.action.control_period_s,
-        max_linear_mps: policy.action.max_linear_mps,
-        max_angular_radps: policy.action.max_angular_radps,
-        action_repeat: policy.action.action_repeat,
-        ..EpisodeConfig::default()
-    };
+    let episode = EpisodeConfig::default().with_action(&policy.action);
     let t0 = std::time::Instant::now();
     let records = eval::run_set(
         set,

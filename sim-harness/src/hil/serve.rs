@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use slamnav_runtime::config::ZenohConfig;
 use slamnav_runtime::io::ros2::{self, KeyStyle};
 use slamnav_runtime::io::wire::{self, Twist, TwistStamped};
-use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World};
+use slamnav_world::{CameraConfig, RobotConfig, SimRobot, World};
 use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -467,7 +467,7 @@ impl Link {
     /// Ground truth of the frame taken at `timestamp_s`: in the start-pose frame (the runtime's
     /// map frame) and in the world.
     fn put_truth(&self, timestamp_s: f64, robot: &Robot) -> Result<(), SimError> {
-        let (s, w) = (robot.true_in_start(), robot.drive.world_from_robot);
+        let (s, w) = (robot.true_in_start(), robot.sim.world_from_robot());
         let msg = serde_json::json!({
             "timestamp_s": timestamp_s,
             "pose": [s.translation.x, s.translation.y, s.rotation.angle()],
@@ -495,14 +495,9 @@ impl Link {
 
 /// The simulated robot, its camera and the bookkeeping of one episode.
 struct Robot {
-    world: World,
-    renderer: Renderer,
-    image: slamnav_world::RgbdImage,
-    drive: DiffDrive,
-    world_from_start: Isometry2<f64>,
+    /// The world, the camera and the base, as training simulates them.
+    sim: SimRobot,
     goal_world: Point2<f64>,
-    frame_index: u64,
-    frames_taken: u64,
     /// Ground truth in the start frame by frame timestamp (ns), the most recent frames.
     truth: VecDeque<(u64, Isometry2<f64>)>,
     path_m: f64,
@@ -520,7 +515,7 @@ const TRUTH_HISTORY: usize = 512;
 
 impl Robot {
     fn true_in_start(&self) -> Isometry2<f64> {
-        self.world_from_start.inverse() * self.drive.world_from_robot
+        self.sim.start_from_robot()
     }
 
     /// Renders the current pose and encodes it with `timestamp_ns`: one `RgbdFrame`, or (with
@@ -534,29 +529,24 @@ impl Robot {
         frozen: bool,
     ) -> Result<Outgoing, SimError> {
         // A frozen camera sends the image it last took (its noise included) again.
-        if !(frozen && self.frames_taken > 0) {
-            let world_from_camera = self.drive.world_from_camera(&self.world);
-            self.renderer.render(&self.world, &world_from_camera, self.frame_index, &mut self.image);
-            self.frame_index += 1;
-            self.frames_taken += 1;
+        if !(frozen && self.sim.frames_taken() > 0) {
+            self.sim.render();
         }
+        let image = self.sim.image();
         let pose = self.true_in_start();
         self.truth.push_back((timestamp_ns, pose));
         if self.truth.len() > TRUTH_HISTORY {
             self.truth.pop_front();
         }
         let Some(camera) = ros2 else {
-            let frame = wire::encode_rgbd(
-                &wire::rgbd_header(timestamp_ns, width, height, 0),
-                &self.image.gray,
-                &self.image.depth_mm,
-            )
-            .map_err(|e| SimError::Invalid(e.to_string()))?;
+            let frame =
+                wire::encode_rgbd(&wire::rgbd_header(timestamp_ns, width, height, 0), &image.gray, &image.depth_mm)
+                    .map_err(|e| SimError::Invalid(e.to_string()))?;
             return Ok(vec![(CHANNEL_FRAME, frame)]);
         };
         let stamp = ros2::time_of(timestamp_ns as f64 * 1e-9);
-        let depth: Vec<u8> = self.image.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
-        let image = |encoding, bpp: u32, data| {
+        let depth: Vec<u8> = image.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
+        let message = |encoding, bpp: u32, data| {
             ros2::encode_image(&ros2::ImageView {
                 stamp,
                 height,
@@ -570,21 +560,21 @@ impl Robot {
         let info = wire::to_cdr(&ros2::camera_info_of(stamp, camera)).map_err(|e| SimError::Invalid(e.to_string()))?;
         Ok(vec![
             (CHANNEL_INFO, info),
-            (CHANNEL_FRAME, image("mono8", 1, &self.image.gray)),
-            (CHANNEL_DEPTH, image("16UC1", 2, &depth)),
+            (CHANNEL_FRAME, message("mono8", 1, &image.gray)),
+            (CHANNEL_DEPTH, message("16UC1", 2, &depth)),
         ])
     }
 
     /// Moves one period; true on collision.
     fn step(&mut self, v: f64, w: f64, dt: f64) -> bool {
-        let before = self.drive.world_from_robot.translation.vector;
-        let out = self.drive.step(&self.world, v, w, dt);
-        self.path_m += (self.drive.world_from_robot.translation.vector - before).norm();
+        let before = self.sim.world_from_robot().translation.vector;
+        let out = self.sim.step(v, w, dt);
+        self.path_m += (self.sim.world_from_robot().translation.vector - before).norm();
         out.collided
     }
 
     fn goal_distance(&self) -> f64 {
-        (self.goal_world.coords - self.drive.world_from_robot.translation.vector).norm()
+        (self.goal_world.coords - self.sim.world_from_robot().translation.vector).norm()
     }
 
     fn loc_error(&self, s: &Status) -> Option<f64> {
@@ -635,18 +625,11 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         world.name, cfg.episode, start[0], start[1], start[2], goal[0], goal[1], cfg.pacing, cfg.period_s
     );
     eprintln!("serve: the runtime's camera for this sim:\n{}", runtime_camera_toml(cfg, &world));
-    let camera = CameraConfig { noise_seed: cfg.noise_seed, ..CameraConfig::xtion(cfg.width, cfg.height) };
-    let renderer = Renderer::new(camera);
-    let image = renderer.new_image();
+    // The noise seed picks the noise stream, as an episode's seed does in training.
+    let camera = CameraConfig::xtion(cfg.width, cfg.height);
     let mut robot = Robot {
-        drive: DiffDrive::new(RobotConfig::default(), world_from_start),
-        world,
-        renderer,
-        image,
-        world_from_start,
+        sim: SimRobot::new(world, camera, RobotConfig::default(), world_from_start, cfg.noise_seed),
         goal_world,
-        frame_index: cfg.noise_seed.wrapping_mul(1_000_003),
-        frames_taken: 0,
         truth: VecDeque::new(),
         path_m: 0.0,
     };
@@ -663,7 +646,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         status_messages: 0,
     };
     let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
-    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(robot.renderer.camera()));
+    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(robot.sim.camera()));
     let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now(), ros2_camera };
     let mut counts = Counts::default();
     let outcome = match cfg.pacing {
@@ -676,7 +659,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         (!tally.loc_errors.is_empty()).then(|| tally.loc_errors.iter().sum::<f64>() / tally.loc_errors.len() as f64);
     Ok(ServeReport {
         outcome,
-        world: robot.world.name.clone(),
+        world: robot.sim.world().name.clone(),
         episode: cfg.episode,
         pacing: cfg.pacing,
         periods: counts.periods,

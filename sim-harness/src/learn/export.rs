@@ -4,7 +4,7 @@ use crate::SimError;
 use crate::learn::nets::DenseWeights;
 use crate::learn::normalize::ObsNormalizer;
 use crate::mdp::method::MethodConfig;
-use slamnav_runtime::policy::{ActionSpec, Activation, Layer, PolicyBody, Provenance};
+use slamnav_runtime::policy::{Activation, Layer, PolicyBody, Provenance};
 
 /// The policy body for `weights` (hidden ReLU layers, tanh output) trained with `method`; a
 /// normaliser becomes a leading linear layer (see `learn::normalize`).
@@ -33,12 +33,7 @@ pub fn policy_body(
     Ok(PolicyBody {
         observation: spec,
         observation_hash: spec.hash(),
-        action: ActionSpec {
-            max_linear_mps: method.episode.max_linear_mps,
-            max_angular_radps: method.episode.max_angular_radps,
-            control_period_s: method.episode.control_period_s,
-            action_repeat: method.episode.action_repeat,
-        },
+        action: method.episode.action_spec(),
         layers,
         provenance: Provenance {
             method: method.method.clone(),

@@ -7,9 +7,10 @@ use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::pipeline::Pipeline;
+use slamnav_runtime::policy::ActionSpec;
 use slamnav_runtime::slam::image::GrayImage;
 use slamnav_world::robot::{se2_to_se3, se3_to_se2};
-use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, Renderer, RgbdImage, RobotConfig, World};
+use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, RobotConfig, SimRobot, World};
 
 /// Draws before [`NavEnv::start_episode`] gives up on a world.
 const MAX_START_DRAWS: u32 = 1000;
@@ -44,6 +45,31 @@ pub struct EpisodeConfig {
 
 /// Largest accepted [`EpisodeConfig::action_repeat`]: what a policy file may carry.
 pub use slamnav_runtime::policy::MAX_ACTION_REPEAT;
+
+impl EpisodeConfig {
+    /// The action's meaning (speed limits, decision period) as the policy file carries it and
+    /// the runtime reads it: one definition, so that an action means the same speeds in
+    /// training and on the robot.
+    pub fn action_spec(&self) -> ActionSpec {
+        ActionSpec {
+            max_linear_mps: self.max_linear_mps,
+            max_angular_radps: self.max_angular_radps,
+            control_period_s: self.control_period_s,
+            action_repeat: self.action_repeat,
+        }
+    }
+
+    /// These rules with a policy's action specification (to evaluate it as it was trained).
+    pub fn with_action(self, action: &ActionSpec) -> Self {
+        Self {
+            control_period_s: action.control_period_s,
+            max_linear_mps: action.max_linear_mps,
+            max_angular_radps: action.max_angular_radps,
+            action_repeat: action.action_repeat,
+            ..self
+        }
+    }
+}
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
@@ -95,11 +121,11 @@ pub struct StepResult {
 
 /// One navigation environment.
 pub struct NavEnv {
-    world: World,
+    /// The world, the camera and the base: the simulated robot the runtime's embedded
+    /// simulator and `serve` drive too.
+    sim: SimRobot,
     episode: EpisodeConfig,
     pose_source: PoseSource,
-    renderer: Renderer,
-    image: RgbdImage,
     depth_m: Vec<f32>,
     gray: GrayImage,
     /// SLAM and the encoder: the runtime's own pipeline.
@@ -107,10 +133,8 @@ pub struct NavEnv {
     reward_kind: RewardKind,
     reward_config: RewardConfig,
     reward: Reward,
-    robot: DiffDrive,
     goal: Point3<f64>,
     steps: u32,
-    frame: u64,
     last_command: (f64, f64),
     /// Last true and estimated robot poses (RPE), last SLAM goal distance and ATE.
     prev_truth: Isometry3<f64>,
@@ -135,24 +159,18 @@ impl NavEnv {
         let robot_from_camera = robot.robot_from_camera(world.camera_height_m);
         let pipeline = Pipeline::new(slamnav_runtime::io::sim::pinhole_of(&camera), spec, robot_from_camera)
             .map_err(|e| crate::SimError::Invalid(e.to_string()))?;
-        let renderer = Renderer::new(camera);
-        let image = renderer.new_image();
         Ok(Self {
-            robot: DiffDrive::new(robot, Isometry2::identity()),
-            world,
+            sim: SimRobot::new(world, camera, robot, Isometry2::identity(), 0),
             episode,
             pose_source,
-            image,
             depth_m: vec![0.0; k.pixel_count()],
             gray: GrayImage::new(k.width as usize, k.height as usize),
-            renderer,
             pipeline,
             reward_kind,
             reward_config,
             reward: Reward::new(reward_kind, reward_config),
             goal: Point3::origin(),
             steps: 0,
-            frame: 0,
             last_command: (0.0, 0.0),
             prev_truth: Isometry3::identity(),
             prev_est: None,
@@ -170,11 +188,11 @@ impl NavEnv {
     }
 
     pub fn world(&self) -> &World {
-        &self.world
+        self.sim.world()
     }
 
     pub fn robot(&self) -> &DiffDrive {
-        &self.robot
+        self.sim.base()
     }
 
     /// The goal of the running episode (world frame).
@@ -212,20 +230,19 @@ impl NavEnv {
         }
         Err(crate::SimError::Invalid(format!(
             "'{}': no start in {MAX_START_DRAWS} draws where SLAM initialises",
-            self.world.name
+            self.sim.world().name
         )))
     }
 
     /// Starts an episode; the SLAM map frame is anchored at the true start pose.
     pub fn reset(&mut self, episode: &EpisodeSpec) -> &[f32] {
         let [x, y, yaw] = episode.start;
-        self.robot = DiffDrive::new(self.robot.config, Isometry2::new(Vector2::new(x, y), yaw));
+        self.sim.place(Isometry2::new(Vector2::new(x, y), yaw), episode.seed);
         self.goal = Point3::new(episode.goal[0], episode.goal[1], 0.0);
         self.steps = 0;
-        self.frame = episode.seed.wrapping_mul(1_000_003);
         self.last_command = (0.0, 0.0);
         self.reward = Reward::new(self.reward_kind, self.reward_config);
-        let truth = se2_to_se3(&self.robot.world_from_robot);
+        let truth = se2_to_se3(&self.sim.world_from_robot());
         self.pipeline.reset(truth, self.goal);
         let est = self.sense();
         self.prev_truth = truth;
@@ -243,13 +260,8 @@ impl NavEnv {
 
     /// Renders, tracks, and returns the estimated robot pose (None when SLAM has none).
     fn sense(&mut self) -> Option<Isometry3<f64>> {
-        let world_from_camera = self.robot.world_from_camera(&self.world);
-        self.renderer.render(&self.world, &world_from_camera, self.frame, &mut self.image);
-        self.frame += 1;
-        for (d, &mm) in self.depth_m.iter_mut().zip(&self.image.depth_mm) {
-            *d = mm as f32 / 1000.0;
-        }
-        self.gray.data.copy_from_slice(&self.image.gray);
+        self.gray.data.copy_from_slice(&self.sim.render().gray);
+        self.sim.depth_m(&mut self.depth_m);
         let t = self.steps as f64 * self.episode.control_period_s;
         self.pipeline.sense(&self.gray, &self.depth_m, t)
     }
@@ -259,7 +271,7 @@ impl NavEnv {
             (PoseSource::Slam, Some(p)) => p,
             _ => truth,
         };
-        let (w, h) = (self.image.width as usize, self.image.height as usize);
+        let (w, h) = (self.gray.width, self.gray.height);
         // Sizes are fixed at construction, so encoding cannot fail here.
         let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.last_command);
     }
@@ -324,13 +336,12 @@ impl NavEnv {
     /// One control period: physics, camera, SLAM, encoder and the termination rules.
     fn step_period(&mut self, action: [f32; 2]) -> Period {
         let e = self.episode;
-        let a0 = (action[0].clamp(-1.0, 1.0) as f64 + 1.0) / 2.0;
-        let a1 = action[1].clamp(-1.0, 1.0) as f64;
-        let (v, w) = (a0 * e.max_linear_mps, a1 * e.max_angular_radps);
+        // The runtime's own mapping (policy::ActionSpec::command).
+        let (v, w) = e.action_spec().command(action);
         self.last_command = (v, w);
-        let moved = self.robot.step(&self.world, v, w, e.control_period_s);
+        let moved = self.sim.step(v, w, e.control_period_s);
         self.steps += 1;
-        let truth = se2_to_se3(&self.robot.world_from_robot);
+        let truth = se2_to_se3(&self.sim.world_from_robot());
         let est = self.sense();
         let lost = est.is_none() && self.pose_source == PoseSource::Slam;
         let slam_pose = est.unwrap_or(truth);

@@ -15,6 +15,7 @@ pub mod rng;
 pub mod robot;
 pub mod sampler;
 pub mod shipped;
+pub mod sim_robot;
 pub mod texture;
 pub mod world;
 
@@ -23,6 +24,7 @@ pub use render::{Renderer, RgbdImage};
 pub use robot::{DiffDrive, RobotConfig, StepOutcome};
 pub use sampler::{EpisodeSampler, EpisodeSpec, OccupancyGrid, SamplerConfig};
 pub use shipped::{SHIPPED_WORLDS, load_world};
+pub use sim_robot::SimRobot;
 pub use texture::{Texture, TextureKind, TextureParams};
 pub use world::World;
 
