@@ -9,26 +9,15 @@ use slamnav_runtime::control::governor::{DriveCommand, Governor, GovernorConfig,
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runner};
 use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::io::log::Recording;
 use slamnav_runtime::io::ros2::GoalMessage;
 use slamnav_runtime::io::sim::{SimCamera, SimPlatform};
-use slamnav_runtime::io::{CameraSource, DriveSink, Frame, GoalInbox, IoError, StampClock};
+use slamnav_runtime::io::{CameraSource, Frame, GoalInbox, IoError, StampClock};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Records every command on its way to the simulated robot.
-struct Recording<D: DriveSink> {
-    inner: D,
-    sent: Vec<(DriveCommand, Option<StopReason>)>,
-}
-
-impl<D: DriveSink> DriveSink for Recording<D> {
-    fn send(&mut self, c: DriveCommand, stop: Option<StopReason>) -> Result<(), IoError> {
-        self.sent.push((c, stop));
-        self.inner.send(c, stop)
-    }
-}
-
 /// What a test camera does to the simulator's frames, from period `from` to period `to`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Fault {
@@ -179,7 +168,7 @@ fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (R
         Faulty { inner: camera, period: 0, from: setup.from, to: setup.to, fault: setup.fault, frozen: None };
     let mut mission = setup.mission.unwrap_or_else(|| Mission::new(vec![Point2::new(30.0, 0.0)], false, rules()));
     let mut goal_at = setup.goal_at;
-    let mut drive = Recording { inner: drive, sent: Vec::new() };
+    let mut drive = Recording::new(drive);
     let shutdown = AtomicBool::new(false);
     let summary = {
         let mut runner = Runner {
@@ -355,7 +344,7 @@ fn a_panic_in_the_loop_still_ends_with_a_zero_command() {
     let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();
     pipeline.reset(Isometry3::identity(), Point3::new(30.0, 0.0, 0.0));
     let mut camera = Faulty { inner: camera, period: 0, from: 30, to: 31, fault: Fault::Panic, frozen: None };
-    let mut drive = Recording { inner: drive, sent: Vec::new() };
+    let mut drive = Recording::new(drive);
     let mut mission = Mission::new(vec![Point2::new(30.0, 0.0)], false, rules());
     let shutdown = AtomicBool::new(false);
     let panicked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

@@ -7,11 +7,11 @@
 //! and this test is what keeps those two loops the same.
 
 use nalgebra::{Isometry3, Point2, Point3};
-use slamnav_runtime::control::governor::{DriveCommand, Governor, GovernorConfig, StopReason};
+use slamnav_runtime::control::governor::{Governor, GovernorConfig};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, Runner};
+use slamnav_runtime::io::log::Recording;
 use slamnav_runtime::io::sim::SimPlatform;
-use slamnav_runtime::io::{DriveSink, IoError};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, read_policy};
 use slamnav_sim::commands::episodes::{self, Split};
@@ -30,18 +30,6 @@ const HEIGHT: u32 = 240;
 /// (the world and the start pose), so the last bits differ and the difference grows slowly —
 /// 2e-9 rad/s after 196 periods. A micrometre per second, far below anything a base executes.
 const TOLERANCE: f64 = 1e-6;
-
-struct Recording<D: DriveSink> {
-    inner: D,
-    sent: Vec<(DriveCommand, Option<StopReason>)>,
-}
-
-impl<D: DriveSink> DriveSink for Recording<D> {
-    fn send(&mut self, c: DriveCommand, stop: Option<StopReason>) -> Result<(), IoError> {
-        self.sent.push((c, stop));
-        self.inner.send(c, stop)
-    }
-}
 
 #[test]
 fn training_and_the_runtime_send_the_same_commands() {
@@ -92,7 +80,7 @@ fn training_and_the_runtime_send_the_same_commands() {
         ..GovernorConfig::default()
     };
     let mut actor = FrozenActor::new(&body, "ours-24").unwrap();
-    let mut drive = Recording { inner: drive, sent: Vec::new() };
+    let mut drive = Recording::new(drive);
     let opts = RunOptions {
         period_s: body.action.control_period_s,
         realtime: false,

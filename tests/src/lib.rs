@@ -4,6 +4,7 @@
 //! `slamnav-runtime`, release, with zenoh), starts them as separate processes on loopback
 //! ports chosen per test, bounds every wait, and kills what it started when a test ends.
 
+use slamnav_runtime::config::ZenohConfig;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -152,17 +153,22 @@ pub fn read_table(path: &Path) -> toml::Table {
     text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// A zenoh session of the test's own, connected to one side of the link on loopback.
-pub fn session_to(port: u16) -> zenoh::Session {
-    let z = slamnav_runtime::config::ZenohConfig {
-        mode: "peer".into(),
-        connect: vec![format!("tcp/127.0.0.1:{port}")],
+/// A test session's zenoh config: `mode`, connecting to `endpoint` only.
+fn test_config(mode: &str, endpoint: String, tls: Option<slamnav_runtime::config::ZenohTls>) -> ZenohConfig {
+    ZenohConfig {
+        mode: mode.into(),
+        connect: vec![endpoint],
         listen: vec![],
         multicast_scouting: false,
         max_message_bytes: 16 * 1024 * 1024,
-        tls: None,
+        tls,
         config_file: None,
-    };
+    }
+}
+
+/// A zenoh session of the test's own, connected to one side of the link on loopback.
+pub fn session_to(port: u16) -> zenoh::Session {
+    let z = test_config("peer", format!("tcp/127.0.0.1:{port}"), None);
     slamnav_runtime::io::zenoh::open_session(&z).expect("test session")
 }
 
@@ -193,21 +199,14 @@ fn tls_table(certs: &Path, name: &str) -> toml::Value {
 /// certificate `name` of the CA in `certs`; tried until `within` has passed (the other side may
 /// still be starting).
 pub fn tls_session_to(port: u16, certs: &Path, name: &str, within: Duration) -> Result<zenoh::Session, String> {
-    let z = slamnav_runtime::config::ZenohConfig {
-        mode: "client".into(),
-        connect: vec![format!("tls/localhost:{port}")],
-        listen: vec![],
-        multicast_scouting: false,
-        max_message_bytes: 16 * 1024 * 1024,
-        tls: Some(slamnav_runtime::config::ZenohTls {
-            root_ca_certificate: certs.join("ca.pem"),
-            certificate: certs.join(format!("{name}.pem")),
-            private_key: certs.join(format!("{name}.key")),
-            mutual: true,
-            verify_name: true,
-        }),
-        config_file: None,
+    let tls = slamnav_runtime::config::ZenohTls {
+        root_ca_certificate: certs.join("ca.pem"),
+        certificate: certs.join(format!("{name}.pem")),
+        private_key: certs.join(format!("{name}.key")),
+        mutual: true,
+        verify_name: true,
     };
+    let z = test_config("client", format!("tls/localhost:{port}"), Some(tls));
     let deadline = Instant::now() + within;
     loop {
         match slamnav_runtime::io::zenoh::open_session(&z) {

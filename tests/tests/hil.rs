@@ -76,25 +76,34 @@ fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
     assert!((0.1..0.3).contains(&rate), "dropped {dropped} of {} frames", dropped + published);
 }
 
+/// A real-time run with one fault window: both started, the sim awaited, the runtime then
+/// interrupted. Checks what every window must show — the first zero within `first_zero_s` of
+/// its start, no motion after it until the window ends, moving again within a second after —
+/// and returns (sim report, runtime summary).
+fn fault_window(hil: &Hil, fault: &str, first_zero_s: f64) -> (serde_json::Value, serde_json::Value) {
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    assert!(rt.wait(Duration::from_millis(10)).is_none(), "the runtime came through the {fault} running");
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    let window = &report["faults"][0];
+    assert_eq!(window["fault"], fault);
+    let first_zero = f(window, "first_zero_after_s");
+    assert!(first_zero <= first_zero_s, "first zero {first_zero} s into the {fault}: {report}");
+    assert_eq!(window["moving_commands_after_stop"], 0, "moved during the {fault}: {report}");
+    let again = f(window, "moving_again_after_s");
+    assert!(again <= 1.0, "moving again {again} s after the {fault}: {report}");
+    (report, hil.runtime_summary())
+}
+
 #[test]
 fn a_camera_stall_stops_the_robot_within_two_periods_and_it_resumes() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
     hil.sim_flag("--max-duration", 9.0).sim_flag("--stall-at", 4.0).sim_flag("--stall-for", 2.0);
-    let mut sim = hil.start_sim();
-    let mut rt = hil.start_runtime();
-    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
-    rt.signal("INT");
-    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
-    let report = hil.sim_report();
-    let stall = &report["faults"][0];
-    assert_eq!(stall["fault"], "stall");
-    let first_zero = f(stall, "first_zero_after_s");
-    assert!(first_zero <= 2.0 * PERIOD_S + SLACK_S, "first zero {first_zero} s into the stall: {report}");
-    assert_eq!(stall["moving_commands_after_stop"], 0, "{report}");
-    let again = f(stall, "moving_again_after_s");
-    assert!(again <= 1.0, "moving again {again} s after the stall");
-    let summary = hil.runtime_summary();
+    let (_, summary) = fault_window(&hil, "stall", 2.0 * PERIOD_S + SLACK_S);
     assert!(summary["stops"]["frame-timeout"].as_u64().unwrap_or(0) >= 15, "stop reason: {summary}");
 }
 
@@ -126,22 +135,9 @@ fn a_frozen_camera_stops_the_robot_within_three_periods_and_it_resumes() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
     hil.sim_flag("--max-duration", 9.0).sim_flag("--freeze-at", 4.0).sim_flag("--freeze-for", 2.0);
-    let mut sim = hil.start_sim();
-    let mut rt = hil.start_runtime();
-    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
-    rt.signal("INT");
-    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
-    let report = hil.sim_report();
-    let freeze = &report["faults"][0];
-    assert_eq!(freeze["fault"], "freeze");
+    let (report, summary) = fault_window(&hil, "freeze", 3.0 * PERIOD_S + SLACK_S);
     // Frames kept coming: this is not a stall.
     assert_eq!(report["frames_stalled"], 0, "{report}");
-    let first_zero = f(freeze, "first_zero_after_s");
-    assert!(first_zero <= 3.0 * PERIOD_S + SLACK_S, "first zero {first_zero} s into the freeze: {report}");
-    assert_eq!(freeze["moving_commands_after_stop"], 0, "moved on a frozen image: {report}");
-    let again = f(freeze, "moving_again_after_s");
-    assert!(again <= 1.0, "moving again {again} s after the freeze");
-    let summary = hil.runtime_summary();
     assert!(summary["stops"]["camera-frozen"].as_u64().unwrap_or(0) >= 15, "stop reason: {summary}");
 }
 
@@ -191,20 +187,8 @@ fn a_thousand_malformed_messages_are_counted_and_the_robot_stays_stopped() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
     hil.sim_flag("--max-duration", 10.0).sim_flag("--malformed", 1000).sim_flag("--malformed-at", 3.0);
-    let mut sim = hil.start_sim();
-    let mut rt = hil.start_runtime();
-    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
-    assert!(rt.wait(Duration::from_millis(10)).is_none(), "the runtime is still running");
-    rt.signal("INT");
-    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
-    let report = hil.sim_report();
+    let (report, summary) = fault_window(&hil, "malformed", 2.0 * PERIOD_S + SLACK_S);
     assert_eq!(report["malformed_sent"], 1000);
-    let burst = &report["faults"][0];
-    assert_eq!(burst["fault"], "malformed");
-    assert!(f(burst, "first_zero_after_s") <= 2.0 * PERIOD_S + SLACK_S, "{report}");
-    assert_eq!(burst["moving_commands_after_stop"], 0, "moved while malformed messages lasted: {report}");
-    assert!(f(burst, "moving_again_after_s") <= 1.0, "{report}");
-    let summary = hil.runtime_summary();
     assert_eq!(summary["frames_dropped"], 1000, "every malformed message counted: {summary}");
 }
 
