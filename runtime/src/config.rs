@@ -273,12 +273,12 @@ pub struct ZenohConfig {
     /// size check refuses it). The default holds a 1920×1080 32FC1 depth image (8.3 MB).
     #[serde(default = "default_max_message_bytes")]
     pub max_message_bytes: u64,
-    /// TLS for `tls/` endpoints (crate feature `zenoh-tls`).
+    /// TLS for `tls/` endpoints (part of the `zenoh` feature).
     #[serde(default)]
     pub tls: Option<ZenohTls>,
     /// A zenoh configuration file (JSON5, zenoh's own format) read first; the keys of this
     /// table are then written over it. Where zenoh's access control lives: which certificate
-    /// may publish or subscribe on which key (`deploy/zenoh/robot-access.json5`). Relative to
+    /// may publish or subscribe on which key (`deploy/zenoh/zenoh-bridge-ros2dds-tls.json5`). Relative to
     /// the config file.
     #[serde(default)]
     pub config_file: Option<PathBuf>,

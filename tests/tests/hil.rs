@@ -81,13 +81,7 @@ fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
 /// its start, no motion after it until the window ends, moving again within a second after —
 /// and returns (sim report, runtime summary).
 fn fault_window(hil: &Hil, fault: &str, first_zero_s: f64) -> (serde_json::Value, serde_json::Value) {
-    let mut sim = hil.start_sim();
-    let mut rt = hil.start_runtime();
-    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
-    assert!(rt.wait(Duration::from_millis(10)).is_none(), "the runtime came through the {fault} running");
-    rt.signal("INT");
-    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
-    let report = hil.sim_report();
+    let (report, summary) = run_then_interrupt(hil);
     let window = &report["faults"][0];
     assert_eq!(window["fault"], fault);
     let first_zero = f(window, "first_zero_after_s");
@@ -95,7 +89,19 @@ fn fault_window(hil: &Hil, fault: &str, first_zero_s: f64) -> (serde_json::Value
     assert_eq!(window["moving_commands_after_stop"], 0, "moved during the {fault}: {report}");
     let again = f(window, "moving_again_after_s");
     assert!(again <= 1.0, "moving again {again} s after the {fault}: {report}");
-    (report, hil.runtime_summary())
+    (report, summary)
+}
+
+/// A real-time run to the sim's end: both started, the sim awaited, the runtime (still running)
+/// then interrupted. Returns (sim report, runtime summary).
+fn run_then_interrupt(hil: &Hil) -> (serde_json::Value, serde_json::Value) {
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
+    assert!(rt.wait(Duration::from_millis(10)).is_none(), "the runtime outlives the sim's run");
+    rt.signal("INT");
+    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
+    (hil.sim_report(), hil.runtime_summary())
 }
 
 #[test]
@@ -112,12 +118,7 @@ fn frames_a_second_late_stop_the_robot_although_one_arrives_every_period() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
     hil.sim_flag("--max-duration", 6.0).sim_flag("--delay", 1.0);
-    let mut sim = hil.start_sim();
-    let mut rt = hil.start_runtime();
-    assert!(sim.expect_exit(Duration::from_secs(60)).success(), "{}", sim.log_text());
-    rt.signal("INT");
-    assert!(rt.expect_exit(Duration::from_secs(10)).success(), "{}", rt.log_text());
-    let summary = hil.runtime_summary();
+    let (_, summary) = run_then_interrupt(&hil);
     let periods = summary["periods"].as_u64().unwrap();
     let stopped: u64 = summary["stops"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
     let stale = summary["stops"]["frame-timeout"].as_u64().unwrap_or(0);

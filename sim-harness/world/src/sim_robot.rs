@@ -4,7 +4,7 @@
 //! wherever it runs.
 
 use crate::{CameraConfig, DiffDrive, Renderer, RgbdImage, RobotConfig, StepOutcome, World};
-use nalgebra::{Isometry2, Isometry3};
+use nalgebra::Isometry2;
 
 /// Frame indices of different noise seeds start this far apart, so that two seeds' sensor noise
 /// never repeats within any run's length (a million frames is 28 hours at 10 Hz).
@@ -100,18 +100,9 @@ impl SimRobot {
         self.base.world_from_robot
     }
 
-    pub fn world_from_start(&self) -> Isometry2<f64> {
-        self.world_from_start
-    }
-
     /// The true pose in the start-pose frame (the frame SLAM's map is anchored in).
     pub fn start_from_robot(&self) -> Isometry2<f64> {
         self.world_from_start.inverse() * self.base.world_from_robot
-    }
-
-    /// The camera's optical frame in the world, now.
-    pub fn world_from_camera(&self) -> Isometry3<f64> {
-        self.base.world_from_camera(&self.world)
     }
 
     pub fn camera(&self) -> &CameraConfig {
