@@ -11,7 +11,6 @@ pub mod io;
 pub mod pipeline;
 pub mod policy;
 pub mod slam;
-pub mod stats;
 
 /// Errors of the runtime library.
 #[derive(Debug, thiserror::Error)]

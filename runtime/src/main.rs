@@ -101,7 +101,7 @@ struct StageMedians {
 }
 
 fn percentile(xs: &[f64], q: f64) -> f64 {
-    slamnav_runtime::stats::quantile(&mut xs.to_vec(), q)
+    slamnav_util::stats::quantile(&mut xs.to_vec(), q)
 }
 
 fn camera_for(seq: &TumSequence, camera: Option<PathBuf>) -> Result<PinholeCamera> {

@@ -105,7 +105,7 @@ impl Summary {
         Self {
             episodes: records.len(),
             success_rate: rate(Outcome::Success),
-            success_ci95: wilson_interval(wins, records.len()),
+            success_ci95: slamnav_util::stats::wilson_interval(wins, records.len()),
             collision_rate: rate(Outcome::Collision),
             slam_lost_rate: rate(Outcome::SlamLost),
             pose_diverged_rate: rate(Outcome::PoseDiverged),
@@ -116,25 +116,6 @@ impl Summary {
             mean_time_s: records.iter().map(|r| r.steps as f64 * control_period_s).sum::<f64>() / n,
         }
     }
-}
-
-/// z of a two-sided 95 % interval.
-const Z_95: f64 = 1.959_963_984_540_054;
-
-/// The 95 % Wilson score interval of `successes` out of `n` (as shares); (0, 1) for n = 0.
-///
-/// Unlike the normal approximation it stays inside [0, 1] and is honest at 0 % and 100 %, the
-/// rates a navigation policy often has.
-pub fn wilson_interval(successes: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let (k, n) = (successes.min(n) as f64, n as f64);
-    let p = k / n;
-    let z2 = Z_95 * Z_95;
-    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
-    let half = Z_95 / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// Runs one episode to its end.
@@ -295,21 +276,4 @@ pub fn plot_episode(
         view.robot(&end, slamnav_world::RobotConfig::default().radius_m, 58f64.to_radians(), [200, 30, 30, 255]);
     }
     view.save(path)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::wilson_interval;
-
-    #[test]
-    fn wilson_intervals_match_published_values() {
-        // 4 of 100: 1.6–9.8 % (the textbook value); 0 of 100: 0–3.7 %; 50 of 100: 40.4–59.6 %.
-        let close = |(a, b): (f64, f64), (x, y): (f64, f64)| (a - x).abs() < 5e-4 && (b - y).abs() < 5e-4;
-        assert!(close(wilson_interval(4, 100), (0.0157, 0.0984)), "{:?}", wilson_interval(4, 100));
-        assert!(close(wilson_interval(0, 100), (0.0, 0.0370)), "{:?}", wilson_interval(0, 100));
-        assert!(close(wilson_interval(50, 100), (0.4038, 0.5962)), "{:?}", wilson_interval(50, 100));
-        assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
-        let (lo, hi) = wilson_interval(100, 100);
-        assert!(hi == 1.0 && (lo - 0.9630).abs() < 5e-4);
-    }
 }

@@ -77,7 +77,7 @@ pub struct Percentiles {
 /// Median, 99th percentile and maximum of `v` (sorted in place); zeros when empty.
 pub fn percentiles(v: &mut [f64]) -> Percentiles {
     v.sort_by(f64::total_cmp);
-    let q = |q: f64| crate::stats::quantile_of_sorted(v, q);
+    let q = |q: f64| slamnav_util::stats::quantile_of_sorted(v, q);
     Percentiles { median_ms: q(0.5), p99_ms: q(0.99), max_ms: q(1.0) }
 }
 

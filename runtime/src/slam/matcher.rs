@@ -73,7 +73,7 @@ pub fn match_brute_force(query: &[Descriptor], train: &[Descriptor], max_dist: u
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::slam::rng::SplitMix64;
+    use slamnav_util::rng::SplitMix64;
 
     fn random_desc(rng: &mut SplitMix64) -> Descriptor {
         [rng.next_u64(), rng.next_u64(), rng.next_u64(), rng.next_u64()]

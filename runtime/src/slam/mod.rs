@@ -14,7 +14,6 @@ pub mod orb;
 #[cfg(feature = "opencv")]
 pub mod orb_opencv;
 pub mod pnp;
-pub(crate) mod rng;
 pub mod tracker;
 
 pub use camera::PinholeCamera;

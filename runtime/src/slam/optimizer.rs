@@ -282,7 +282,7 @@ pub fn optimize_pose(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::slam::rng::SplitMix64;
+    use slamnav_util::rng::SplitMix64;
 
     fn scene(n: usize, pose: &Isometry3<f64>, cam: &PinholeCamera, rng: &mut SplitMix64) -> Vec<PoseObservation> {
         (0..n)

@@ -322,7 +322,7 @@ fn rotate_pattern(pattern: &[[(i8, i8); 2]]) -> Vec<[[(i8, i8); 2]; 256]> {
 
 /// 256 test pairs, Gaussian (σ = 31/5 px) around the keypoint, inside the pattern disk.
 fn brief_pattern() -> Vec<[(i8, i8); 2]> {
-    let mut rng = crate::slam::rng::SplitMix64::new(PATTERN_SEED);
+    let mut rng = slamnav_util::rng::SplitMix64::new(PATTERN_SEED);
     let sigma = 31.0 / 5.0;
     let mut point = || loop {
         let (x, y) = (rng.normal() * sigma, rng.normal() * sigma);
@@ -441,7 +441,7 @@ mod tests {
         // Random rectangles: plenty of corners at every scale.
         let mut img = GrayImage::new(width, height);
         img.data.iter_mut().for_each(|p| *p = 128);
-        let mut rng = crate::slam::rng::SplitMix64::new(seed);
+        let mut rng = slamnav_util::rng::SplitMix64::new(seed);
         for _ in 0..400 {
             let (x, y) = (rng.below(width as u64) as usize, rng.below(height as u64) as usize);
             let (w, h) = (4 + rng.below(40) as usize, 4 + rng.below(40) as usize);

@@ -151,7 +151,7 @@ fn descriptor_from_row(row: &[u8; DESCRIPTOR_BYTES]) -> Descriptor {
 mod tests {
     use super::*;
     use crate::slam::orb::{OrbExtractor, hamming};
-    use crate::slam::rng::SplitMix64;
+    use slamnav_util::rng::SplitMix64;
 
     /// Random grey rectangles on mid grey: corners at every scale, like the orb tests' image.
     fn textured(width: usize, height: usize, seed: u64) -> GrayImage {

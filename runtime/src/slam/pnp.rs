@@ -7,7 +7,7 @@
 //! beyond the sensor's range count too.
 
 use super::camera::PinholeCamera;
-use super::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 
 /// One match: a map point and the (undistorted) keypoint it was matched to.

@@ -11,7 +11,7 @@ use super::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
 use super::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
 use super::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
 use super::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
-use super::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use crate::Error;
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::{Deserialize, Serialize};

@@ -4,7 +4,7 @@
 use crate::SimError;
 use crate::commands::rollout::{random_rollout, slam_env};
 use serde::Serialize;
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use slamnav_world::{CameraConfig, World};
 use std::time::Instant;
 

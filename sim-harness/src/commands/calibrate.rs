@@ -15,7 +15,7 @@
 
 use crate::SimError;
 use crate::commands::baseline::{self, BaselineKind, BaselineReport};
-use crate::eval::wilson_interval;
+use slamnav_util::stats::wilson_interval;
 use crate::mdp::env::Outcome;
 use serde::Serialize;
 use slamnav_world::{CameraConfig, EpisodeSpec, World};

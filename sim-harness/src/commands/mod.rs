@@ -28,4 +28,4 @@ pub fn parse_pose(s: &str) -> Result<Isometry2<f64>, SimError> {
 
 /// Median of a sample (sorts in place); 0 for an empty slice. The runtime's, so that every
 /// report's median is the same statistic.
-pub use slamnav_runtime::stats::median;
+pub use slamnav_util::stats::median;

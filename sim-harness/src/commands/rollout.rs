@@ -4,7 +4,7 @@ use crate::SimError;
 use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource, StepResult};
 use crate::mdp::reward::{RewardConfig, RewardKind};
 use slamnav_runtime::encode::ObservationSpec;
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use slamnav_world::{CameraConfig, EpisodeSampler, RobotConfig, SamplerConfig, World};
 use std::time::Instant;
 

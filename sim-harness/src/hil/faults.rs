@@ -2,7 +2,7 @@
 //! function of the frame's index and time, so that a faulted lock-step run reproduces.
 
 use serde::{Deserialize, Serialize};
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 
 /// How malformed messages are made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

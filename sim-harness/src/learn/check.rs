@@ -5,7 +5,7 @@ use crate::learn::pendulum::{OBSERVATION_DIMS, Pendulum};
 use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::{Td3, Td3Config};
 use serde::Serialize;
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use std::time::Instant;
 
 /// rl-baselines3-zoo's TD3 hyperparameters for Pendulum-v1.
@@ -100,7 +100,7 @@ pub fn pendulum(
         warmup_steps,
         seed,
         wall_s: t0.elapsed().as_secs_f64(),
-        median_update_ms: slamnav_runtime::stats::median(&mut update_ms),
+        median_update_ms: slamnav_util::stats::median(&mut update_ms),
         eval_returns,
         eval_mean_return: m,
         eval_std_return: s,
@@ -148,7 +148,7 @@ pub fn bench_update(config: Td3Config, observation_dims: usize, updates: usize) 
         actor_hidden: config.actor_hidden.clone(),
         critic_hidden: config.critic_hidden.clone(),
         updates,
-        median_ms: slamnav_runtime::stats::median(&mut times),
+        median_ms: slamnav_util::stats::median(&mut times),
         p90_ms: p90,
     }
 }

@@ -79,10 +79,3 @@ pub fn layers(tensors: &Tensors, prefix: &str) -> Result<Vec<DenseWeights>, SimE
     Ok(out)
 }
 
-/// FNV-1a (64-bit): config provenance and the stable parameter ids of rebuilt networks, which
-/// must be the same on every machine and build.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    const OFFSET_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0100_0000_01b3;
-    bytes.iter().fold(OFFSET_BASIS, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
-}

@@ -108,7 +108,7 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
     );
     Ok(CheckpointActor {
         method,
-        config_hash: crate::learn::checkpoint::fnv1a(text.as_bytes()),
+        config_hash: slamnav_util::hash::fnv1a(text.as_bytes()),
         weights,
         normalizer,
         steps,
@@ -126,7 +126,7 @@ pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u
     let net = crate::learn::nets::Actor::from_weights(&ckpt.weights, &device, "actor");
     let mut frozen = slamnav_runtime::policy::FrozenActor::new(body, "policy")?;
     let dims = frozen.input_dims();
-    let mut rng = slamnav_world::rng::SplitMix64::new(seed);
+    let mut rng = slamnav_util::rng::SplitMix64::new(seed);
     let obs: Vec<f32> = (0..samples * dims).map(|_| rng.uniform(-1.0, 1.5) as f32).collect();
     let mut net_input = obs.clone();
     if let Some(n) = &ckpt.normalizer {

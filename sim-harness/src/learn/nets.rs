@@ -30,7 +30,7 @@ fn dense_weights(layer: &Linear) -> DenseWeights {
 /// A parameter id fixed by name, so that a network rebuilt from a checkpoint has the ids its
 /// saved optimizer state (Adam moments, keyed by id) refers to.
 fn stable_id(net: &str, layer: usize, part: &str) -> ParamId {
-    ParamId::from(crate::learn::checkpoint::fnv1a(format!("{net}.{layer}.{part}").as_bytes()))
+    ParamId::from(slamnav_util::hash::fnv1a(format!("{net}.{layer}.{part}").as_bytes()))
 }
 
 fn dense_layer(w: &DenseWeights, device: &Device, net: &str, index: usize) -> Linear {

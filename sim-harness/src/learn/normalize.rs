@@ -118,7 +118,7 @@ impl ObsNormalizer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use slamnav_world::rng::SplitMix64;
+    use slamnav_util::rng::SplitMix64;
 
     fn rows(n: usize, dims: usize, seed: u64) -> Vec<f32> {
         let mut rng = SplitMix64::new(seed);

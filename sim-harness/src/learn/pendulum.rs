@@ -1,7 +1,7 @@
 //! Gymnasium's Pendulum-v1, ported exactly (dynamics, reward, limits, 200-step time limit), as
 //! a known task on which the learner must reach published returns before we trust it on SLAM.
 
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use std::f64::consts::PI;
 
 const MAX_SPEED_RADPS: f64 = 8.0;

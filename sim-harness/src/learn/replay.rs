@@ -2,7 +2,7 @@
 //! batch is a few copies and a checkpoint is one raw write.
 
 use crate::SimError;
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use std::io::{Read, Write};
 use std::path::Path;
 

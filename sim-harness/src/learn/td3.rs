@@ -9,7 +9,7 @@ use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use std::collections::HashMap;
 use std::path::Path;
 

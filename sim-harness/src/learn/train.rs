@@ -36,7 +36,7 @@ use crate::mdp::vec_env::{EpisodeStart, SamplerSchedule, VecEnv, fixed_schedule}
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::policy::FrozenActor;
 use slamnav_world::SamplerConfig;
-use slamnav_world::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use std::collections::VecDeque;
 use std::io::Write;
 use std::path::{Path, PathBuf};

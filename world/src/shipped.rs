@@ -7,11 +7,11 @@ use std::path::Path;
 
 /// (name, file text) of every shipped world, in presentation order.
 pub const SHIPPED_WORLDS: &[(&str, &str)] = &[
-    ("gallery", include_str!("../../../configs/worlds/gallery.toml")),
-    ("env1", include_str!("../../../configs/worlds/env1.toml")),
-    ("env2", include_str!("../../../configs/worlds/env2.toml")),
-    ("env3", include_str!("../../../configs/worlds/env3.toml")),
-    ("env1-harsh", include_str!("../../../configs/worlds/env1-harsh.toml")),
+    ("gallery", include_str!("../../configs/worlds/gallery.toml")),
+    ("env1", include_str!("../../configs/worlds/env1.toml")),
+    ("env2", include_str!("../../configs/worlds/env2.toml")),
+    ("env3", include_str!("../../configs/worlds/env3.toml")),
+    ("env1-harsh", include_str!("../../configs/worlds/env1-harsh.toml")),
 ];
 
 /// Loads a world by shipped name (`env1`) or by file path.

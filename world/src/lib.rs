@@ -11,7 +11,6 @@
 pub mod camera;
 pub mod config;
 pub mod render;
-pub mod rng;
 pub mod robot;
 pub mod sampler;
 pub mod shipped;

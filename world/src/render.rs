@@ -8,7 +8,7 @@
 //! (forward + x·right) is exactly the ray parameter: no per-pixel division.
 
 use crate::camera::{CameraConfig, DepthModel, Intrinsics};
-use crate::rng::{hash32, mix64};
+use slamnav_util::rng::{hash32, mix64};
 use crate::texture::{Texture, fixed_small, scale_packed};
 use crate::world::World;
 use nalgebra::{Isometry3, Vector3};
@@ -734,7 +734,7 @@ fn face_mult(world: &World, a: [f64; 2], b: [f64; 2]) -> u16 {
 /// through the Gaussian quantile table.
 fn noise_sequence(sigma: f32) -> Vec<f32> {
     let table = gaussian_table();
-    let mut rng = crate::rng::SplitMix64::new(0xD15_9A21);
+    let mut rng = slamnav_util::rng::SplitMix64::new(0xD15_9A21);
     (0..NOISE_LEN).map(|_| table[(rng.next_u64() >> (64 - GAUSS_BITS)) as usize] * sigma).collect()
 }
 

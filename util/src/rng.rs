@@ -1,7 +1,8 @@
 //! Small, value-stable random numbers.
 //!
-//! Textures, depth noise and episode sampling must give the same bytes on every machine and for
-//! every future build, because evaluation sets and recorded sequences are committed. A general
+//! Textures, depth noise, episode sampling, the ORB test pattern and RANSAC must give the same
+//! bytes on every machine and for every future build, because evaluation sets, recorded
+//! sequences and SLAM results are committed. A general
 //! purpose RNG crate may change its streams between major versions; SplitMix64 is fixed forever
 //! and is all the quality we need here.
 

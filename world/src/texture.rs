@@ -6,7 +6,7 @@
 //! footprint, so distant texture detail blurs instead of aliasing into sparkling fake corners
 //! that ORB would happily track.
 
-use crate::rng::{SplitMix64, mix64};
+use slamnav_util::rng::{SplitMix64, mix64};
 use serde::{Deserialize, Serialize};
 
 /// Level-0 resolution of every generated texture, texels per side (a power of two).

@@ -1,7 +1,7 @@
 //! Episode sampling: collision-free start and goal poses with the goal reachable from the start.
 
 use crate::WorldError;
-use crate::rng::SplitMix64;
+use slamnav_util::rng::SplitMix64;
 use crate::world::{SpawnRegion, World};
 use nalgebra::Point2;
 use parry2d_f64::math::Vector as PVec;
