@@ -213,14 +213,14 @@ where
 /// A frozen actor on `episodes` of `world` under `method`'s episode rules, encoder and pose
 /// source (training's periodic evaluation and the results page both measure this way).
 pub fn run_policy(
-    method: &crate::mdp::method::MethodConfig,
+    method: &crate::method::MethodConfig,
     actor: &FrozenActor,
     world: &str,
     episodes: &[EpisodeSpec],
     threads: usize,
     keep_trajectories: bool,
 ) -> Result<Vec<EpisodeRecord>, SimError> {
-    let m = crate::mdp::method::MethodConfig { world: world.into(), ..method.clone() };
+    let m = crate::method::MethodConfig { world: world.into(), ..method.clone() };
     run_set(
         episodes,
         threads,

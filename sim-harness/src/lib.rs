@@ -4,11 +4,13 @@
 
 pub mod baseline;
 pub mod commands;
+pub mod episodes;
 pub mod eval;
 pub mod hil;
 pub mod learn;
 pub mod mapview;
 pub mod mdp;
+pub mod method;
 pub mod tour;
 
 /// Errors of the simulation harness library.

@@ -1,7 +1,8 @@
 //! Progress bars for the long commands (indicatif), hidden for `--json` and `--quiet`.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use slamnav_sim::learn::train::{EvalRow, Progress, Reporter};
+use slamnav_sim::learn::run::{EvalRow, Progress};
+use slamnav_sim::learn::train::Reporter;
 
 pub fn plain_bar(len: u64, hidden: bool) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(

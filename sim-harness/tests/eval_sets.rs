@@ -4,7 +4,7 @@
 //! on identical sets.
 
 use nalgebra::Point2;
-use slamnav_sim::commands::episodes::{self, Split};
+use slamnav_sim::episodes::{self, Split};
 use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig, load_world};
 use std::path::PathBuf;
 

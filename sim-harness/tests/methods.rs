@@ -3,8 +3,8 @@
 use slamnav_runtime::encode::Variant;
 use slamnav_sim::learn::td3::Td3Config;
 use slamnav_sim::mdp::env::PoseSource;
-use slamnav_sim::mdp::method::MethodConfig;
 use slamnav_sim::mdp::reward::RewardKind;
+use slamnav_sim::method::MethodConfig;
 use std::path::PathBuf;
 
 fn preset(name: &str) -> MethodConfig {

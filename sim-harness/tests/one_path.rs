@@ -14,7 +14,7 @@ use slamnav_runtime::io::log::Recording;
 use slamnav_runtime::io::sim::SimPlatform;
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, read_policy};
-use slamnav_sim::commands::episodes::{self, Split};
+use slamnav_sim::episodes::{self, Split};
 use slamnav_sim::eval::evaluation_env;
 use slamnav_sim::mdp::env::{EpisodeConfig, PoseSource};
 use slamnav_world::CameraConfig;

@@ -3,8 +3,9 @@
 //! trains with budgets in control periods.
 
 use slamnav_sim::commands::report::{ReportOptions, run};
-use slamnav_sim::learn::train::{Quiet, Run, train};
-use slamnav_sim::mdp::method::MethodConfig;
+use slamnav_sim::learn::run::Run;
+use slamnav_sim::learn::train::{Quiet, train};
+use slamnav_sim::method::MethodConfig;
 use std::path::Path;
 
 fn tiny(method: &str, variant: &str, reward: &str, action_repeat: u32) -> String {

@@ -4,8 +4,9 @@
 
 use slamnav_runtime::policy::{load_actor, write_policy};
 use slamnav_sim::learn::export::{load_checkpoint_actor, verify};
-use slamnav_sim::learn::train::{Quiet, Run, train};
-use slamnav_sim::mdp::method::MethodConfig;
+use slamnav_sim::learn::run::Run;
+use slamnav_sim::learn::train::{Quiet, train};
+use slamnav_sim::method::MethodConfig;
 
 const TINY: &str = r#"
 method = "ours-24"
@@ -146,7 +147,7 @@ fn a_training_time_limit_shortens_training_episodes_only() {
 /// with the band the schedule gives at the period count when it started.
 #[test]
 fn the_curriculum_runs_on_the_control_period_clock_across_resumes() {
-    use slamnav_sim::learn::train::GoalCurriculum;
+    use slamnav_sim::learn::config::GoalCurriculum;
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("tiny.toml");
     let text = TINY

@@ -1,9 +1,9 @@
 //! Parallel stepping gives exactly what stepping each environment alone gives.
 
-use slamnav_sim::learn::train::GoalCurriculum;
+use slamnav_sim::learn::config::GoalCurriculum;
 use slamnav_sim::mdp::env::{NavEnv, PoseSource};
-use slamnav_sim::mdp::method::MethodConfig;
 use slamnav_sim::mdp::vec_env::{VecEnv, fixed_schedule};
+use slamnav_sim::method::MethodConfig;
 use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig};
 use std::path::PathBuf;
 

@@ -8,10 +8,10 @@
 //! (forward + x·right) is exactly the ray parameter: no per-pixel division.
 
 use crate::camera::{CameraConfig, DepthModel, Intrinsics};
-use slamnav_util::rng::{hash32, mix64};
 use crate::texture::{Texture, fixed_small, scale_packed};
 use crate::world::World;
 use nalgebra::{Isometry3, Vector3};
+use slamnav_util::rng::{hash32, mix64};
 
 /// Most faces kept per column (nearest first); later ones are hidden behind full-height walls
 /// in any sensible world.

@@ -1,13 +1,13 @@
 //! Episode sampling: collision-free start and goal poses with the goal reachable from the start.
 
 use crate::WorldError;
-use slamnav_util::rng::SplitMix64;
 use crate::world::{SpawnRegion, World};
 use nalgebra::Point2;
 use parry2d_f64::math::Vector as PVec;
 use parry2d_f64::query::PointQuery;
 use parry2d_f64::shape::{ConvexPolygon, Segment};
 use serde::{Deserialize, Serialize};
+use slamnav_util::rng::SplitMix64;
 use std::collections::VecDeque;
 
 /// Occupancy of the plane for a disk robot: a cell is free when a disk of the inflation radius

@@ -6,8 +6,8 @@
 //! footprint, so distant texture detail blurs instead of aliasing into sparkling fake corners
 //! that ORB would happily track.
 
-use slamnav_util::rng::{SplitMix64, mix64};
 use serde::{Deserialize, Serialize};
+use slamnav_util::rng::{SplitMix64, mix64};
 
 /// Level-0 resolution of every generated texture, texels per side (a power of two).
 pub const TEXTURE_SIZE: usize = 512;

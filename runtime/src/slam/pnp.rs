@@ -7,8 +7,8 @@
 //! beyond the sensor's range count too.
 
 use super::camera::PinholeCamera;
-use slamnav_util::rng::SplitMix64;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use slamnav_util::rng::SplitMix64;
 
 /// One match: a map point and the (undistorted) keypoint it was matched to.
 #[derive(Debug, Clone, Copy, PartialEq)]

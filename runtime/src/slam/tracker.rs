@@ -11,10 +11,10 @@ use super::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
 use super::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
 use super::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
 use super::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
-use slamnav_util::rng::SplitMix64;
 use crate::Error;
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::{Deserialize, Serialize};
+use slamnav_util::rng::SplitMix64;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 

@@ -2,7 +2,8 @@
 //! encode + reward), with random actions, episodes drawn by the seeded sampler.
 
 use crate::SimError;
-use crate::commands::rollout::{random_rollout, slam_env};
+use crate::commands::rollout::random_rollout;
+use crate::mdp::env::NavEnv;
 use serde::Serialize;
 use slamnav_util::rng::SplitMix64;
 use slamnav_world::{CameraConfig, World};
@@ -29,7 +30,7 @@ pub fn run_parallel(
     envs: usize,
 ) -> Result<BenchEnvReport, SimError> {
     let name = world.name.clone();
-    let make = |_: usize| slam_env(world.clone(), camera);
+    let make = |_: usize| NavEnv::method_default(world.clone(), camera);
     let mut vec = crate::mdp::vec_env::VecEnv::new(envs, seed, 0, crate::mdp::vec_env::fixed_schedule(), make)?;
     let mut rng = SplitMix64::new(seed);
     let rounds = steps.div_ceil(envs);

@@ -15,9 +15,9 @@
 
 use crate::SimError;
 use crate::commands::baseline::{self, BaselineKind, BaselineReport};
-use slamnav_util::stats::wilson_interval;
 use crate::mdp::env::Outcome;
 use serde::Serialize;
+use slamnav_util::stats::wilson_interval;
 use slamnav_world::{CameraConfig, EpisodeSpec, World};
 
 /// Largest distance of the greedy-slam / greedy-gt ratio from the paper's NP-SLAM / NP-GT.

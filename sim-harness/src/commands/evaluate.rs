@@ -14,7 +14,7 @@ pub struct EvalReport {
     pub world: String,
     pub world_version: u32,
     /// Which of the world's sets the episodes came from (set by the caller that chose it).
-    pub split: crate::commands::episodes::Split,
+    pub split: crate::episodes::Split,
     pub method: String,
     pub training_steps: u64,
     pub pose_source: PoseSource,
@@ -49,7 +49,7 @@ pub fn run(
     Ok(EvalReport {
         world: world.name.clone(),
         world_version: world.version,
-        split: crate::commands::episodes::Split::Evaluation,
+        split: crate::episodes::Split::Evaluation,
         method: policy.provenance.method.clone(),
         training_steps: policy.provenance.training_steps,
         pose_source,

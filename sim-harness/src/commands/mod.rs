@@ -4,7 +4,6 @@ pub mod baseline;
 pub mod bench_env;
 pub mod calibrate;
 pub mod calibrate_threshold;
-pub mod episodes;
 pub mod evaluate;
 pub mod record;
 pub mod render;

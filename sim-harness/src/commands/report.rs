@@ -11,10 +11,10 @@
 use crate::SimError;
 use crate::eval::{self, Summary};
 use crate::learn::export::load_checkpoint_actor;
-use crate::learn::train::Run;
+use crate::learn::run::Run;
 use crate::mdp::env::{Outcome, PoseSource};
-use crate::mdp::method::MethodConfig;
 use crate::mdp::reward::RewardKind;
+use crate::method::MethodConfig;
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::policy::FrozenActor;
 use std::collections::BTreeMap;
@@ -117,7 +117,7 @@ impl RunResult {
             return Ok(());
         }
         let w = slamnav_world::load_world(world)?;
-        let set = crate::commands::episodes::resolve(&w, None, crate::commands::episodes::Split::Evaluation)?;
+        let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
         let n = episodes.min(set.episodes.len());
         let records = eval::run_policy(&self.method, &self.actor, world, &set.episodes[..n], threads, false)?;
         let r = WorldResult {
@@ -446,7 +446,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
                 let _ = writeln!(md, "No episode of the {} on {env1} has NP-SLAM lost and Ours not.\n", opts.episodes);
             } else {
                 let w = slamnav_world::load_world(&env1)?;
-                let set = crate::commands::episodes::resolve(&w, None, crate::commands::episodes::Split::Evaluation)?;
+                let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
                 let specs: Vec<_> = chosen.iter().map(|&i| set.episodes[i]).collect();
                 let _ = writeln!(
                     md,

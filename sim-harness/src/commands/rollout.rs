@@ -1,26 +1,10 @@
 //! Random-action rollouts shared by the measuring tools (`bench-env`, `calibrate-threshold`).
 
 use crate::SimError;
-use crate::mdp::env::{EpisodeConfig, NavEnv, PoseSource, StepResult};
-use crate::mdp::reward::{RewardConfig, RewardKind};
-use slamnav_runtime::encode::ObservationSpec;
+use crate::mdp::env::{NavEnv, StepResult};
 use slamnav_util::rng::SplitMix64;
 use slamnav_world::{CameraConfig, EpisodeSampler, RobotConfig, SamplerConfig, World};
 use std::time::Instant;
-
-/// The method's environment (24 regions, SLAM pose, dynamic RPE reward, paper's episodes).
-pub fn slam_env(world: World, camera: CameraConfig) -> Result<NavEnv, SimError> {
-    NavEnv::new(
-        world,
-        camera,
-        RobotConfig::default(),
-        EpisodeConfig::default(),
-        ObservationSpec::paper(12),
-        PoseSource::Slam,
-        RewardKind::DynamicRpe,
-        RewardConfig::default(),
-    )
-}
 
 /// Drives `steps` uniformly random actions, starting a new seeded episode whenever one ends,
 /// and hands every step and its duration (ms) to `each`. Returns the number of episodes.
@@ -33,7 +17,7 @@ pub fn random_rollout(
 ) -> Result<usize, SimError> {
     let sampler_world = world.clone();
     let sampler = EpisodeSampler::new(&sampler_world, RobotConfig::default().radius_m, SamplerConfig::default());
-    let mut env = slam_env(world, camera)?;
+    let mut env = NavEnv::method_default(world, camera)?;
     let mut rng = SplitMix64::new(seed);
     let mut episodes = 1;
     let mut next = 0u64;

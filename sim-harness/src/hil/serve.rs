@@ -8,7 +8,7 @@
 
 use super::faults::{FaultConfig, FaultPlan, FrameFate, malformed_message};
 use crate::SimError;
-use crate::commands::episodes;
+use crate::episodes;
 use nalgebra::{Isometry2, Point2, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::config::ZenohConfig;

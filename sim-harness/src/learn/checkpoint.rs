@@ -78,4 +78,3 @@ pub fn layers(tensors: &Tensors, prefix: &str) -> Result<Vec<DenseWeights>, SimE
     }
     Ok(out)
 }
-

@@ -4,12 +4,14 @@
 
 pub mod check;
 pub mod checkpoint;
+pub mod config;
 pub mod curves;
 pub mod export;
 pub mod nets;
 pub mod normalize;
 pub mod pendulum;
 pub mod replay;
+pub mod run;
 pub mod run_folder;
 pub mod td3;
 pub mod train;

@@ -1,20 +1,7 @@
 //! `slamnav-sim train`: TD3 on the navigation MDP with N parallel environments, as a run
 //! folder that survives being killed.
 //!
-//! Run folder:
-//!
-//! ```text
-//! config.toml              the resolved method + training config (what --resume reads)
-//! run.lock                 held by the session that trains the folder
-//! progress.json            steps, episodes, updates, wall time (summed over sessions), at the last checkpoint
-//! checkpoint/              the latest state: networks.safetensors, optimizer states, learner.json, replay.bin
-//! checkpoints/step-N/      networks.safetensors at every checkpoint interval and at the end
-//! eval.csv                 one row per evaluation on the fixed evaluation set
-//! train.csv                losses and recent success per logging interval
-//! episodes.csv             one row per training episode: when it was drawn (the run's clock),
-//!                          the curriculum's band then, its goal distance, return and outcome
-//! learning-curve.png       eval success rate (and collision / lost) against steps
-//! ```
+//! The run folder it writes is described in [`crate::learn::run`].
 //!
 //! A resumed run continues from the last checkpoint: episodes that were running when the
 //! process died are restarted, everything else (replay, optimiser moments, counters, noise
@@ -27,19 +14,17 @@ use crate::eval::{self, Summary};
 use crate::learn::export::policy_body;
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
+use crate::learn::run::{EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow, EvalRow, Progress, Run, append_csv, io_err};
 use crate::learn::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
-use crate::learn::td3::{Td3, Td3Config};
+use crate::learn::td3::Td3;
 use crate::mdp::env::Outcome;
-use crate::mdp::method::MethodConfig;
 use crate::mdp::reward::RewardCase;
-use crate::mdp::vec_env::{EpisodeStart, SamplerSchedule, VecEnv, fixed_schedule};
-use serde::{Deserialize, Serialize};
+use crate::mdp::vec_env::{SamplerSchedule, VecEnv, fixed_schedule};
+use crate::method::MethodConfig;
 use slamnav_runtime::policy::FrozenActor;
-use slamnav_world::SamplerConfig;
 use slamnav_util::rng::SplitMix64;
 use std::collections::VecDeque;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// Action dimensions of the navigation task (v, ω).
@@ -48,176 +33,6 @@ const ACTION_DIMS: usize = 2;
 const RECENT_EPISODES: usize = 50;
 /// Learner updates between train.csv rows.
 const LOG_EVERY_UPDATES: u64 = 200;
-/// A value whose warm-up spread is below this is scaled by at most 1 / 0.05 = 20 (encoder units,
-/// most of which span [0, 1]).
-const DEFAULT_OBSERVATION_STD_FLOOR: f64 = 0.05;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrainingConfig {
-    /// Environment steps over all environments.
-    pub total_steps: u64,
-    /// Parallel environments (one thread each).
-    pub envs: usize,
-    pub seed: u64,
-    /// Uniformly random actions before the first update.
-    pub warmup_steps: u64,
-    pub buffer_capacity: usize,
-    /// Gradient updates per agent decision, i.e. per environment step (one decision holds its
-    /// action for `episode.action_repeat` control periods).
-    pub updates_per_step: f64,
-    /// Gaussian exploration σ, decayed linearly from start to end over `exploration_decay_steps`.
-    pub exploration_noise_start: f64,
-    pub exploration_noise_end: f64,
-    pub exploration_decay_steps: u64,
-    pub checkpoint_every_steps: u64,
-    pub eval_every_steps: u64,
-    /// Episodes of the world's fixed validation set used by evaluations during training (the
-    /// snapshots are chosen on them; 100 by the evaluation protocol, docs/evaluation.md).
-    pub eval_episodes: usize,
-    /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
-    /// the fixed set (the full 1–5 m band).
-    pub goal_curriculum: Option<GoalCurriculum>,
-    /// Time limit of training episodes, control periods; `episode.max_steps` when absent.
-    /// Evaluations keep `episode.max_steps` (the paper's 3000). A policy that has learned to
-    /// creep spends 3000 periods per episode, so a 50 k-step run sees few dozen starts and
-    /// goals; a shorter limit (truncated, not terminal: the critic still bootstraps) shows it
-    /// more of them for the same budget.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_episode_steps: Option<u32>,
-    /// Standardise each observation value for the networks, with statistics fitted on the
-    /// warm-up experience and then frozen (`learn::normalize`); export writes them as a
-    /// leading linear layer, so the robot's encoder and policy format are unchanged.
-    pub normalize_observations: bool,
-    /// Smallest standard deviation an observation value is divided by (encoder units).
-    pub observation_std_floor: f64,
-    /// Run a decision's learner updates while the environments step the next decision, instead
-    /// of after it: the two cores work at once, and the actor that acts is one decision older
-    /// than without it (the schedule stays fixed, so a run is still reproducible). Updates due
-    /// before an evaluation, a checkpoint or the end are run first, so those see the same
-    /// networks either way.
-    pub overlap_updates: bool,
-    pub learner: Td3Config,
-}
-
-/// Training goals start near and move out to the full band: paper §4.1 reports that early
-/// training saw "relatively simple" episodes where a direct path sufficed, and at ≤ 6 mm per
-/// step a far goal is hundreds of steps of reward-free wandering for an untrained actor.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GoalCurriculum {
-    /// Largest start–goal distance at step 0, metres (the sampler's minimum stays).
-    pub start_max_goal_m: f64,
-    /// Steps over which the largest distance grows linearly to the sampler's full band.
-    pub ramp_steps: u64,
-}
-
-impl GoalCurriculum {
-    /// The sampler rules at a global training step.
-    pub fn sampler_at(&self, step: u64) -> SamplerConfig {
-        let full = SamplerConfig::default();
-        let f = (step as f64 / self.ramp_steps.max(1) as f64).min(1.0);
-        SamplerConfig { max_goal_m: self.start_max_goal_m + (full.max_goal_m - self.start_max_goal_m) * f, ..full }
-    }
-}
-
-impl Default for TrainingConfig {
-    fn default() -> Self {
-        Self {
-            total_steps: 300_000,
-            envs: 2,
-            seed: 0,
-            warmup_steps: 5_000,
-            buffer_capacity: 300_000,
-            updates_per_step: 0.25,
-            exploration_noise_start: 0.5,
-            exploration_noise_end: 0.1,
-            exploration_decay_steps: 150_000,
-            checkpoint_every_steps: 10_000,
-            eval_every_steps: 25_000,
-            eval_episodes: 100,
-            goal_curriculum: None,
-            max_episode_steps: None,
-            normalize_observations: false,
-            observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
-            overlap_updates: false,
-            learner: Td3Config::default(),
-        }
-    }
-}
-
-impl TrainingConfig {
-    pub fn validate(&self, file: &str) -> Result<(), SimError> {
-        let bad = |field: &str, reason: String| SimError::Invalid(format!("{file}: training.{field}: {reason}"));
-        if self.envs == 0 || self.envs > 64 {
-            return Err(bad("envs", format!("must be 1–64, got {}", self.envs)));
-        }
-        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0 && self.updates_per_step <= 16.0) {
-            return Err(bad("updates_per_step", format!("must be in [0, 16], got {}", self.updates_per_step)));
-        }
-        if self.buffer_capacity < self.learner.batch_size {
-            return Err(bad("buffer_capacity", "must hold at least one batch".into()));
-        }
-        for (f, v) in [
-            ("exploration_noise_start", self.exploration_noise_start),
-            ("exploration_noise_end", self.exploration_noise_end),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(f, format!("must be ≥ 0, got {v}")));
-            }
-        }
-        if let Some(c) = &self.goal_curriculum {
-            let full = SamplerConfig::default();
-            if !(c.start_max_goal_m.is_finite()
-                && c.start_max_goal_m > full.min_goal_m
-                && c.start_max_goal_m <= full.max_goal_m)
-            {
-                return Err(bad(
-                    "goal_curriculum.start_max_goal_m",
-                    format!("must be in ({}, {}] m, got {}", full.min_goal_m, full.max_goal_m, c.start_max_goal_m),
-                ));
-            }
-        }
-        if self.max_episode_steps == Some(0) {
-            return Err(bad("max_episode_steps", "must be ≥ 1 control period".into()));
-        }
-        if !(self.observation_std_floor.is_finite() && self.observation_std_floor > 0.0) {
-            return Err(bad("observation_std_floor", format!("must be > 0, got {}", self.observation_std_floor)));
-        }
-        if self.checkpoint_every_steps == 0 || self.eval_every_steps == 0 || self.eval_episodes == 0 {
-            return Err(bad("checkpoint_every_steps", "intervals and eval_episodes must be ≥ 1".into()));
-        }
-        self.learner.validate(file)
-    }
-
-    fn noise_at(&self, step: u64) -> f64 {
-        let f = (step as f64 / self.exploration_decay_steps.max(1) as f64).min(1.0);
-        self.exploration_noise_start + (self.exploration_noise_end - self.exploration_noise_start) * f
-    }
-}
-
-/// Counters saved with every checkpoint.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct Progress {
-    pub method: String,
-    pub steps: u64,
-    pub episodes: u64,
-    pub updates: u64,
-    pub wall_s: f64,
-    pub sessions: u32,
-    pub rng_state: u64,
-    pub finished: bool,
-    pub last_eval: Option<Summary>,
-}
-
-/// One evaluation row of eval.csv.
-#[derive(Debug, Clone, Serialize)]
-pub struct EvalRow {
-    pub step: u64,
-    pub wall_s: f64,
-    #[serde(flatten)]
-    pub summary: Summary,
-}
 
 /// How the run reports progress (the binary draws a progress bar; tests stay quiet).
 pub trait Reporter {
@@ -233,166 +48,6 @@ pub trait Reporter {
 pub struct Quiet;
 impl Reporter for Quiet {}
 
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
-    move |source| SimError::Io { path: path.display().to_string(), source }
-}
-
-pub struct Run {
-    pub dir: PathBuf,
-    pub method: MethodConfig,
-    pub config_text: String,
-}
-
-/// Snapshots of a run's networks, one per checkpoint: `checkpoints/step-N/`.
-const SNAPSHOTS_DIR: &str = "checkpoints";
-const SNAPSHOT_PREFIX: &str = "step-";
-
-/// The environment steps a snapshot folder's name records (`step-000050007` → 50 007).
-pub fn snapshot_steps(folder_name: &str) -> Option<u64> {
-    folder_name.strip_prefix(SNAPSHOT_PREFIX).and_then(|n| n.parse().ok())
-}
-
-impl Run {
-    /// A new run folder (refuses to overwrite one that has a checkpoint).
-    pub fn create(dir: &Path, method: MethodConfig) -> Result<Self, SimError> {
-        if dir.join("checkpoint").exists() {
-            return Err(SimError::Invalid(format!(
-                "{} already holds a run: continue it with --resume {}",
-                dir.display(),
-                dir.display()
-            )));
-        }
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        // A trainer still in its warm-up has no checkpoint yet, but holds the lock.
-        let _lock = run_folder::lock(dir)?;
-        let config_text =
-            toml::to_string_pretty(&method).map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
-        let path = dir.join("config.toml");
-        run_folder::write_atomically(&path, &config_text)?;
-        Ok(Self { dir: dir.to_path_buf(), method, config_text })
-    }
-
-    /// Takes the folder's lock for a training session (see [`run_folder::lock`]).
-    pub fn lock(&self) -> Result<RunLock, SimError> {
-        run_folder::lock(&self.dir)
-    }
-
-    /// Changes the run's budget and records it in `config.toml`, so that a later `--resume`
-    /// trains to it too. Needs the folder's lock: a running trainer reads the file it rewrites.
-    pub fn set_total_steps(&mut self, total_steps: u64, _lock: &RunLock) -> Result<(), SimError> {
-        self.method.training.total_steps = total_steps;
-        self.config_text = toml::to_string_pretty(&self.method)
-            .map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
-        run_folder::write_atomically(&self.dir.join("config.toml"), &self.config_text)
-    }
-
-    /// An existing run folder.
-    pub fn open(dir: &Path) -> Result<Self, SimError> {
-        let path = dir.join("config.toml");
-        let method = MethodConfig::load(&path)?;
-        let config_text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
-        Ok(Self { dir: dir.to_path_buf(), method, config_text })
-    }
-
-    /// The counters of the latest checkpoint (None before the first).
-    pub fn progress(&self) -> Result<Option<Progress>, SimError> {
-        let path = self.dir.join("checkpoint").join("progress.json");
-        if !path.exists() {
-            return Ok(None);
-        }
-        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
-        serde_json::from_str(&text).map(Some).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))
-    }
-
-    /// The folder of the snapshot taken at `steps`.
-    pub fn snapshot_dir(&self, steps: u64) -> PathBuf {
-        self.dir.join(SNAPSHOTS_DIR).join(format!("{SNAPSHOT_PREFIX}{steps:09}"))
-    }
-
-    /// The steps of every snapshot the run holds, ascending (none before the first checkpoint).
-    pub fn snapshots(&self) -> Result<Vec<u64>, SimError> {
-        let folder = self.dir.join(SNAPSHOTS_DIR);
-        if !folder.exists() {
-            return Ok(Vec::new());
-        }
-        let entries = std::fs::read_dir(&folder).map_err(io_err(&folder))?;
-        let mut steps: Vec<u64> =
-            entries.filter_map(Result::ok).filter_map(|e| e.file_name().to_str().and_then(snapshot_steps)).collect();
-        steps.sort_unstable();
-        Ok(steps)
-    }
-}
-
-fn append_csv<T: Serialize>(path: &Path, header: &[&str], row: &T) -> Result<(), SimError> {
-    let new = !path.exists();
-    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(io_err(path))?;
-    if new {
-        writeln!(f, "{}", header.join(",")).map_err(io_err(path))?;
-    }
-    let v = serde_json::to_value(row).map_err(|e| SimError::Invalid(e.to_string()))?;
-    let cells: Vec<String> = header
-        .iter()
-        .map(|h| match v.get(*h) {
-            Some(serde_json::Value::Null) | None => String::new(),
-            // Names (outcomes) are kebab-case words: no quoting needed.
-            Some(serde_json::Value::String(text)) => text.clone(),
-            Some(x) => x.to_string(),
-        })
-        .collect();
-    writeln!(f, "{}", cells.join(",")).map_err(io_err(path))
-}
-
-/// One training episode, as `episodes.csv` records it.
-#[derive(Debug, Clone, Serialize)]
-struct EpisodeRow {
-    episode: u64,
-    env: usize,
-    #[serde(flatten)]
-    start: EpisodeStart,
-    periods: u32,
-    decisions: u32,
-    #[serde(rename = "return")]
-    episode_return: f64,
-    /// Decisions that paid the pose penalty.
-    pose_penalties: u32,
-    outcome: Option<Outcome>,
-}
-
-const EPISODES_CSV_HEADER: &[&str] = &[
-    "episode",
-    "env",
-    "seed",
-    "clock",
-    "max_goal_m",
-    "goal_m",
-    "periods",
-    "decisions",
-    "return",
-    "pose_penalties",
-    "outcome",
-];
-
-impl EpisodeRow {
-    fn new(env: usize, start: EpisodeStart) -> Self {
-        Self { episode: 0, env, start, periods: 0, decisions: 0, episode_return: 0.0, pose_penalties: 0, outcome: None }
-    }
-}
-
-pub const EVAL_CSV_HEADER: &[&str] = &[
-    "step",
-    "wall_s",
-    "episodes",
-    "success_rate",
-    "collision_rate",
-    "slam_lost_rate",
-    "pose_diverged_rate",
-    "timeout_rate",
-    "mean_final_loc_error_m",
-    "mean_success_loc_error_m",
-    "mean_path_length_m",
-    "mean_time_s",
-];
-
 /// Evaluates the current actor on the first `episodes` of the world's fixed set.
 pub fn evaluate_actor(
     method: &MethodConfig,
@@ -404,7 +59,7 @@ pub fn evaluate_actor(
 ) -> Result<Summary, SimError> {
     let world = slamnav_world::load_world(&method.world)?;
     // Snapshots are chosen on these evaluations: the validation set, never the evaluation set.
-    let set = crate::commands::episodes::resolve(&world, None, crate::commands::episodes::Split::Validation)?;
+    let set = crate::episodes::resolve(&world, None, crate::episodes::Split::Validation)?;
     let n = episodes.min(set.episodes.len());
     let body =
         policy_body(method, agent.normalizer(), &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;

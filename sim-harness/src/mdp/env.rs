@@ -144,6 +144,21 @@ pub struct NavEnv {
 }
 
 impl NavEnv {
+    /// The method's environment (24 regions, SLAM pose, dynamic RPE reward, the paper's
+    /// episodes): what the measuring tools and the episode sets' reachability check step.
+    pub fn method_default(world: World, camera: CameraConfig) -> Result<Self, crate::SimError> {
+        Self::new(
+            world,
+            camera,
+            RobotConfig::default(),
+            EpisodeConfig::default(),
+            ObservationSpec::paper(12),
+            PoseSource::Slam,
+            RewardKind::DynamicRpe,
+            RewardConfig::default(),
+        )
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         world: World,

@@ -27,9 +27,9 @@ pub struct MethodConfig {
     pub reward_constants: RewardConfig,
     #[serde(default)]
     pub episode: EpisodeConfig,
-    /// Learner and run settings (defaults in `learn::train::TrainingConfig`).
+    /// Learner and run settings (defaults in `learn::config::TrainingConfig`).
     #[serde(default)]
-    pub training: crate::learn::train::TrainingConfig,
+    pub training: crate::learn::config::TrainingConfig,
 }
 
 fn default_width() -> u32 {

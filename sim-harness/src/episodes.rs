@@ -65,7 +65,7 @@ pub const SET_CAMERA_HEIGHT: u32 = 240;
 /// start initialises SLAM at 320×240, as training episodes do.
 pub fn generate(world: &World, count: usize, split: Split, seed_base: u64) -> Result<EvaluationSet, SimError> {
     let sampler = EpisodeSampler::new(world, RobotConfig::default().radius_m, SamplerConfig::default());
-    let mut env = crate::commands::rollout::slam_env(
+    let mut env = crate::mdp::env::NavEnv::method_default(
         world.clone(),
         slamnav_world::CameraConfig::xtion(SET_CAMERA_WIDTH, SET_CAMERA_HEIGHT),
     )?;
@@ -89,16 +89,16 @@ pub fn save(set: &EvaluationSet, path: &Path) -> Result<(), SimError> {
 /// (world, split, set JSON) of the committed sets, embedded like the worlds so that
 /// `--world env1` finds its sets without the source tree.
 pub const SHIPPED_EVAL_SETS: &[(&str, Split, &str)] = &[
-    ("gallery", Split::Evaluation, include_str!("../../../configs/eval/gallery.json")),
-    ("env1", Split::Evaluation, include_str!("../../../configs/eval/env1.json")),
-    ("env2", Split::Evaluation, include_str!("../../../configs/eval/env2.json")),
-    ("env3", Split::Evaluation, include_str!("../../../configs/eval/env3.json")),
-    ("env1-harsh", Split::Evaluation, include_str!("../../../configs/eval/env1-harsh.json")),
-    ("gallery", Split::Validation, include_str!("../../../configs/eval/gallery.validation.json")),
-    ("env1", Split::Validation, include_str!("../../../configs/eval/env1.validation.json")),
-    ("env2", Split::Validation, include_str!("../../../configs/eval/env2.validation.json")),
-    ("env3", Split::Validation, include_str!("../../../configs/eval/env3.validation.json")),
-    ("env1-harsh", Split::Validation, include_str!("../../../configs/eval/env1-harsh.validation.json")),
+    ("gallery", Split::Evaluation, include_str!("../../configs/eval/gallery.json")),
+    ("env1", Split::Evaluation, include_str!("../../configs/eval/env1.json")),
+    ("env2", Split::Evaluation, include_str!("../../configs/eval/env2.json")),
+    ("env3", Split::Evaluation, include_str!("../../configs/eval/env3.json")),
+    ("env1-harsh", Split::Evaluation, include_str!("../../configs/eval/env1-harsh.json")),
+    ("gallery", Split::Validation, include_str!("../../configs/eval/gallery.validation.json")),
+    ("env1", Split::Validation, include_str!("../../configs/eval/env1.validation.json")),
+    ("env2", Split::Validation, include_str!("../../configs/eval/env2.validation.json")),
+    ("env3", Split::Validation, include_str!("../../configs/eval/env3.validation.json")),
+    ("env1-harsh", Split::Validation, include_str!("../../configs/eval/env1-harsh.validation.json")),
 ];
 
 /// Where a shipped world's set of a split is kept in the source tree.
