@@ -294,8 +294,9 @@ fn main() -> Result<()> {
             println!("{samples}");
         }
         Some(Command::CanFrames { candump, interface }) => {
-            use slamnav_runtime::control::governor::{DriveCommand, StopReason};
-            use slamnav_runtime::io::can;
+            use slamnav_runtime::control::governor::StopReason;
+            use slamnav_runtime::io::DriveCommand;
+            use slamnav_runtime::io::sink::can;
             let cases = [
                 (DriveCommand { linear_mps: 0.06, angular_radps: -0.1 }, None, 0u8),
                 (DriveCommand { linear_mps: 0.0123, angular_radps: 0.0456 }, None, 15),

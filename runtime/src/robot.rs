@@ -4,10 +4,11 @@
 use anyhow::{Context, Result, bail};
 use nalgebra::Isometry3;
 use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig, StampClock};
-use slamnav_runtime::control::governor::{DriveCommand, Governor, StopReason};
+use slamnav_runtime::control::governor::{Governor, StopReason};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
 use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::{CameraSource, DriveSink, GoalInbox, GroundTruth, Tee};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
@@ -163,7 +164,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
             run_sim(&mut run, world, *start, (*width, *height), *noise_seed)?
         }
         CameraSourceConfig::Tum { dataset, mount } => {
-            let mut camera = slamnav_runtime::io::tum::TumSource::open(dataset)?;
+            let mut camera = slamnav_runtime::io::source::tum::TumSource::open(dataset)?;
             let pinhole = camera.camera();
             let mut drive = make_drive(&mut net, &cfg)?;
             run.drive(pinhole, mount.robot_from_camera(), &mut camera, drive.as_mut(), None)?
@@ -229,7 +230,7 @@ fn zenoh_camera(
 ) -> Result<Box<dyn CameraSource>> {
     let session = net.session(cfg)?;
     let mut camera =
-        slamnav_runtime::io::zenoh::ZenohCamera::new(session, key, k.width, k.height, k.depth_units_per_m)?;
+        slamnav_runtime::io::source::zenoh::ZenohCamera::new(session, key, k.width, k.height, k.depth_units_per_m)?;
     camera.set_stamp_clock(clock);
     Ok(Box::new(camera))
 }
@@ -333,12 +334,12 @@ fn ros2_node(_: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
 
 fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
     match &cfg.drive {
-        DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::log::LogSink::new(std::io::stdout()))),
+        DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::sink::log::LogSink::new(std::io::stdout()))),
         DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
         #[cfg(feature = "zenoh")]
         DriveSinkConfig::Zenoh { key, stamped, key_style, domain_id } => {
             use slamnav_runtime::config::ZenohKeyStyle;
-            use slamnav_runtime::io::zenoh::{DriveKey, ZenohDrive};
+            use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
             let status_key = cfg.telemetry.status_key.as_deref();
             let key = match key_style {
                 ZenohKeyStyle::Bridge => DriveKey::Bridge(key.clone()),
@@ -349,7 +350,7 @@ fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> 
         #[cfg(not(feature = "zenoh"))]
         DriveSinkConfig::Zenoh { .. } => Err(not_built("drive.sink = \"zenoh\"", "zenoh")),
         #[cfg(feature = "can")]
-        DriveSinkConfig::Can { interface } => Ok(Box::new(slamnav_runtime::io::can::CanSink::open(interface)?)),
+        DriveSinkConfig::Can { interface } => Ok(Box::new(slamnav_runtime::io::sink::can::CanSink::open(interface)?)),
         #[cfg(not(feature = "can"))]
         DriveSinkConfig::Can { interface } => {
             Err(not_built(&format!("drive.sink = \"can\" (interface {interface})"), "can"))
@@ -396,7 +397,7 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
     }
     let camera_model = match &cfg.camera {
         CameraSourceConfig::Sim { world, width, height, .. } => sim_camera_model(world, *width, *height)?,
-        CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::tum::TumSource::open(dataset)?.camera(),
+        CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::source::tum::TumSource::open(dataset)?.camera(),
         CameraSourceConfig::Zenoh { intrinsics, .. } => {
             if !cfg!(feature = "zenoh") {
                 return Err(not_built("camera.source = \"zenoh\"", "zenoh"));

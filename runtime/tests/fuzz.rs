@@ -9,7 +9,8 @@
 use proptest::prelude::*;
 use slamnav_runtime::config::{RuntimeConfig, parse_toml};
 use slamnav_runtime::encode::ObservationSpec;
-use slamnav_runtime::io::{Heartbeat, can, ros2, wire};
+use slamnav_runtime::io::sink::can;
+use slamnav_runtime::io::{Heartbeat, ros2, wire};
 use slamnav_runtime::policy::{self, POLICY_FORMAT_VERSION, POLICY_MAGIC};
 use std::path::PathBuf;
 
@@ -198,6 +199,6 @@ proptest! {
                 let _ = seq.load(i, 6, 4);
             }
         }
-        let _ = slamnav_runtime::io::tum::TumSource::open(p);
+        let _ = slamnav_runtime::io::source::tum::TumSource::open(p);
     }
 }

@@ -5,13 +5,14 @@
 #![cfg(feature = "sim")]
 
 use nalgebra::{Isometry3, Point2, Point3};
-use slamnav_runtime::control::governor::{DriveCommand, Governor, GovernorConfig, StopReason};
+use slamnav_runtime::control::governor::{Governor, GovernorConfig, StopReason};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runner};
 use slamnav_runtime::encode::ObservationSpec;
-use slamnav_runtime::io::log::Recording;
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::ros2::GoalMessage;
 use slamnav_runtime::io::sim::{SimCamera, SimPlatform};
+use slamnav_runtime::io::sink::log::Recording;
 use slamnav_runtime::io::{CameraSource, Frame, GoalInbox, IoError, StampClock};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};

@@ -3,10 +3,12 @@
 #![cfg(feature = "zenoh")]
 
 use slamnav_runtime::config::ZenohConfig;
-use slamnav_runtime::control::governor::{DriveCommand, StopReason};
+use slamnav_runtime::control::governor::StopReason;
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::DriveSink;
+use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
 use slamnav_runtime::io::wire::{Twist, from_cdr, rmw_zenoh_key, to_cdr, twist};
-use slamnav_runtime::io::zenoh::{DriveKey, ZenohDrive, open_session};
+use slamnav_runtime::io::zenoh::open_session;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 

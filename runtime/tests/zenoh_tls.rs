@@ -6,9 +6,10 @@
 #![cfg(feature = "zenoh")]
 
 use slamnav_runtime::config::{ZenohConfig, ZenohTls};
-use slamnav_runtime::control::governor::DriveCommand;
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::DriveSink;
-use slamnav_runtime::io::zenoh::{DriveKey, ZenohDrive, open_session};
+use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
+use slamnav_runtime::io::zenoh::open_session;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};

@@ -7,6 +7,7 @@
 //! on a fault would keep driving blind. Normal commands are clamped to the limits and rate
 //! limited by the acceleration bounds.
 
+use crate::io::DriveCommand;
 use serde::{Deserialize, Serialize};
 
 /// Why the robot is being held at zero.
@@ -49,17 +50,6 @@ impl StopReason {
             Self::Shutdown => "shutdown",
         }
     }
-}
-
-/// A drive command: forward speed (m/s) and turn rate (rad/s, counter-clockwise positive).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct DriveCommand {
-    pub linear_mps: f64,
-    pub angular_radps: f64,
-}
-
-impl DriveCommand {
-    pub const ZERO: Self = Self { linear_mps: 0.0, angular_radps: 0.0 };
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

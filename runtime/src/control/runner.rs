@@ -7,8 +7,9 @@
 
 use crate::config::StampClock;
 use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
-use crate::control::governor::{DriveCommand, Governor, GovernorInput, StopReason};
+use crate::control::governor::{Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
+use crate::io::DriveCommand;
 use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError, RejectCounts};
 use crate::pipeline::Pipeline;
 use crate::policy::{ActionSpec, FrozenActor};

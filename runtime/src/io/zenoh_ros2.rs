@@ -3,9 +3,10 @@
 //! zenoh-bridge-ros2dds ([`ros2::KeyStyle`]); no ROS installation is needed.
 
 use super::ros2::{self, KeyStyle, PoseFrames, RosType};
-use super::zenoh::rmw_zenoh_attachment;
+use super::sink::zenoh::rmw_zenoh_attachment;
 use super::{CameraSource, DriveSink, Frame, GoalInbox, Heartbeat, IoError, RejectCounts, wire};
-use crate::control::governor::{DriveCommand, StopReason};
+use crate::control::governor::StopReason;
+use crate::io::DriveCommand;
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex};

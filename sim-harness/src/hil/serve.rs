@@ -1063,7 +1063,8 @@ mod tests {
 
     #[test]
     fn status_messages_parse() {
-        use slamnav_runtime::control::governor::{DriveCommand, StopReason};
+        use slamnav_runtime::control::governor::StopReason;
+        use slamnav_runtime::io::DriveCommand;
         use slamnav_runtime::io::Heartbeat;
         let beat = Heartbeat {
             period: 7,

@@ -3,7 +3,8 @@
 //! command).
 
 use super::{DriveSink, IoError};
-use crate::control::governor::{DriveCommand, StopReason};
+use crate::control::governor::StopReason;
+use crate::io::DriveCommand;
 use std::io::Write;
 
 pub struct LogSink<W: Write> {

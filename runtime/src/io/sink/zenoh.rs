@@ -1,0 +1,89 @@
+//! Drive commands over zenoh: the ROS 2 Twist on the key zenoh-bridge-ros2dds maps `/cmd_vel`
+//! to (or rmw_zenoh's), and the JSON status message.
+
+use super::{DriveCommand, DriveSink, Heartbeat};
+use crate::control::governor::StopReason;
+use crate::io::IoError;
+use crate::io::wire::{self, Header, Time, TwistStamped};
+use crate::io::zenoh::unavailable;
+use zenoh::Wait;
+
+/// Where drive commands go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DriveKey {
+    /// zenoh-bridge-ros2dds: the key is the topic (`cmd_vel`).
+    Bridge(String),
+    /// ROS 2 nodes on rmw_zenoh_cpp: the typed key of [`wire::rmw_zenoh_key`], and every
+    /// message carries the attachment rmw_zenoh reads (see [`rmw_zenoh_attachment`]).
+    RmwZenoh { domain_id: u32, topic: String },
+}
+
+/// rmw_zenoh's per-message attachment, in zenoh's own serialisation: "sequence_number", i64,
+/// "source_timestamp", i64 (ns since the Unix epoch), "source_gid", 16 bytes.
+pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, source_gid: &[u8; 16]) -> Vec<u8> {
+    let mut s = zenoh_ext::ZSerializer::new();
+    s.serialize("sequence_number");
+    s.serialize(sequence_number);
+    s.serialize("source_timestamp");
+    s.serialize(source_timestamp_ns);
+    s.serialize("source_gid");
+    s.serialize(source_gid);
+    s.finish().to_bytes().into_owned()
+}
+
+/// Publishes the governed command as `geometry_msgs/Twist` (or `TwistStamped`) in CDR.
+pub struct ZenohDrive {
+    publisher: crate::io::zenoh_ros2::RosPublisher,
+    status: Option<zenoh::pubsub::Publisher<'static>>,
+    stamped: bool,
+    start: std::time::Instant,
+}
+
+impl ZenohDrive {
+    pub fn new(
+        session: &zenoh::Session,
+        key: DriveKey,
+        stamped: bool,
+        status_key: Option<&str>,
+    ) -> Result<Self, IoError> {
+        let publisher = match key {
+            DriveKey::Bridge(k) => crate::io::zenoh_ros2::RosPublisher::on_key(session, k, false)?,
+            DriveKey::RmwZenoh { domain_id, topic } => crate::io::zenoh_ros2::RosPublisher::on_key(
+                session,
+                wire::rmw_zenoh_key(domain_id, &topic, stamped),
+                true,
+            )?,
+        };
+        let status = match status_key {
+            Some(k) => Some(
+                session
+                    .declare_publisher(k.to_string())
+                    .wait()
+                    .map_err(|e| unavailable(&format!("zenoh key {k}"), e))?,
+            ),
+            None => None,
+        };
+        Ok(Self { publisher, status, stamped, start: std::time::Instant::now() })
+    }
+}
+
+impl DriveSink for ZenohDrive {
+    fn send(&mut self, c: DriveCommand, _stop: Option<StopReason>) -> Result<(), IoError> {
+        let t = wire::twist(c.linear_mps, c.angular_radps);
+        let bytes = if self.stamped {
+            let el = self.start.elapsed();
+            let stamp = Time { sec: el.as_secs() as i32, nanosec: el.subsec_nanos() };
+            wire::to_cdr(&TwistStamped { header: Header { stamp, frame_id: "base_link".into() }, twist: t })
+        } else {
+            wire::to_cdr(&t)
+        }
+        .map_err(|e| unavailable("Twist", e))?;
+        self.publisher.put(bytes)
+    }
+
+    fn heartbeat(&mut self, beat: &Heartbeat) -> Result<(), IoError> {
+        let Some(p) = &self.status else { return Ok(()) };
+        let msg = beat.to_json();
+        p.put(msg).wait().map_err(|e| unavailable("zenoh status", e))
+    }
+}

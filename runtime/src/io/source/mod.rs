@@ -1,0 +1,84 @@
+//! Camera sources: where frames come from (the embedded simulator, zenoh, ROS 2, a TUM folder).
+//! Each hands the loop the newest well-formed frame and counts what it refused.
+
+pub mod tum;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
+
+use super::IoError;
+pub use crate::config::StampClock;
+use crate::slam::image::GrayImage;
+
+/// One RGB-D frame in the form the pipeline takes (reused between periods).
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Capture time, seconds (the source's clock).
+    pub timestamp_s: f64,
+    pub gray: GrayImage,
+    /// Depth in metres, 0 where invalid.
+    pub depth_m: Vec<f32>,
+}
+
+impl Frame {
+    pub fn new(width: usize, height: usize) -> Self {
+        Self { timestamp_s: 0.0, gray: GrayImage::new(width, height), depth_m: vec![0.0; width * height] }
+    }
+
+    pub fn width(&self) -> usize {
+        self.gray.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.gray.height
+    }
+}
+
+/// Counts of refused camera messages by reason (the run summary and the status carry it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RejectCounts {
+    pub malformed: u64,
+    pub encoding: u64,
+    pub step: u64,
+    pub size: u64,
+    pub endianness: u64,
+    /// Images with no partner (colour without depth, or depth without colour) within the
+    /// pairing tolerance, dropped when newer ones replaced them.
+    pub unpaired: u64,
+    /// Images stamped no later than the frame already used (out of order or repeated).
+    pub stale: u64,
+}
+
+impl RejectCounts {
+    pub fn total(&self) -> u64 {
+        self.malformed + self.encoding + self.step + self.size + self.endianness + self.unpaired + self.stale
+    }
+}
+
+/// A camera: hands over the newest frame, if one arrived since the last call.
+pub trait CameraSource {
+    /// Writes the newest frame into `frame` and returns true, or returns false when no new
+    /// frame arrived. Malformed input is counted and dropped by the source, never returned.
+    fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError>;
+    /// Like `next_frame`, but waits up to `timeout` for a frame to arrive (lock-step with a
+    /// camera across a network). Sources that always have a frame ready return at once.
+    fn wait_frame(&mut self, frame: &mut Frame, _timeout: std::time::Duration) -> Result<bool, IoError> {
+        self.next_frame(frame)
+    }
+    /// Messages dropped as malformed (wrong size, version, …) so far.
+    fn dropped(&self) -> u64 {
+        0
+    }
+    /// The same by reason (sources that tell reasons apart override this).
+    fn rejects(&self) -> RejectCounts {
+        RejectCounts { malformed: self.dropped(), ..RejectCounts::default() }
+    }
+    /// What the frame timestamps are measured on. With capture times on the system clock (Unix
+    /// time, as ROS 2 drivers stamp images on a robot whose clocks are synchronised) or on a
+    /// clock whose offset can be estimated, the loop ages a frame from its capture, so that
+    /// frames that arrive regularly but late still stop the robot. Sources with a clock of their
+    /// own (a dataset's, the simulator's) are aged from arrival.
+    fn stamp_clock(&self) -> StampClock {
+        StampClock::Unsynchronised
+    }
+}
