@@ -32,19 +32,27 @@ fn print_status(s: &Status) {
     );
 }
 
+/// Loop and policy periods that differ by less than this are the same period (config rounding).
+const PERIOD_TOLERANCE_S: f64 = 1e-9;
+
 fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenActor)> {
     let body = policy::read_policy(&cfg.policy.file).with_context(|| format!("policy.file in {}", path.display()))?;
     let name = cfg.policy.file.display().to_string();
     let actor = FrozenActor::new(&body, &name)?;
-    // The policy's actions are speeds held for its control period (and its decision period a
-    // number of them): run at another period, the same action moves the robot another distance.
-    if (body.action.control_period_s - cfg.control.period_s).abs() > 1e-9 {
+    // The policy's actions are speeds held for its decision period (`action_repeat` control
+    // periods, counted by the runner): a loop at another period would hold each action for
+    // another time, and the same action would move the robot another distance.
+    let a = &body.action;
+    if (a.control_period_s - cfg.control.period_s).abs() > PERIOD_TOLERANCE_S {
         anyhow::bail!(
-            "{name} was trained at a control period of {} s, but loop.period_s in {} is {} s: run the loop \
-             at the policy's period",
-            body.action.control_period_s,
+            "{name} decides every {:.3} s ({} control period(s) of {} s), but loop.period_s in {} is {} s: \
+             this loop would hold each action for {:.3} s; run the loop at the policy's period",
+            a.decision_period_s(),
+            a.action_repeat,
+            a.control_period_s,
             path.display(),
-            cfg.control.period_s
+            cfg.control.period_s,
+            cfg.control.period_s * f64::from(a.action_repeat)
         );
     }
     Ok((body, actor))

@@ -28,13 +28,15 @@ fn check_config(text: &str) -> (bool, String) {
     (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
-/// A policy runs at the control period it was trained at: a config with another loop period
-/// is refused before the robot moves, naming both periods.
+/// A policy runs at the control and decision periods it was trained at: a config with another
+/// loop period is refused before the robot moves, naming the policy's decision period, its
+/// control period and the loop's.
 #[test]
 fn a_policy_trained_at_another_period_is_refused() {
     let (ok, err) = check_config(&sim_config_text().replace("period_s = 0.1 ", "period_s = 0.2 "));
     assert!(!ok, "accepted: {err}");
-    assert!(err.contains("control period of 0.1 s") && err.contains("0.2 s"), "{err}");
+    assert!(err.contains("decides every 0.100 s (1 control period(s) of 0.1 s)"), "{err}");
+    assert!(err.contains("loop.period_s") && err.contains("is 0.2 s") && err.contains("for 0.200 s"), "{err}");
     // The shipped config passes the same check.
     let (ok, err) = check_config(&sim_config_text());
     assert!(ok, "{err}");

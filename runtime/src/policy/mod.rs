@@ -122,6 +122,11 @@ impl From<PolicyBodyV1> for PolicyBody {
 }
 
 impl ActionSpec {
+    /// Seconds between the policy's decisions (each action is held this long).
+    pub fn decision_period_s(&self) -> f64 {
+        self.control_period_s * f64::from(self.action_repeat)
+    }
+
     /// Command (v m/s, ω rad/s) for an action in [−1, 1]².
     pub fn command(&self, action: [f32; 2]) -> (f64, f64) {
         let a0 = (f64::from(action[0]).clamp(-1.0, 1.0) + 1.0) / 2.0;
