@@ -1,0 +1,458 @@
+//! ORB-SLAM2's RGB-D tracking: initialise from one frame, track with a constant-velocity motion
+//! model (falling back to the reference keyframe), refine against the local map, insert
+//! keyframes, and relocalise when lost.
+//!
+//! Split along ORB-SLAM2's seams: this module holds the tracker's state and the per-frame
+//! state machine; `tracking` the stages that localise a frame against the map, `local_mapping`
+//! keyframe insertion and point creation and culling, `relocalisation` the recovery when lost.
+
+mod local_mapping;
+mod relocalisation;
+mod tracking;
+
+pub use local_mapping::triangulate;
+
+use super::align::rigid_align;
+use super::camera::PinholeCamera;
+use super::frame::Frame;
+use super::image::GrayImage;
+use super::map::{KeyFrame, KeyFrameId, Map, MapLimits, PointId};
+use super::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
+use super::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
+use super::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
+use super::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
+use crate::Error;
+use nalgebra::{Isometry3, Point2, Point3};
+use serde::{Deserialize, Serialize};
+use slamnav_util::rng::SplitMix64;
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Instant;
+
+/// How relocalisation forms its pose hypotheses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RelocSolver {
+    /// SQPnP inside RANSAC over every match, ORB-SLAM2's PnP RANSAC: needs no depth at the
+    /// keypoint, so matches beyond the sensor's range count.
+    #[default]
+    Pnp,
+    /// A 3-point rigid alignment inside RANSAC over the matches with depth (RGB-D gives 3-D to
+    /// 3-D correspondences): cheaper, blind beyond the depth range.
+    Rigid,
+}
+
+/// Tracker settings; defaults are ORB-SLAM2's RGB-D values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    pub orb: OrbConfig,
+    /// Keypoints a frame needs to initialise the map (ORB-SLAM2: 500 of 1000).
+    pub min_init_features: usize,
+    /// Tracking is lost below this many inlier map points after local-map tracking.
+    pub min_tracked_inliers: usize,
+    /// The stricter inlier requirement during the first second after a relocalisation.
+    pub min_inliers_after_reloc: usize,
+    /// Depth below which a point counts as "close" (reliable), metres (ORB-SLAM2: bf·ThDepth/fx).
+    pub close_depth_m: f64,
+    /// Search windows, pixels at level 0 (scaled by the level's scale factor).
+    pub motion_window_px: f64,
+    pub local_window_px: f64,
+    pub local_window_reloc_px: f64,
+    /// Camera rate, frames per second (keyframe spacing and the relocalisation grace period).
+    pub fps: f64,
+    /// Most keyframes in the local map.
+    pub local_keyframes: usize,
+    /// Keyframes tried per relocalisation attempt.
+    pub reloc_candidates: usize,
+    /// The keyframe rule compares inliers with the reference keyframe's points seen by at least
+    /// this many keyframes. ORB-SLAM2 uses 3, reached through its local mapper's neighbour
+    /// fusion, which this tracker does not run; counting all of them keeps keyframes frequent
+    /// enough (gallery sequence, measured: ATE 8.2 cm with 3, 3.5 cm with 2, 2.0 cm with 1).
+    pub keyframe_min_observations: usize,
+    /// Standard deviation of the disparity residual (observed u − u_R against bf/z), pixels of
+    /// this camera. Structured-light depth has constant noise in disparity (Xtion/Kinect:
+    /// ≈ 0.1 px at 640 px with quantisation, and a map point's own depth as much again), far
+    /// below a keypoint's pixel noise; ORB-SLAM2 nevertheless weights it like a pixel
+    /// coordinate, which leaves translation poorly determined when the textured points are
+    /// far. 0.5 px at 640 (scaled with the width) was measured best among 0.13 / 0.25 / 0.5 /
+    /// 1 (ORB-SLAM2's): turning onto env1's plain corridor, the worst Ok error fell from 12 to
+    /// 7.6 cm, and gallery ATE stayed ≤ 0.7 cm at 640 × 480 and fell to 1.9 cm at 320 × 240.
+    pub disparity_sigma_px: f64,
+    /// Fastest plausible camera motion, m/s: a relocalisation farther from the last good pose
+    /// than this speed allows in the time lost (plus `reloc_slack_m`) is rejected as aliasing
+    /// (a robot cannot teleport; repeated texture can fool descriptor matching).
+    pub max_speed_mps: f64,
+    pub reloc_slack_m: f64,
+    /// How relocalisation forms pose hypotheses from a candidate keyframe's matches.
+    pub reloc_solver: RelocSolver,
+    /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
+    /// range); 0 disables triangulation.
+    pub triangulation_neighbours: usize,
+    pub pose: PoseOptConfig,
+    pub limits: MapLimits,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            orb: OrbConfig::default(),
+            min_init_features: 500,
+            min_tracked_inliers: 30,
+            min_inliers_after_reloc: 50,
+            close_depth_m: 3.1,
+            motion_window_px: 7.0,
+            local_window_px: 3.0,
+            local_window_reloc_px: 5.0,
+            fps: 30.0,
+            local_keyframes: 30,
+            reloc_candidates: 8,
+            triangulation_neighbours: 4,
+            keyframe_min_observations: 1,
+            disparity_sigma_px: 0.5,
+            max_speed_mps: 1.0,
+            reloc_slack_m: 0.3,
+            reloc_solver: RelocSolver::Pnp,
+            pose: PoseOptConfig::default(),
+            limits: MapLimits::default(),
+        }
+    }
+}
+
+impl TrackerConfig {
+    /// Defaults sized for an image: 1000 features at 640 × 480, 500 at 320 × 240 and below.
+    /// Below 640 pixels across, each inlier's pixel noise is a larger angle, so loss is declared
+    /// at 50 inliers instead of 30 (measured on env1: with 30, poses up to 12 cm off were
+    /// still reported Ok at 31–42 inliers while turning onto a plain corridor).
+    pub fn for_image(width: u32) -> Self {
+        let features = if width >= 640 { 1000 } else { 500 };
+        let min_tracked_inliers = if width >= 640 { 30 } else { 50 };
+        Self {
+            orb: OrbConfig { features, ..OrbConfig::default() },
+            min_init_features: features / 2,
+            min_tracked_inliers,
+            disparity_sigma_px: 0.5 * width as f64 / 640.0,
+            ..Self::default()
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrackingState {
+    NotInitialised,
+    Ok,
+    Lost,
+}
+
+/// Time spent per stage of the last frame, milliseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    pub extract_ms: f64,
+    pub match_ms: f64,
+    pub optimise_ms: f64,
+    pub map_ms: f64,
+}
+
+/// What tracking one frame produced.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrackingResult {
+    pub state: TrackingState,
+    /// Camera pose in the map frame (anchored at the caller's initial pose); None unless Ok.
+    pub world_from_camera: Option<Isometry3<f64>>,
+    /// Inlier map points matched in this frame (the paper's T).
+    pub tracked: usize,
+    /// Worst-axis position σ of the final pose optimisation, metres (see `max_position_sigma_m`).
+    pub position_sigma_m: f64,
+    pub keypoints: usize,
+    pub relocalised: bool,
+    pub keyframe_inserted: bool,
+    pub times: StageTimes,
+}
+
+/// The tracker; owns the map.
+pub struct Tracker {
+    config: TrackerConfig,
+    camera: PinholeCamera,
+    extractor: OrbExtractor,
+    scale_factors: Vec<f32>,
+    inv_sigma2: Vec<f64>,
+    map: Map,
+    state: TrackingState,
+    current: Option<Frame>,
+    last: Option<Frame>,
+    velocity: Option<Isometry3<f64>>,
+    reference: Option<KeyFrameId>,
+    last_keyframe_frame: u64,
+    last_reloc_frame: Option<u64>,
+    frames: u64,
+    initial_world_from_camera: Isometry3<f64>,
+    local_keyframes: Vec<KeyFrameId>,
+    recent_points: Vec<PointId>,
+    last_good_centre: Option<Point3<f64>>,
+    kps: Vec<KeyPoint>,
+    descs: Vec<Descriptor>,
+    scratch: Vec<u32>,
+    last_sigma: f64,
+    last_good_time: Option<f64>,
+    /// Positions of the last frame's inlier map points, gathered at the end of `track` while
+    /// the map is hot in cache: the encoder reads them every period, and a map lookup per
+    /// tracked point there costs it a cache miss each.
+    tracked_positions: Vec<Point3<f64>>,
+}
+
+impl Tracker {
+    pub fn new(camera: PinholeCamera, config: TrackerConfig) -> Self {
+        let extractor = OrbExtractor::new(config.orb);
+        let scale_factors = extractor.scales().to_vec();
+        let inv_sigma2 = scale_factors.iter().map(|s| 1.0 / (*s as f64 * *s as f64)).collect();
+        Self {
+            config,
+            camera,
+            extractor,
+            scale_factors,
+            inv_sigma2,
+            map: Map::new(),
+            state: TrackingState::NotInitialised,
+            current: None,
+            last: None,
+            velocity: None,
+            reference: None,
+            last_keyframe_frame: 0,
+            last_reloc_frame: None,
+            frames: 0,
+            initial_world_from_camera: Isometry3::identity(),
+            local_keyframes: Vec::new(),
+            recent_points: Vec::new(),
+            last_good_centre: None,
+            kps: Vec::new(),
+            descs: Vec::new(),
+            scratch: Vec::new(),
+            last_sigma: f64::INFINITY,
+            tracked_positions: Vec::new(),
+            last_good_time: None,
+        }
+    }
+
+    /// Anchors the map frame: the first tracked frame gets this pose (e.g. the robot's true
+    /// start pose in simulation, identity on a robot). Takes effect at initialisation.
+    pub fn set_initial_pose(&mut self, world_from_camera: Isometry3<f64>) {
+        self.initial_world_from_camera = world_from_camera;
+    }
+
+    pub fn state(&self) -> TrackingState {
+        self.state
+    }
+
+    pub fn camera(&self) -> &PinholeCamera {
+        &self.camera
+    }
+
+    pub fn map(&self) -> &Map {
+        &self.map
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// Positions of the map points matched (as inliers) in the last frame — the paper's T.
+    pub fn tracked_points(&self) -> impl Iterator<Item = &Point3<f64>> + '_ {
+        self.tracked_positions.iter()
+    }
+
+    /// Refills `tracked_positions` from the current frame (no allocation once it has grown).
+    fn gather_tracked_positions(&mut self) {
+        self.tracked_positions.clear();
+        let Some(frame) = self.current.as_ref() else { return };
+        let positions = inlier_points(frame).filter_map(|id| self.map.point(id)).map(|mp| *mp.position());
+        self.tracked_positions.extend(positions);
+    }
+
+    /// Positions of all stored map points — the paper's M.
+    pub fn map_points(&self) -> impl Iterator<Item = &Point3<f64>> + '_ {
+        self.map.positions().iter()
+    }
+
+    /// Forgets the map and starts over (next frame initialises).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.camera, self.config);
+    }
+
+    /// Tracks one frame: grey image and depth in metres (≤ 0, NaN: invalid), both of the
+    /// camera's size.
+    pub fn track(&mut self, gray: &GrayImage, depth_m: &[f32], timestamp: f64) -> Result<TrackingResult, Error> {
+        let (w, h) = (self.camera.width as usize, self.camera.height as usize);
+        if gray.width != w || gray.height != h || gray.data.len() != w * h {
+            return Err(Error::Slam(format!("image is {}x{}, the camera is {w}x{h}", gray.width, gray.height)));
+        }
+        if depth_m.len() != w * h {
+            return Err(Error::Slam(format!("depth has {} values, the camera needs {}", depth_m.len(), w * h)));
+        }
+        let t0 = Instant::now();
+        self.extractor.extract(gray, &mut self.kps, &mut self.descs);
+        let extract_ms = ms(t0);
+        let (keypoints, descriptors) = (std::mem::take(&mut self.kps), std::mem::take(&mut self.descs));
+        let mut result = self.track_features(keypoints, descriptors, depth_m, timestamp);
+        result.times.extract_ms = extract_ms;
+        Ok(result)
+    }
+
+    /// Everything after feature extraction: localise the frame (initialise, track or
+    /// relocalise), grow the map, update the motion model. Separate from `track` so that the
+    /// stages can be tested on constructed features.
+    fn track_features(
+        &mut self,
+        keypoints: Vec<KeyPoint>,
+        descriptors: Vec<Descriptor>,
+        depth_m: &[f32],
+        timestamp: f64,
+    ) -> TrackingResult {
+        let mut times = StageTimes::default();
+        let id = self.frames;
+        self.frames += 1;
+        // The previous frame becomes the motion model's last frame (moved, not copied).
+        if let Some(previous) = self.current.take() {
+            self.last = Some(previous);
+        }
+        self.current = Some(Frame::new(id, timestamp, &self.camera, keypoints, descriptors, depth_m));
+
+        let mut relocalised = false;
+        let mut keyframe_inserted = false;
+        let ok = match self.state {
+            TrackingState::NotInitialised => {
+                let t = Instant::now();
+                let ok = self.initialise();
+                times.map_ms += ms(t);
+                keyframe_inserted = ok;
+                ok
+            }
+            TrackingState::Ok => {
+                let mut ok = false;
+                if self.velocity.is_some() {
+                    ok = self.track_motion_model(&mut times);
+                }
+                if !ok {
+                    ok = self.track_reference_keyframe(&mut times);
+                }
+                ok && self.track_local_map(&mut times)
+            }
+            TrackingState::Lost => {
+                relocalised = self.relocalise(&mut times);
+                relocalised && self.track_local_map(&mut times)
+            }
+        };
+        let relocalised = relocalised && ok;
+        if relocalised {
+            self.last_reloc_frame = Some(id);
+        }
+        if self.state != TrackingState::NotInitialised || ok {
+            self.state = if ok { TrackingState::Ok } else { TrackingState::Lost };
+        }
+        if ok && self.state == TrackingState::Ok && !keyframe_inserted {
+            let t = Instant::now();
+            if self.need_keyframe() {
+                self.insert_keyframe(false);
+                keyframe_inserted = true;
+            }
+            times.map_ms += ms(t);
+        }
+        // Motion model from the last two good poses.
+        let pose = self.current.as_ref().and_then(|f| f.camera_from_world);
+        self.velocity = match (ok, pose, self.last.as_ref().and_then(|f| f.camera_from_world)) {
+            (true, Some(cur), Some(last)) if self.last.as_ref().map(|l| l.id + 1 == id).unwrap_or(false) => {
+                Some(cur * last.inverse())
+            }
+            _ => None,
+        };
+        if ok && let Some(p) = pose {
+            self.last_good_centre = Some(p.inverse() * Point3::origin());
+            self.last_good_time = Some(timestamp);
+        }
+        self.gather_tracked_positions();
+        let tracked = self.current.as_ref().map(inliers).unwrap_or(0);
+        let keypoints = self.current.as_ref().map(|f| f.len()).unwrap_or(0);
+        // A frame that was not tracked must not seed the next motion model.
+        if !ok && let Some(f) = self.current.as_mut() {
+            f.camera_from_world = None;
+        }
+        TrackingResult {
+            state: self.state,
+            world_from_camera: if ok { pose.map(|p| p.inverse()) } else { None },
+            tracked,
+            position_sigma_m: self.last_sigma,
+            keypoints,
+            relocalised,
+            keyframe_inserted,
+            times,
+        }
+    }
+
+    fn initialise(&mut self) -> bool {
+        let Some(frame) = self.current.as_mut() else { return false };
+        let with_depth = frame.depth.iter().filter(|d| **d > 0.0).count();
+        if frame.len() < self.config.min_init_features || with_depth < self.config.min_tracked_inliers {
+            return false;
+        }
+        frame.camera_from_world = Some(self.initial_world_from_camera.inverse());
+        self.insert_keyframe(true);
+        self.local_keyframes = self.reference.into_iter().collect();
+        true
+    }
+
+    /// Observations for pose optimisation from the current frame's matches.
+    fn observations(&self, frame: &Frame) -> (Vec<PoseObservation>, Vec<usize>) {
+        let mut obs = Vec::new();
+        let mut idx = Vec::new();
+        for (i, p) in frame.points.iter().enumerate() {
+            if let Some(mp) = p.and_then(|id| self.map.point(id)) {
+                let k = &frame.keypoints[i];
+                obs.push(PoseObservation {
+                    point: *mp.position(),
+                    u: k.x as f64,
+                    v: k.y as f64,
+                    u_right: frame.u_right[i] as f64,
+                    inv_sigma2: self.inv_sigma2[k.level as usize],
+                    inv_sigma2_disparity: 1.0 / (self.config.disparity_sigma_px * self.config.disparity_sigma_px),
+                });
+                idx.push(i);
+            }
+        }
+        (obs, idx)
+    }
+
+    /// Pose optimisation of the current frame; outliers lose their match. Returns inliers.
+    fn optimise_current(&mut self, times: &mut StageTimes) -> usize {
+        let t = Instant::now();
+        let Some(frame) = self.current.as_ref() else { return 0 };
+        let Some(initial) = frame.camera_from_world else { return 0 };
+        let (obs, idx) = self.observations(frame);
+        let mut outlier = vec![false; obs.len()];
+        let est = optimize_pose(&self.camera, &initial, &obs, &mut outlier, &self.config.pose);
+        self.last_sigma = est.position_sigma_m;
+        let Some(frame) = self.current.as_mut() else { return 0 };
+        frame.camera_from_world = Some(est.camera_from_world);
+        frame.outlier.iter_mut().for_each(|o| *o = false);
+        for (k, &i) in idx.iter().enumerate() {
+            if outlier[k] {
+                frame.points[i] = None;
+            }
+        }
+        times.optimise_ms += ms(t);
+        est.inliers
+    }
+}
+
+/// The map points the frame matched and the pose optimisation kept.
+fn inlier_points(frame: &Frame) -> impl Iterator<Item = PointId> + '_ {
+    frame.points.iter().zip(&frame.outlier).filter(|(_, o)| !**o).filter_map(|(p, _)| *p)
+}
+
+fn inliers(frame: &Frame) -> usize {
+    inlier_points(frame).count()
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+#[cfg(test)]
+mod tests;
