@@ -12,6 +12,8 @@ use crate::episodes;
 use nalgebra::{Isometry2, Point2, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::config::ZenohConfig;
+use slamnav_runtime::control::governor::StopReason;
+use slamnav_runtime::io::Heartbeat;
 use slamnav_runtime::io::ros2::{self, KeyStyle};
 use slamnav_runtime::io::wire::{self, Twist, TwistStamped};
 use slamnav_world::{CameraConfig, RobotConfig, SimRobot, World};
@@ -22,476 +24,14 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-/// How the sim advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ServePacing {
-    /// One period per received command (reproducible).
-    Lockstep,
-    /// Wall-clock periods.
-    Realtime,
-}
+mod config;
+mod link;
+mod report;
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Keys {
-    #[serde(default = "default_camera_key")]
-    pub camera: String,
-    #[serde(default = "default_cmd_vel_key")]
-    pub cmd_vel: String,
-    #[serde(default = "default_status_key")]
-    pub status: String,
-    /// Ground truth, JSON per frame: what a motion-capture system would give on a real robot.
-    #[serde(default = "default_truth_key")]
-    pub truth: String,
-}
-
-fn default_camera_key() -> String {
-    "slamnav/camera/rgbd".into()
-}
-fn default_cmd_vel_key() -> String {
-    "cmd_vel".into()
-}
-fn default_truth_key() -> String {
-    "slamnav/sim/truth".into()
-}
-fn default_status_key() -> String {
-    "slamnav/status".into()
-}
-
-impl Default for Keys {
-    fn default() -> Self {
-        Self {
-            camera: default_camera_key(),
-            cmd_vel: default_cmd_vel_key(),
-            status: default_status_key(),
-            truth: default_truth_key(),
-        }
-    }
-}
-
-/// The robot side of the link.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotSide {
-    /// The base stops when no command arrived for this long, seconds (TurtleBot3's OpenCR
-    /// firmware has such a watchdog).
-    pub drive_timeout_s: f64,
-    /// The episode ends as `runtime-gone` when no command arrived for this long after the
-    /// first, seconds (wall).
-    pub runtime_gone_s: f64,
-    /// How long to wait for the runtime's first command, seconds (wall).
-    pub connect_timeout_s: f64,
-    /// Arrival by ground truth, metres (paper: 0.7 m).
-    pub arrive_true_m: f64,
-}
-
-impl Default for RobotSide {
-    fn default() -> Self {
-        Self { drive_timeout_s: 0.5, runtime_gone_s: 3.0, connect_timeout_s: 60.0, arrive_true_m: 0.7 }
-    }
-}
-
-/// The camera as a ROS 2 driver publishes it (`[ros2]` in serve's config): mono8 colour,
-/// 16UC1 depth registered to it, and CameraInfo, on rmw_zenoh or bridge keys; cmd_vel is read on
-/// the same kind of key. Without it the camera goes out as slamnav's `RgbdFrame`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Ros2Camera {
-    #[serde(default)]
-    pub key_style: slamnav_runtime::io::ros2::KeyStyle,
-    #[serde(default)]
-    pub domain_id: u32,
-    #[serde(default = "default_color_topic")]
-    pub color_topic: String,
-    #[serde(default = "default_depth_topic")]
-    pub depth_topic: String,
-    #[serde(default = "default_info_topic")]
-    pub info_topic: String,
-}
-
-fn default_color_topic() -> String {
-    "camera/color/image_raw".into()
-}
-fn default_depth_topic() -> String {
-    "camera/depth/image_raw".into()
-}
-fn default_info_topic() -> String {
-    "camera/color/camera_info".into()
-}
-
-/// `serve`'s config file (configs/hil-sim.toml).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ServeConfig {
-    /// A shipped world name or a world file.
-    pub world: String,
-    /// Episode of the world's committed evaluation set (start and goal).
-    #[serde(default)]
-    pub episode: usize,
-    pub width: u32,
-    pub height: u32,
-    pub period_s: f64,
-    pub pacing: ServePacing,
-    /// End the episode as a timeout after this long (sim time), seconds.
-    pub max_duration_s: f64,
-    #[serde(default)]
-    pub noise_seed: u64,
-    #[serde(default)]
-    pub keys: Keys,
-    pub zenoh: ZenohConfig,
-    #[serde(default)]
-    pub robot: RobotSide,
-    #[serde(default)]
-    pub faults: FaultConfig,
-    #[serde(default)]
-    pub ros2: Option<Ros2Camera>,
-}
-
-impl ServeConfig {
-    pub fn load(path: &Path) -> Result<Self, SimError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: file.clone(), source })?;
-        let mut cfg: Self =
-            slamnav_runtime::config::parse_toml(&text, &file).map_err(|e| SimError::Invalid(e.to_string()))?;
-        // Certificates and the zenoh config file, relative to this file as in the runtime's.
-        cfg.zenoh.resolve_paths(path.parent().unwrap_or(Path::new(".")));
-        cfg.validate(&file)?;
-        Ok(cfg)
-    }
-
-    pub fn validate(&self, file: &str) -> Result<(), SimError> {
-        let bad = |k: &str, r: String| SimError::Invalid(format!("{file}: {k}: {r}"));
-        for (k, v) in [
-            ("period_s", self.period_s),
-            ("max_duration_s", self.max_duration_s),
-            ("robot.drive_timeout_s", self.robot.drive_timeout_s),
-            ("robot.runtime_gone_s", self.robot.runtime_gone_s),
-            ("robot.connect_timeout_s", self.robot.connect_timeout_s),
-            ("robot.arrive_true_m", self.robot.arrive_true_m),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(k, format!("must be a positive number, got {v}")));
-            }
-        }
-        if !(16..=4096).contains(&self.width) || !(16..=4096).contains(&self.height) {
-            return Err(bad("width", format!("{}×{} is not a camera size (16–4096)", self.width, self.height)));
-        }
-        if let Some(r) = &self.ros2 {
-            if r.domain_id > slamnav_runtime::config::MAX_ROS_DOMAIN_ID {
-                return Err(bad("ros2.domain_id", format!("must be 0–232, got {}", r.domain_id)));
-            }
-            for (k, t) in [
-                ("ros2.color_topic", &r.color_topic),
-                ("ros2.depth_topic", &r.depth_topic),
-                ("ros2.info_topic", &r.info_topic),
-            ] {
-                slamnav_runtime::config::check_topic(t).map_err(|reason| bad(k, reason))?;
-            }
-        }
-        self.faults.validate(file).map_err(SimError::Invalid)
-    }
-}
-
-/// How the episode ended, as the sim judges it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ServeOutcome {
-    /// The runtime stopped at its goal and ground truth is within `arrive_true_m`.
-    Success,
-    /// The runtime stopped for its goal, but ground truth is not there (SLAM drifted).
-    FalseArrival,
-    Collision,
-    Timeout,
-    /// Commands stopped arriving (the runtime exited or died).
-    RuntimeGone,
-    /// SIGINT/SIGTERM to `serve`.
-    Interrupted,
-}
-
-/// Median and 99th percentile, milliseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Latency {
-    pub samples: usize,
-    pub median_ms: f64,
-    pub p99_ms: f64,
-    pub max_ms: f64,
-}
-
-fn latency(mut v: Vec<f64>) -> Option<Latency> {
-    if v.is_empty() {
-        return None;
-    }
-    let p = slamnav_runtime::control::runner::percentiles(&mut v);
-    Some(Latency { samples: v.len(), median_ms: p.median_ms, p99_ms: p.p99_ms, max_ms: p.max_ms })
-}
-
-/// How the runtime answered a fault window.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FaultResponse {
-    pub fault: String,
-    pub start_s: f64,
-    pub end_s: f64,
-    /// From the window's start to the first zero command, seconds (None: no zero came).
-    pub first_zero_after_s: Option<f64>,
-    /// Non-zero commands received inside the window after that first zero.
-    pub moving_commands_after_stop: u64,
-    /// From the window's end to the first non-zero command, seconds.
-    pub moving_again_after_s: Option<f64>,
-}
-
-/// A received command: sim time at receipt and the velocities.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CommandRecord {
-    pub t_s: f64,
-    pub linear_mps: f64,
-    pub angular_radps: f64,
-}
-
-impl CommandRecord {
-    fn moving(&self) -> bool {
-        self.linear_mps.abs() > MOVING_EPS || self.angular_radps.abs() > MOVING_EPS
-    }
-}
-
-/// A command below this in both components is a stop (the governor's stops are exact zeros).
-const MOVING_EPS: f64 = 1e-9;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ServeReport {
-    pub outcome: ServeOutcome,
-    pub world: String,
-    pub episode: usize,
-    pub pacing: ServePacing,
-    pub periods: u64,
-    pub sim_time_s: f64,
-    pub wall_s: f64,
-    pub frames_published: u64,
-    pub frames_dropped: u64,
-    pub frames_stalled: u64,
-    pub malformed_sent: u64,
-    pub publisher_restarts: u64,
-    pub commands_received: u64,
-    pub malformed_commands: u64,
-    /// Periods the base stopped itself for want of commands.
-    pub drive_timeout_periods: u64,
-    pub last_command: Option<CommandRecord>,
-    pub path_length_m: f64,
-    pub final_goal_distance_true_m: f64,
-    /// SLAM's pose (runtime status) against ground truth at the same frame, at the end, metres.
-    pub final_loc_error_m: Option<f64>,
-    pub mean_loc_error_m: Option<f64>,
-    /// The runtime's last reported stop reason.
-    pub runtime_stop: Option<String>,
-    pub status_messages: u64,
-    /// Frame published → its command received (lock-step, where the pairing is exact).
-    pub frame_to_command: Option<Latency>,
-    pub faults: Vec<FaultResponse>,
-    /// FNV-1a of the received commands' bytes in order, up to the last one that moves the robot:
-    /// equal digests, equal runs. The zeros that close a run are left out because their number
-    /// depends on timing: the runtime's last command and its goal-reached status travel on two
-    /// keys, and the episode ends on whichever the sim reads first.
-    pub command_digest: String,
-}
-
-/// The start pose (world) and goal (start-pose frame) of the configured episode.
-pub fn episode_of(world: &World, index: usize) -> Result<([f64; 3], [f64; 2]), SimError> {
-    let set = episodes::resolve(world, None, episodes::Split::Evaluation)?;
-    let e = set.episodes.get(index).ok_or_else(|| {
-        SimError::Invalid(format!("episode {index}: the set of '{}' has {} episodes", world.name, set.episodes.len()))
-    })?;
-    let world_from_start = Isometry2::new(Vector2::new(e.start[0], e.start[1]), e.start[2]);
-    let goal = world_from_start.inverse() * Point2::new(e.goal[0], e.goal[1]);
-    Ok((e.start, [goal.x, goal.y]))
-}
-
-/// The runtime's `[camera]` section for this sim camera (printed by `serve` so that a HIL
-/// config can be written without guessing).
-pub fn runtime_camera_toml(cfg: &ServeConfig, world: &World) -> String {
-    let k = CameraConfig::xtion(cfg.width, cfg.height);
-    let robot = RobotConfig::default();
-    if let Some(r) = &cfg.ros2 {
-        // The intrinsics travel in CameraInfo; the runtime needs the topics and the mount.
-        return format!(
-            "[camera]\nsource = \"ros2\"\ncolor_topic = \"{}\"\ndepth_topic = \"{}\"\ninfo_topic = \"{}\"\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n\n[ros2]\nkey_style = \"{}\"\ndomain_id = {}\n",
-            r.color_topic,
-            r.depth_topic,
-            r.info_topic,
-            k.depth.baseline_m,
-            world.camera_height_m,
-            robot.camera_forward_m,
-            match r.key_style {
-                KeyStyle::Bridge => "bridge",
-                KeyStyle::RmwZenoh => "rmw-zenoh",
-            },
-            r.domain_id
-        );
-    }
-    format!(
-        "[camera]\nsource = \"zenoh\"\nkey = \"{}\"\n\n[camera.intrinsics]\nwidth = {}\nheight = {}\nfx = {}\nfy = {}\ncx = {}\ncy = {}\ndepth_units_per_m = 1000.0\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n",
-        cfg.keys.camera,
-        k.intrinsics.width,
-        k.intrinsics.height,
-        k.intrinsics.fx,
-        k.intrinsics.fy,
-        k.intrinsics.cx,
-        k.intrinsics.cy,
-        k.depth.baseline_m,
-        world.camera_height_m,
-        robot.camera_forward_m
-    )
-}
-
-enum Inbound {
-    Command(Instant, Twist),
-    Malformed,
-}
-
-struct Status {
-    frame_timestamp_s: Option<f64>,
-    pose: Option<[f64; 3]>,
-    stop: Option<String>,
-}
-
-/// What the judge needs of the runtime's status message (read as its one type).
-fn parse_status(bytes: &[u8]) -> Option<Status> {
-    let m = slamnav_runtime::io::Heartbeat::from_json(bytes)?;
-    Some(Status { frame_timestamp_s: m.frame_timestamp_s, pose: m.pose, stop: m.stop.map(|r| r.as_str().to_string()) })
-}
-
-fn unix_now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
-fn decode_twist(bytes: &[u8]) -> Option<Twist> {
-    wire::from_cdr::<Twist>(bytes)
-        .ok()
-        .filter(|_| bytes.len() == 52)
-        .or_else(|| wire::from_cdr::<TwistStamped>(bytes).ok().map(|m| m.twist))
-        .filter(|t| t.linear.x.is_finite() && t.angular.z.is_finite())
-}
-
-fn zerr(what: &str, e: impl std::fmt::Display) -> SimError {
-    SimError::Invalid(format!("zenoh {what}: {e}"))
-}
-
-/// The network side: session, frame publisher, and the two subscriptions.
-struct Link {
-    session: zenoh::Session,
-    /// One publisher per camera channel (the RgbdFrame; or colour, depth and CameraInfo).
-    camera: Option<Vec<zenoh::pubsub::Publisher<'static>>>,
-    camera_keys: Vec<String>,
-    truth: zenoh::pubsub::Publisher<'static>,
-    _commands: zenoh::pubsub::Subscriber<()>,
-    _status: zenoh::pubsub::Subscriber<()>,
-}
-
-impl Link {
-    fn open(
-        cfg: &ServeConfig,
-        inbound: std::sync::mpsc::Sender<Inbound>,
-        status: std::sync::mpsc::Sender<Status>,
-    ) -> Result<Self, SimError> {
-        let session = slamnav_runtime::io::zenoh::open_session(&cfg.zenoh).map_err(|e| zerr("session", e))?;
-        let cmd_vel_key = match &cfg.ros2 {
-            // Twist or TwistStamped, any type hash.
-            Some(r) if r.key_style == KeyStyle::RmwZenoh => {
-                format!("{}/{}/*/*", r.domain_id, cfg.keys.cmd_vel.trim_matches('/'))
-            }
-            _ => cfg.keys.cmd_vel.clone(),
-        };
-        let commands = session
-            .declare_subscriber(cmd_vel_key)
-            .callback(move |sample| {
-                let at = Instant::now();
-                let msg = match decode_twist(&sample.payload().to_bytes()) {
-                    Some(t) => Inbound::Command(at, t),
-                    None => Inbound::Malformed,
-                };
-                let _ = inbound.send(msg);
-            })
-            .wait()
-            .map_err(|e| zerr(&cfg.keys.cmd_vel, e))?;
-        let status_sub = session
-            .declare_subscriber(cfg.keys.status.clone())
-            .callback(move |sample| {
-                if let Some(s) = parse_status(&sample.payload().to_bytes()) {
-                    let _ = status.send(s);
-                }
-            })
-            .wait()
-            .map_err(|e| zerr(&cfg.keys.status, e))?;
-        let truth = session.declare_publisher(cfg.keys.truth.clone()).wait().map_err(|e| zerr(&cfg.keys.truth, e))?;
-        let camera_keys = match &cfg.ros2 {
-            None => vec![cfg.keys.camera.clone()],
-            Some(r) => {
-                let key = |topic: &str, ty| ros2::publish_key(r.key_style, r.domain_id, topic, ty);
-                vec![
-                    key(&r.color_topic, ros2::IMAGE),
-                    key(&r.depth_topic, ros2::IMAGE),
-                    key(&r.info_topic, ros2::CAMERA_INFO),
-                ]
-            }
-        };
-        let mut link = Self { session, camera: None, camera_keys, truth, _commands: commands, _status: status_sub };
-        link.up()?;
-        Ok(link)
-    }
-
-    fn up(&mut self) -> Result<(), SimError> {
-        // Blocking congestion control: on loopback nothing should be lost to the transport, so
-        // that every drop in a run is an injected one and counts are exact.
-        let mut publishers = Vec::new();
-        for key in &self.camera_keys {
-            let p = self
-                .session
-                .declare_publisher(key.clone())
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .wait()
-                .map_err(|e| zerr(key, e))?;
-            publishers.push(p);
-        }
-        self.camera = Some(publishers);
-        Ok(())
-    }
-
-    fn down(&mut self) -> Result<(), SimError> {
-        for (p, key) in self.camera.take().unwrap_or_default().into_iter().zip(&self.camera_keys) {
-            p.undeclare().wait().map_err(|e| zerr(key, e))?;
-        }
-        Ok(())
-    }
-
-    /// Ground truth of the frame taken at `timestamp_s`: in the start-pose frame (the runtime's
-    /// map frame) and in the world.
-    fn put_truth(&self, timestamp_s: f64, robot: &Robot) -> Result<(), SimError> {
-        let (s, w) = (robot.true_in_start(), robot.sim.world_from_robot());
-        let msg = serde_json::json!({
-            "timestamp_s": timestamp_s,
-            "pose": [s.translation.x, s.translation.y, s.rotation.angle()],
-            "world_pose": [w.translation.x, w.translation.y, w.rotation.angle()],
-            "goal_distance_m": robot.goal_distance(),
-        });
-        self.truth.put(msg.to_string()).wait().map_err(|e| zerr("truth", e))
-    }
-
-    /// Publishes one frame's messages, each on its channel.
-    fn put(&self, frame: Outgoing) -> Result<(), SimError> {
-        for (channel, bytes) in frame {
-            self.put_on(channel, bytes)?;
-        }
-        Ok(())
-    }
-
-    fn put_on(&self, channel: usize, bytes: Vec<u8>) -> Result<(), SimError> {
-        match self.camera.as_ref().and_then(|c| c.get(channel)) {
-            Some(p) => p.put(bytes).wait().map_err(|e| zerr(&self.camera_keys[channel], e)),
-            None => Ok(()),
-        }
-    }
-}
+pub use config::{Keys, RobotSide, Ros2Camera, ServeConfig, ServePacing, episode_of, runtime_camera_toml};
+use link::*;
+pub use report::{CommandRecord, FaultResponse, Latency, ServeOutcome, ServeReport};
+use report::{command_digest, fault_responses, latency};
 
 /// The simulated robot, its camera and the bookkeeping of one episode.
 struct Robot {
@@ -577,7 +117,7 @@ impl Robot {
         (self.goal_world.coords - self.sim.world_from_robot().translation.vector).norm()
     }
 
-    fn loc_error(&self, s: &Status) -> Option<f64> {
+    fn loc_error(&self, s: &Heartbeat) -> Option<f64> {
         let (pose, t) = (s.pose?, s.frame_timestamp_s?);
         let ns = (t * 1e9).round() as u64;
         let (_, truth) = self.truth.iter().find(|(k, _)| k.abs_diff(ns) < 1000)?;
@@ -601,17 +141,6 @@ impl Tally {
         self.commands.push(r);
         r
     }
-}
-
-/// See [`ServeReport::command_digest`].
-fn command_digest(commands: &[CommandRecord]) -> u64 {
-    const OFFSET_BASIS: u64 = 0xCBF2_9CE4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01B3;
-    let moving = commands.iter().rposition(|c| c.linear_mps != 0.0 || c.angular_radps != 0.0).map_or(0, |i| i + 1);
-    commands[..moving]
-        .iter()
-        .flat_map(|c| c.linear_mps.to_le_bytes().into_iter().chain(c.angular_radps.to_le_bytes()))
-        .fold(OFFSET_BASIS, |h, b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// Runs one episode. `shutdown` ends it as `Interrupted`. Status lines go to stderr.
@@ -701,7 +230,7 @@ struct Episode<'a> {
     cfg: &'a ServeConfig,
     shutdown: &'a AtomicBool,
     commands: &'a Receiver<Inbound>,
-    statuses: &'a Receiver<Status>,
+    statuses: &'a Receiver<Heartbeat>,
     started: Instant,
     /// The camera's calibration, when it goes out as ROS 2 messages.
     ros2_camera: Option<slamnav_runtime::slam::PinholeCamera>,
@@ -723,11 +252,11 @@ impl Episode<'_> {
                 tally.loc_errors.push(e);
                 tally.last_loc_error = Some(e);
             }
-            if s.stop.as_deref() == Some("goal-reached") {
+            if s.stop == Some(StopReason::GoalReached) {
                 let arrived = robot.goal_distance() < self.cfg.robot.arrive_true_m;
                 verdict = Verdict::End(if arrived { ServeOutcome::Success } else { ServeOutcome::FalseArrival });
             }
-            tally.runtime_stop = s.stop;
+            tally.runtime_stop = s.stop.map(|r| r.as_str().to_string());
         }
         verdict
     }
@@ -974,34 +503,6 @@ const RESEND_FIRST_FRAME: Duration = Duration::from_millis(500);
 /// Periods between `serve`'s status lines (10 s at 0.1 s periods).
 const STATUS_EVERY_PERIODS: u64 = 100;
 
-/// The runtime's reaction to each fault window, from the commands received.
-fn fault_responses(cfg: &ServeConfig, commands: &[CommandRecord]) -> Vec<FaultResponse> {
-    let f = &cfg.faults;
-    let windows = [
-        ("stall", f.stall_window()),
-        ("freeze", f.freeze_window()),
-        ("malformed", f.malformed_window(cfg.period_s)),
-        ("publisher-restart", f.restart_window()),
-    ];
-    windows
-        .into_iter()
-        .filter_map(|(name, w)| w.map(|(a, b)| (name, a, b)))
-        .map(|(name, start_s, end_s)| {
-            let first_zero = commands.iter().find(|c| c.t_s >= start_s && c.t_s < end_s && !c.moving());
-            let moving_after = first_zero
-                .map_or(0, |z| commands.iter().filter(|c| c.t_s > z.t_s && c.t_s < end_s && c.moving()).count() as u64);
-            FaultResponse {
-                fault: name.into(),
-                start_s,
-                end_s,
-                first_zero_after_s: first_zero.map(|z| z.t_s - start_s),
-                moving_commands_after_stop: moving_after,
-                moving_again_after_s: commands.iter().find(|c| c.t_s >= end_s && c.moving()).map(|c| c.t_s - end_s),
-            }
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1059,31 +560,5 @@ mod tests {
         assert_ne!(command_digest(&log), command_digest(&other));
         let without_the_inner_zero = [log[0], log[2]];
         assert_ne!(command_digest(&log), command_digest(&without_the_inner_zero), "only trailing zeros are left out");
-    }
-
-    #[test]
-    fn status_messages_parse() {
-        use slamnav_runtime::control::governor::StopReason;
-        use slamnav_runtime::io::DriveCommand;
-        use slamnav_runtime::io::Heartbeat;
-        let beat = Heartbeat {
-            period: 7,
-            tracking: slamnav_runtime::slam::TrackingState::Ok,
-            tracked_points: 120,
-            pose: Some([1.0, 2.0, 0.5]),
-            frame_timestamp_s: Some(0.3),
-            goal: Some([3.0, 0.0]),
-            frames_rejected: slamnav_runtime::io::RejectCounts::default(),
-            command: DriveCommand::ZERO,
-            stop: Some(StopReason::GoalReached),
-            deadline_misses: 0,
-            slam_ms: 1.2,
-            overhead_ms: 0.05,
-        };
-        let s = parse_status(beat.to_json().as_bytes()).unwrap();
-        assert_eq!((s.pose, s.frame_timestamp_s), (Some([1.0, 2.0, 0.5]), Some(0.3)));
-        assert_eq!(s.stop.as_deref(), Some("goal-reached"));
-        assert!(parse_status(b"not json").is_none());
-        assert!(parse_status(br#"{"pose":[1.0,2.0,0.5]}"#).is_none(), "a partial message is not the message");
     }
 }

@@ -1,0 +1,143 @@
+//! The network side of `serve`: the zenoh session, the camera publishers, and the
+//! subscriptions to the runtime's commands and status.
+
+use super::*;
+
+pub(super) enum Inbound {
+    Command(Instant, Twist),
+    Malformed,
+}
+
+pub(super) fn unix_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+pub(super) fn decode_twist(bytes: &[u8]) -> Option<Twist> {
+    wire::from_cdr::<Twist>(bytes)
+        .ok()
+        .filter(|_| bytes.len() == 52)
+        .or_else(|| wire::from_cdr::<TwistStamped>(bytes).ok().map(|m| m.twist))
+        .filter(|t| t.linear.x.is_finite() && t.angular.z.is_finite())
+}
+
+pub(super) fn zerr(what: &str, e: impl std::fmt::Display) -> SimError {
+    SimError::Invalid(format!("zenoh {what}: {e}"))
+}
+
+/// The network side: session, frame publisher, and the two subscriptions.
+pub(super) struct Link {
+    pub(super) session: zenoh::Session,
+    /// One publisher per camera channel (the RgbdFrame; or colour, depth and CameraInfo).
+    pub(super) camera: Option<Vec<zenoh::pubsub::Publisher<'static>>>,
+    pub(super) camera_keys: Vec<String>,
+    pub(super) truth: zenoh::pubsub::Publisher<'static>,
+    pub(super) _commands: zenoh::pubsub::Subscriber<()>,
+    pub(super) _status: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Link {
+    pub(super) fn open(
+        cfg: &ServeConfig,
+        inbound: std::sync::mpsc::Sender<Inbound>,
+        status: std::sync::mpsc::Sender<Heartbeat>,
+    ) -> Result<Self, SimError> {
+        let session = slamnav_runtime::io::zenoh::open_session(&cfg.zenoh).map_err(|e| zerr("session", e))?;
+        let cmd_vel_key = match &cfg.ros2 {
+            // Twist or TwistStamped, any type hash.
+            Some(r) if r.key_style == KeyStyle::RmwZenoh => {
+                format!("{}/{}/*/*", r.domain_id, cfg.keys.cmd_vel.trim_matches('/'))
+            }
+            _ => cfg.keys.cmd_vel.clone(),
+        };
+        let commands = session
+            .declare_subscriber(cmd_vel_key)
+            .callback(move |sample| {
+                let at = Instant::now();
+                let msg = match decode_twist(&sample.payload().to_bytes()) {
+                    Some(t) => Inbound::Command(at, t),
+                    None => Inbound::Malformed,
+                };
+                let _ = inbound.send(msg);
+            })
+            .wait()
+            .map_err(|e| zerr(&cfg.keys.cmd_vel, e))?;
+        let status_sub = session
+            .declare_subscriber(cfg.keys.status.clone())
+            .callback(move |sample| {
+                if let Some(s) = Heartbeat::from_json(&sample.payload().to_bytes()) {
+                    let _ = status.send(s);
+                }
+            })
+            .wait()
+            .map_err(|e| zerr(&cfg.keys.status, e))?;
+        let truth = session.declare_publisher(cfg.keys.truth.clone()).wait().map_err(|e| zerr(&cfg.keys.truth, e))?;
+        let camera_keys = match &cfg.ros2 {
+            None => vec![cfg.keys.camera.clone()],
+            Some(r) => {
+                let key = |topic: &str, ty| ros2::publish_key(r.key_style, r.domain_id, topic, ty);
+                vec![
+                    key(&r.color_topic, ros2::IMAGE),
+                    key(&r.depth_topic, ros2::IMAGE),
+                    key(&r.info_topic, ros2::CAMERA_INFO),
+                ]
+            }
+        };
+        let mut link = Self { session, camera: None, camera_keys, truth, _commands: commands, _status: status_sub };
+        link.up()?;
+        Ok(link)
+    }
+
+    pub(super) fn up(&mut self) -> Result<(), SimError> {
+        // Blocking congestion control: on loopback nothing should be lost to the transport, so
+        // that every drop in a run is an injected one and counts are exact.
+        let mut publishers = Vec::new();
+        for key in &self.camera_keys {
+            let p = self
+                .session
+                .declare_publisher(key.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .map_err(|e| zerr(key, e))?;
+            publishers.push(p);
+        }
+        self.camera = Some(publishers);
+        Ok(())
+    }
+
+    pub(super) fn down(&mut self) -> Result<(), SimError> {
+        for (p, key) in self.camera.take().unwrap_or_default().into_iter().zip(&self.camera_keys) {
+            p.undeclare().wait().map_err(|e| zerr(key, e))?;
+        }
+        Ok(())
+    }
+
+    /// Ground truth of the frame taken at `timestamp_s`: in the start-pose frame (the runtime's
+    /// map frame) and in the world.
+    pub(super) fn put_truth(&self, timestamp_s: f64, robot: &Robot) -> Result<(), SimError> {
+        let (s, w) = (robot.true_in_start(), robot.sim.world_from_robot());
+        let msg = serde_json::json!({
+            "timestamp_s": timestamp_s,
+            "pose": [s.translation.x, s.translation.y, s.rotation.angle()],
+            "world_pose": [w.translation.x, w.translation.y, w.rotation.angle()],
+            "goal_distance_m": robot.goal_distance(),
+        });
+        self.truth.put(msg.to_string()).wait().map_err(|e| zerr("truth", e))
+    }
+
+    /// Publishes one frame's messages, each on its channel.
+    pub(super) fn put(&self, frame: Outgoing) -> Result<(), SimError> {
+        for (channel, bytes) in frame {
+            self.put_on(channel, bytes)?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn put_on(&self, channel: usize, bytes: Vec<u8>) -> Result<(), SimError> {
+        match self.camera.as_ref().and_then(|c| c.get(channel)) {
+            Some(p) => p.put(bytes).wait().map_err(|e| zerr(&self.camera_keys[channel], e)),
+            None => Ok(()),
+        }
+    }
+}
