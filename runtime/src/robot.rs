@@ -18,17 +18,18 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 fn print_status(s: &Status) {
-    let pose = s.pose.map_or("-".into(), |p| format!("({:.2}, {:.2}, {:.0}°)", p[0], p[1], p[2].to_degrees()));
+    let b = &s.beat;
+    let pose = b.pose.map_or("-".into(), |p| format!("({:.2}, {:.2}, {:.0}°)", p[0], p[1], p[2].to_degrees()));
     let goal = s.goal_distance_m.map_or("-".into(), |d| format!("{d:.2} m"));
     eprintln!(
         "t={:6.1}s slam={:<15} pts={:4} pose={pose} goal={goal} cmd=({:.3} m/s, {:+.3} rad/s){} slam {:.1} ms",
         s.time_s,
-        s.tracking,
-        s.tracked_points,
-        s.command.linear_mps,
-        s.command.angular_radps,
-        s.stop.map_or(String::new(), |r| format!(" STOP {}", r.as_str())),
-        s.slam_ms
+        b.tracking.name(),
+        b.tracked_points,
+        b.command.linear_mps,
+        b.command.angular_radps,
+        b.stop.map_or(String::new(), |r| format!(" STOP {}", r.as_str())),
+        b.slam_ms
     );
 }
 

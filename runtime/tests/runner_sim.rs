@@ -185,7 +185,7 @@ fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (R
         };
         runner
             .run(opts, &shutdown, |s| {
-                if Some(s.period) == stop_at_period {
+                if Some(s.beat.period) == stop_at_period {
                     shutdown.store(true, Ordering::SeqCst);
                 }
             })

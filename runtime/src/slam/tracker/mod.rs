@@ -143,6 +143,17 @@ pub enum TrackingState {
     Lost,
 }
 
+impl TrackingState {
+    /// The state as the status message and the console spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::NotInitialised => "not-initialised",
+            Self::Ok => "ok",
+            Self::Lost => "lost",
+        }
+    }
+}
+
 /// Time spent per stage of the last frame, milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct StageTimes {

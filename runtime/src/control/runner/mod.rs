@@ -10,13 +10,19 @@ use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
 use crate::control::governor::{Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
 use crate::io::DriveCommand;
-use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError, RejectCounts};
+use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError};
 use crate::pipeline::Pipeline;
 use crate::policy::{ActionSpec, FrozenActor};
 use crate::slam::TrackingState;
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::Serialize;
 use std::collections::BTreeMap;
+use summary::max_opt;
+pub use summary::{Percentiles, RunOutcome, RunSummary, percentiles, rss_mb};
+use timing::{DecisionHold, LoopClock, PeriodTimings};
+
+mod summary;
+mod timing;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -37,140 +43,19 @@ pub struct RunOptions {
     pub exit_without_frames_s: Option<f64>,
 }
 
-/// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RunOutcome {
-    /// The goal, or the mission's last goal, is reached.
-    GoalReached,
-    /// Tracking stayed lost (or never initialised) for `lost_timeout_s`.
-    Lost,
-    Timeout,
-    Interrupted,
-    /// The simulator reports a collision (ground truth only).
-    Collision,
-    /// The camera source ended or failed.
-    SourceEnded,
-}
-
-impl RunOutcome {
-    /// The name the summary JSON uses, for the console too (one spelling everywhere).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::GoalReached => "goal-reached",
-            Self::Lost => "lost",
-            Self::Timeout => "timeout",
-            Self::Interrupted => "interrupted",
-            Self::Collision => "collision",
-            Self::SourceEnded => "source-ended",
-        }
-    }
-}
-
-/// Median and 99th percentile, milliseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct Percentiles {
-    pub median_ms: f64,
-    pub p99_ms: f64,
-    pub max_ms: f64,
-}
-
-/// Median, 99th percentile and maximum of `v` (sorted in place); zeros when empty.
-pub fn percentiles(v: &mut [f64]) -> Percentiles {
-    v.sort_by(f64::total_cmp);
-    let q = |q: f64| slamnav_util::stats::quantile_of_sorted(v, q);
-    Percentiles { median_ms: q(0.5), p99_ms: q(0.99), max_ms: q(1.0) }
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct RunSummary {
-    pub outcome: RunOutcome,
-    pub periods: u64,
-    /// Robot time (periods × period), seconds.
-    pub duration_s: f64,
-    pub wall_s: f64,
-    /// SLAM's path length, metres.
-    pub path_length_m: f64,
-    pub deadline_misses: u64,
-    /// Periods spent stopped, by reason.
-    pub stops: BTreeMap<String, u64>,
-    pub frames_dropped: u64,
-    /// The same by reason.
-    pub frames_rejected: RejectCounts,
-    pub goals_reached: u64,
-    /// Goals refused (wrong frame, too far for the policy).
-    pub goals_refused: u64,
-    /// Distance to the last goal by SLAM's pose at the end, metres.
-    pub final_goal_distance_m: Option<f64>,
-    /// Ground truth, where known.
-    pub final_goal_distance_true_m: Option<f64>,
-    pub final_loc_error_m: Option<f64>,
-    pub collided: Option<bool>,
-    /// Frame in → command out (SLAM + encode + actor + governor + send).
-    pub frame_to_command: Percentiles,
-    pub slam: Percentiles,
-    /// The loop's own work outside SLAM: encode + actor + governor + send, every period with
-    /// a frame.
-    pub loop_overhead: Percentiles,
-    /// The same over the periods in which the policy decided: with `action_repeat` > 1 most
-    /// periods only hold the last command, and this is the figure that includes the actor.
-    pub decision_overhead: Percentiles,
-    pub encode: Percentiles,
-    pub actor: Percentiles,
-    /// RSS at the second status line (after SLAM's first frames) and the largest seen, MB.
-    pub first_rss_mb: Option<f64>,
-    pub max_rss_mb: Option<f64>,
-    /// The most points SLAM's map held at once (what the encoder bins every period).
-    pub max_map_points: usize,
-}
-
-/// What one period did, for status lines and zenoh status messages.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Status {
-    pub period: u64,
-    pub time_s: f64,
-    pub tracking: &'static str,
-    pub tracked_points: usize,
-    /// SLAM pose in the map frame [x, y, yaw].
-    pub pose: Option<[f64; 3]>,
-    pub goal_distance_m: Option<f64>,
-    pub command: DriveCommand,
-    pub stop: Option<StopReason>,
-    pub slam_ms: f64,
-    pub period_ms: f64,
-}
-
-/// Resident set size of this process, MB (Linux; None elsewhere).
-pub fn rss_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
-
-/// Timing samples kept for the summary (the most recent ones), so that memory stays flat on a
-/// robot that runs for hours.
-const MAX_SAMPLES: usize = 100_000;
-
-fn record(samples: &mut Vec<f64>, index: u64, value: f64) {
-    if samples.len() < MAX_SAMPLES {
-        samples.push(value);
-    } else {
-        samples[(index % MAX_SAMPLES as u64) as usize] = value;
-    }
-}
-
-fn max_opt(a: Option<f64>, b: Option<f64>) -> Option<f64> {
-    match (a, b) {
-        (Some(x), Some(y)) => Some(x.max(y)),
-        (x, None) => x,
-        (None, y) => y,
-    }
-}
-
 fn yaw(p: &Isometry3<f64>) -> f64 {
     let r = p.rotation * nalgebra::Vector3::x();
     r.y.atan2(r.x)
+}
+
+/// What one period did, for the console's status lines: the period's heartbeat, and the
+/// figures only a person reading along needs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Status {
+    pub beat: Heartbeat,
+    pub time_s: f64,
+    pub goal_distance_m: Option<f64>,
+    pub period_ms: f64,
 }
 
 pub struct Runner<'a> {
@@ -202,7 +87,41 @@ fn content_digest(frame: &Frame) -> u64 {
     h
 }
 
+/// Says once, as it happens, that the camera's clock and this one disagree.
+fn warn_about_clock(warning: Option<ClockWarning>) {
+    match warning {
+        Some(ClockWarning::Ahead(s)) => tracing::warn!(
+            ahead_s = s,
+            "camera stamps are ahead of this clock: synchronise the clocks (chrony), or set camera.clock = \"estimated\""
+        ),
+        Some(ClockWarning::OffsetBeyondBound(s)) => tracing::warn!(
+            lag_s = s,
+            bound_s = MAX_CLOCK_OFFSET_S,
+            "camera clock offset (or link delay) beyond what the estimate absorbs: frames count as stale; synchronise the clocks"
+        ),
+        None => {}
+    }
+}
+
 impl Runner<'_> {
+    /// A goal from outside, checked against the mission's rules where the robot is now; true
+    /// when it was accepted (and the pipeline now drives to it).
+    fn take_new_goal(&mut self, periods: u64, last_pose: Option<Isometry3<f64>>) -> bool {
+        let Some(msg) = self.goals.as_mut().and_then(|g| g.take()) else { return false };
+        let here = last_pose.map_or(Point2::origin(), |p| Point2::new(p.translation.x, p.translation.y));
+        match self.mission.offer(&msg.frame_id, Point2::new(msg.x_m, msg.y_m), here) {
+            Ok(()) => {
+                tracing::info!(period = periods, x_m = msg.x_m, y_m = msg.y_m, "new goal");
+                self.pipeline.set_goal(Point3::new(msg.x_m, msg.y_m, 0.0));
+                true
+            }
+            Err(reason) => {
+                tracing::warn!(period = periods, %reason, "goal refused");
+                false
+            }
+        }
+    }
+
     /// Runs until the goal, a timeout, loss, a source error or `shutdown`. Every exit sends a
     /// zero command: the loop's own ends send it last, and here, for every way out of the loop
     /// the loop cannot finish itself — an error (a source, drive or status failure) and a panic
@@ -238,10 +157,7 @@ impl Runner<'_> {
         let period = Duration::from_secs_f64(opts.period_s);
         let (w, h) = (self.pipeline.camera().width as usize, self.pipeline.camera().height as usize);
         let mut frame = Frame::new(w, h);
-        // Loop clock: wall time in real time, robot time (periods × period) in lock-step, so
-        // that frame ages and timeouts mean the same in both and lock-step runs reproduce.
-        let clock =
-            |periods: u64| if opts.realtime { start.elapsed().as_secs_f64() } else { periods as f64 * opts.period_s };
+        let clock = LoopClock { realtime: opts.realtime, start, period_s: opts.period_s };
         let mut last_frame_at: Option<f64> = None;
         let mut last_frame_wall = Instant::now();
         let mut last_stop: Option<StopReason> = None;
@@ -251,19 +167,13 @@ impl Runner<'_> {
         let mut lost_since: Option<f64> = None;
         let mut stops: BTreeMap<String, u64> = BTreeMap::new();
         let mut deadline_misses = 0;
-        let (mut encode_ms, mut actor_ms) = (Vec::with_capacity(1024), Vec::with_capacity(1024));
+        let mut timings = PeriodTimings::new();
         let mut first_rss: Option<f64> = None;
-        let (mut f2c, mut slam_ms, mut overhead, mut decision_overhead) =
-            (Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024), Vec::with_capacity(1024));
-        let mut decisions = 0u64;
         let mut max_rss = rss_mb();
         let mut max_map_points = 0;
         let mut next_status = 0.0;
         let mut periods = 0u64;
-        // The policy decides every `action_repeat` tracked periods and its command is held in
-        // between (the governor still runs every period).
-        let mut held: Option<DriveCommand> = None;
-        let mut hold_left = 0u32;
+        let mut hold = DecisionHold::new(self.action.action_repeat);
         // When the frames' content last changed (loop clock), and its digest.
         let mut content: Option<(u64, f64)> = None;
         // Frames are aged from their capture stamps in real time; in lock-step the sim's clock
@@ -294,35 +204,19 @@ impl Runner<'_> {
             let mut command = None;
             let mut slam_time = 0.0;
             let mut decided = false;
-            // Goals from outside, checked against the mission's rules where the robot is now.
-            if let Some(msg) = self.goals.as_mut().and_then(|g| g.take()) {
-                let here = last_pose.map_or(Point2::origin(), |p| Point2::new(p.translation.x, p.translation.y));
-                match self.mission.offer(&msg.frame_id, Point2::new(msg.x_m, msg.y_m), here) {
-                    Ok(()) => {
-                        tracing::info!(period = periods, x_m = msg.x_m, y_m = msg.y_m, "new goal");
-                        self.pipeline.set_goal(Point3::new(msg.x_m, msg.y_m, 0.0));
-                        // The new goal is decided on at once, not after the held action.
-                        hold_left = 0;
-                    }
-                    Err(reason) => tracing::warn!(period = periods, %reason, "goal refused"),
-                }
+            if self.take_new_goal(periods, last_pose) {
+                // The new goal is decided on at once, not after the held action.
+                hold.release();
             }
             let goal = self.mission.current();
             if got {
-                let now = clock(periods);
+                let now = clock.at(periods);
                 last_frame_at = Some(now);
-                match ages.observe(crate::io::unix_now_s(), frame.timestamp_s, self.governor.config().frame_timeout_s) {
-                    Some(ClockWarning::Ahead(s)) => tracing::warn!(
-                        ahead_s = s,
-                        "camera stamps are ahead of this clock: synchronise the clocks (chrony), or set camera.clock = \"estimated\""
-                    ),
-                    Some(ClockWarning::OffsetBeyondBound(s)) => tracing::warn!(
-                        lag_s = s,
-                        bound_s = MAX_CLOCK_OFFSET_S,
-                        "camera clock offset (or link delay) beyond what the estimate absorbs: frames count as stale; synchronise the clocks"
-                    ),
-                    None => {}
-                }
+                warn_about_clock(ages.observe(
+                    crate::io::unix_now_s(),
+                    frame.timestamp_s,
+                    self.governor.config().frame_timeout_s,
+                ));
                 let digest = content_digest(&frame);
                 if content.is_none_or(|(d, _)| d != digest) {
                     content = Some((digest, now));
@@ -337,10 +231,9 @@ impl Runner<'_> {
                     if goal.is_none() {
                         // Waiting for a goal: nothing to decide.
                         command = None;
-                    } else if hold_left > 0 && held.is_some() {
+                    } else if let Some(standing) = hold.standing() {
                         // Between decisions the policy's last command stands, as in training.
-                        hold_left -= 1;
-                        command = held;
+                        command = Some(standing);
                     } else {
                         let t_encode = Instant::now();
                         let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
@@ -349,15 +242,13 @@ impl Runner<'_> {
                             let (v, om) = self.action.command(a);
                             DriveCommand { linear_mps: v, angular_radps: om }
                         });
-                        record(&mut encode_ms, periods, (t_actor - t_encode).as_secs_f64() * 1e3);
-                        record(&mut actor_ms, periods, t_actor.elapsed().as_secs_f64() * 1e3);
-                        held = command;
-                        hold_left = self.action.action_repeat.saturating_sub(1);
+                        timings.decision(periods, (t_actor - t_encode).as_secs_f64(), t_actor.elapsed().as_secs_f64());
+                        hold.decided(command);
                         decided = true;
                     }
                 } else {
                     // Lost: the next tracked frame decides afresh.
-                    hold_left = 0;
+                    hold.release();
                 }
             }
             let tracking = self.pipeline.tracker().state();
@@ -376,10 +267,10 @@ impl Runner<'_> {
                 tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
                 frame_age_s: last_frame_at.map(|t| {
-                    let arrival = clock(periods) - t;
+                    let arrival = clock.at(periods) - t;
                     capture_age.map_or(arrival, |c| arrival.max(c))
                 }),
-                camera_frozen: content.is_some_and(|(_, since)| clock(periods) - since > timeout),
+                camera_frozen: content.is_some_and(|(_, since)| clock.at(periods) - since > timeout),
                 processing_s: work_start.elapsed().as_secs_f64(),
                 goal_reached,
                 no_goal: goal.is_none(),
@@ -420,14 +311,7 @@ impl Runner<'_> {
                 last_stop = stop;
             }
             if got {
-                record(&mut f2c, periods, (t_sent - t_frame).as_secs_f64() * 1e3);
-                record(&mut slam_ms, periods, slam_time * 1e3);
-                let own = ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3;
-                record(&mut overhead, periods, own);
-                if decided {
-                    record(&mut decision_overhead, decisions, own);
-                    decisions += 1;
-                }
+                timings.period(periods, (t_sent - t_frame).as_secs_f64(), slam_time, decided);
             }
             periods += 1;
             let elapsed = work_start.elapsed();
@@ -442,19 +326,9 @@ impl Runner<'_> {
                     first_rss = rss;
                 }
                 on_status(&Status {
-                    period: periods,
+                    beat,
                     time_s,
-                    tracking: match tracking {
-                        TrackingState::NotInitialised => "not-initialised",
-                        TrackingState::Ok => "ok",
-                        TrackingState::Lost => "lost",
-                    },
-                    tracked_points,
-                    pose: pose_xy_yaw,
                     goal_distance_m: goal_distance,
-                    command: out,
-                    stop,
-                    slam_ms: slam_time * 1e3,
                     period_ms: elapsed.as_secs_f64() * 1e3,
                 });
             }
@@ -467,7 +341,7 @@ impl Runner<'_> {
                     Some(next) => {
                         tracing::info!(period = periods, x_m = next.x, y_m = next.y, "next goal");
                         self.pipeline.set_goal(Point3::new(next.x, next.y, 0.0));
-                        hold_left = 0;
+                        hold.release();
                     }
                     None if self.mission.finished() => break RunOutcome::GoalReached,
                     None => tracing::info!(period = periods, "waiting for the next goal"),
@@ -517,6 +391,7 @@ impl Runner<'_> {
             None => (None, None, None),
         };
         let rejected = self.camera.rejects();
+        let timing = timings.summary();
         Ok(RunSummary {
             outcome,
             periods,
@@ -533,12 +408,12 @@ impl Runner<'_> {
             final_goal_distance_true_m: true_distance,
             final_loc_error_m: loc_error,
             collided,
-            frame_to_command: percentiles(&mut f2c),
-            slam: percentiles(&mut slam_ms),
-            loop_overhead: percentiles(&mut overhead),
-            decision_overhead: percentiles(&mut decision_overhead),
-            encode: percentiles(&mut encode_ms),
-            actor: percentiles(&mut actor_ms),
+            frame_to_command: timing.frame_to_command,
+            slam: timing.slam,
+            loop_overhead: timing.loop_overhead,
+            decision_overhead: timing.decision_overhead,
+            encode: timing.encode,
+            actor: timing.actor,
             first_rss_mb: first_rss,
             max_rss_mb: max_opt(max_rss, rss_mb()),
             max_map_points,

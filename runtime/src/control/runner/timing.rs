@@ -1,0 +1,171 @@
+//! The loop's named pieces of state: its clock, the decision hold, and the per-period timings
+//! the summary reports.
+
+use super::summary::{Percentiles, percentiles, record};
+use crate::io::DriveCommand;
+use std::time::Instant;
+
+/// Sample buffers start this large (they grow to `summary::MAX_SAMPLES` and then wrap).
+const INITIAL_SAMPLES: usize = 1024;
+
+/// The loop's clock: wall time in real time, robot time (periods × period) in lock-step, so
+/// that frame ages and timeouts mean the same in both and lock-step runs reproduce.
+pub(super) struct LoopClock {
+    pub(super) realtime: bool,
+    pub(super) start: Instant,
+    pub(super) period_s: f64,
+}
+
+impl LoopClock {
+    /// The time after `periods` periods, seconds since the start.
+    pub(super) fn at(&self, periods: u64) -> f64 {
+        if self.realtime { self.start.elapsed().as_secs_f64() } else { periods as f64 * self.period_s }
+    }
+}
+
+/// The policy decides every `action_repeat` tracked periods and its command is held in between
+/// (the governor still runs every period), as in training.
+pub(super) struct DecisionHold {
+    repeat: u32,
+    held: Option<DriveCommand>,
+    left: u32,
+}
+
+impl DecisionHold {
+    pub(super) fn new(action_repeat: u32) -> Self {
+        Self { repeat: action_repeat, held: None, left: 0 }
+    }
+
+    /// The last decision's command while it still stands (this period is one of its held
+    /// periods); `None` when the policy must decide.
+    pub(super) fn standing(&mut self) -> Option<DriveCommand> {
+        if self.left > 0
+            && let Some(command) = self.held
+        {
+            self.left -= 1;
+            return Some(command);
+        }
+        None
+    }
+
+    /// Holds a new decision's command for the rest of its decision period.
+    pub(super) fn decided(&mut self, command: Option<DriveCommand>) {
+        self.held = command;
+        self.left = self.repeat.saturating_sub(1);
+    }
+
+    /// The next tracked period decides afresh (a new goal, or tracking lost).
+    pub(super) fn release(&mut self) {
+        self.left = 0;
+    }
+}
+
+/// Per-period timing samples, milliseconds (the most recent ones; see `summary::record`).
+pub(super) struct PeriodTimings {
+    frame_to_command: Vec<f64>,
+    slam: Vec<f64>,
+    overhead: Vec<f64>,
+    decision_overhead: Vec<f64>,
+    encode: Vec<f64>,
+    actor: Vec<f64>,
+    decisions: u64,
+}
+
+/// The summary's timing figures.
+pub(super) struct TimingSummary {
+    pub(super) frame_to_command: Percentiles,
+    pub(super) slam: Percentiles,
+    pub(super) loop_overhead: Percentiles,
+    pub(super) decision_overhead: Percentiles,
+    pub(super) encode: Percentiles,
+    pub(super) actor: Percentiles,
+}
+
+impl PeriodTimings {
+    pub(super) fn new() -> Self {
+        let buffer = || Vec::with_capacity(INITIAL_SAMPLES);
+        Self {
+            frame_to_command: buffer(),
+            slam: buffer(),
+            overhead: buffer(),
+            decision_overhead: buffer(),
+            encode: buffer(),
+            actor: buffer(),
+            decisions: 0,
+        }
+    }
+
+    /// A decision's encoder and actor times, seconds.
+    pub(super) fn decision(&mut self, period: u64, encode_s: f64, actor_s: f64) {
+        record(&mut self.encode, period, encode_s * 1e3);
+        record(&mut self.actor, period, actor_s * 1e3);
+    }
+
+    /// A period with a frame: frame in → command out, and SLAM's share of it, seconds. The
+    /// rest is the loop's own work; in decision periods it is also kept apart.
+    pub(super) fn period(&mut self, period: u64, frame_to_command_s: f64, slam_s: f64, decided: bool) {
+        record(&mut self.frame_to_command, period, frame_to_command_s * 1e3);
+        record(&mut self.slam, period, slam_s * 1e3);
+        let own_ms = (frame_to_command_s - slam_s) * 1e3;
+        record(&mut self.overhead, period, own_ms);
+        if decided {
+            record(&mut self.decision_overhead, self.decisions, own_ms);
+            self.decisions += 1;
+        }
+    }
+
+    pub(super) fn summary(mut self) -> TimingSummary {
+        TimingSummary {
+            frame_to_command: percentiles(&mut self.frame_to_command),
+            slam: percentiles(&mut self.slam),
+            loop_overhead: percentiles(&mut self.overhead),
+            decision_overhead: percentiles(&mut self.decision_overhead),
+            encode: percentiles(&mut self.encode),
+            actor: percentiles(&mut self.actor),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FORWARD: DriveCommand = DriveCommand { linear_mps: 0.05, angular_radps: 0.0 };
+
+    #[test]
+    fn a_decision_is_held_for_its_period_and_released_early_on_demand() {
+        let mut hold = DecisionHold::new(3);
+        assert_eq!(hold.standing(), None, "nothing decided yet");
+        hold.decided(Some(FORWARD));
+        assert_eq!(hold.standing(), Some(FORWARD));
+        assert_eq!(hold.standing(), Some(FORWARD));
+        assert_eq!(hold.standing(), None, "three periods: the decision's own and two held");
+        hold.decided(Some(FORWARD));
+        hold.release();
+        assert_eq!(hold.standing(), None);
+        // A decision that produced no command holds nothing.
+        hold.decided(None);
+        assert_eq!(hold.standing(), None);
+        let mut every_period = DecisionHold::new(1);
+        every_period.decided(Some(FORWARD));
+        assert_eq!(every_period.standing(), None);
+    }
+
+    #[test]
+    fn the_lockstep_clock_counts_periods() {
+        let clock = LoopClock { realtime: false, start: Instant::now(), period_s: 0.1 };
+        assert!((clock.at(25) - 2.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn decision_overhead_counts_only_decision_periods() {
+        let mut t = PeriodTimings::new();
+        t.period(0, 0.010, 0.008, true);
+        t.period(1, 0.009, 0.008, false);
+        t.period(2, 0.011, 0.008, false);
+        let s = t.summary();
+        assert!((s.decision_overhead.max_ms - 2.0).abs() < 1e-9);
+        assert!((s.loop_overhead.max_ms - 3.0).abs() < 1e-9);
+        assert!((s.slam.median_ms - 8.0).abs() < 1e-9);
+    }
+}
