@@ -153,39 +153,20 @@ impl Runner<'_> {
         shutdown: &AtomicBool,
         mut on_status: impl FnMut(&Status),
     ) -> Result<RunSummary, IoError> {
-        let start = Instant::now();
         let period = Duration::from_secs_f64(opts.period_s);
         let (w, h) = (self.pipeline.camera().width as usize, self.pipeline.camera().height as usize);
         let mut frame = Frame::new(w, h);
-        let clock = LoopClock { realtime: opts.realtime, start, period_s: opts.period_s };
-        let mut last_frame_at: Option<f64> = None;
-        let mut last_frame_wall = Instant::now();
-        let mut last_stop: Option<StopReason> = None;
-        let mut last_command = (0.0, 0.0);
-        let mut last_pose: Option<Isometry3<f64>> = None;
-        let mut path = 0.0;
-        let mut lost_since: Option<f64> = None;
-        let mut stops: BTreeMap<String, u64> = BTreeMap::new();
-        let mut deadline_misses = 0;
-        let mut timings = PeriodTimings::new();
-        let mut first_rss: Option<f64> = None;
-        let mut max_rss = rss_mb();
-        let mut max_map_points = 0;
-        let mut next_status = 0.0;
-        let mut periods = 0u64;
-        let mut hold = DecisionHold::new(self.action.action_repeat);
-        // When the frames' content last changed (loop clock), and its digest.
-        let mut content: Option<(u64, f64)> = None;
+        let clock = LoopClock { realtime: opts.realtime, start: Instant::now(), period_s: opts.period_s };
         // Frames are aged from their capture stamps in real time; in lock-step the sim's clock
         // is not ours.
-        let mut ages =
-            FrameAge::new(if opts.realtime { self.camera.stamp_clock() } else { StampClock::Unsynchronised });
+        let stamps = if opts.realtime { self.camera.stamp_clock() } else { StampClock::Unsynchronised };
+        let mut state = LoopState::new(self.action.action_repeat, stamps);
         if let Some(g) = self.mission.current() {
             self.pipeline.set_goal(Point3::new(g.x, g.y, 0.0));
         }
         let outcome = loop {
             let t0 = Instant::now();
-            let time_s = periods as f64 * opts.period_s;
+            let time_s = state.periods as f64 * opts.period_s;
             let interrupted = shutdown.load(Ordering::SeqCst);
             let fetched = if opts.realtime {
                 self.camera.next_frame(&mut frame)
@@ -200,77 +181,32 @@ impl Runner<'_> {
             let t_frame = Instant::now();
             // The period's own work: in lock-step the wait for a frame is the sim's time, not ours.
             let work_start = if opts.realtime { t0 } else { t_frame };
-            let mut pose = None;
-            let mut command = None;
-            let mut slam_time = 0.0;
-            let mut decided = false;
-            if self.take_new_goal(periods, last_pose) {
+            if self.take_new_goal(state.periods, state.last_pose) {
                 // The new goal is decided on at once, not after the held action.
-                hold.release();
+                state.hold.release();
             }
             let goal = self.mission.current();
-            if got {
-                let now = clock.at(periods);
-                last_frame_at = Some(now);
-                warn_about_clock(ages.observe(
-                    crate::io::unix_now_s(),
-                    frame.timestamp_s,
-                    self.governor.config().frame_timeout_s,
-                ));
-                let digest = content_digest(&frame);
-                if content.is_none_or(|(d, _)| d != digest) {
-                    content = Some((digest, now));
-                }
-                pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
-                slam_time = t_frame.elapsed().as_secs_f64();
-                if let Some(p) = pose {
-                    if let Some(q) = last_pose {
-                        path += (p.translation.vector - q.translation.vector).xy().norm();
-                    }
-                    last_pose = Some(p);
-                    if goal.is_none() {
-                        // Waiting for a goal: nothing to decide.
-                        command = None;
-                    } else if let Some(standing) = hold.standing() {
-                        // Between decisions the policy's last command stands, as in training.
-                        command = Some(standing);
-                    } else {
-                        let t_encode = Instant::now();
-                        let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
-                        let t_actor = Instant::now();
-                        command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
-                            let (v, om) = self.action.command(a);
-                            DriveCommand { linear_mps: v, angular_radps: om }
-                        });
-                        timings.decision(periods, (t_actor - t_encode).as_secs_f64(), t_actor.elapsed().as_secs_f64());
-                        hold.decided(command);
-                        decided = true;
-                    }
-                } else {
-                    // Lost: the next tracked frame decides afresh.
-                    hold.release();
-                }
-            }
+            let sensed = if got { self.sense_and_decide(&frame, goal, &clock, &mut state) } else { Sensed::default() };
             let tracking = self.pipeline.tracker().state();
-            let goal_distance = last_pose.zip(goal).map(|(p, g)| (g.coords - p.translation.vector.xy()).norm());
-            let goal_reached = pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
+            let goal_distance = state.last_pose.zip(goal).map(|(p, g)| (g.coords - p.translation.vector.xy()).norm());
+            let goal_reached = sensed.pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
             // A period without a new frame holds the last command until the frame timeout
             // stops it, as a base holds its last velocity: a lone dropped frame is no fault.
-            let command = if got { command } else { Some(self.governor.last()) };
+            let command = if got { sensed.command } else { Some(self.governor.last()) };
             let timeout = self.governor.config().frame_timeout_s;
             // With capture stamps a frame is as old as its capture, not its arrival: a camera
             // whose frames come regularly but late is stale. A stamp from the future by more
             // than the timeout means the clocks disagree, and stops too.
-            let capture_age = ages.age_s(crate::io::unix_now_s(), frame.timestamp_s);
+            let capture_age = state.ages.age_s(crate::io::unix_now_s(), frame.timestamp_s);
             let input = GovernorInput {
                 command,
-                tracking_ok: pose.is_some() || (!got && tracking == TrackingState::Ok),
+                tracking_ok: sensed.pose.is_some() || (!got && tracking == TrackingState::Ok),
                 initialised: tracking != TrackingState::NotInitialised,
-                frame_age_s: last_frame_at.map(|t| {
-                    let arrival = clock.at(periods) - t;
+                frame_age_s: state.last_frame_at.map(|t| {
+                    let arrival = clock.at(state.periods) - t;
                     capture_age.map_or(arrival, |c| arrival.max(c))
                 }),
-                camera_frozen: content.is_some_and(|(_, since)| clock.at(periods) - since > timeout),
+                camera_frozen: state.content.is_some_and(|(_, since)| clock.at(state.periods) - since > timeout),
                 processing_s: work_start.elapsed().as_secs_f64(),
                 goal_reached,
                 no_goal: goal.is_none(),
@@ -279,52 +215,37 @@ impl Runner<'_> {
             let (out, stop) = self.governor.step(&input, opts.period_s);
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
-            let tracked_points = self.pipeline.tracker().tracked_points().count();
-            max_map_points = max_map_points.max(self.pipeline.tracker().map().points().len());
-            let pose_xy_yaw = last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]);
+            state.max_map_points = state.max_map_points.max(self.pipeline.tracker().map().points().len());
             let beat = Heartbeat {
-                period: periods + 1,
+                period: state.periods + 1,
                 tracking,
-                tracked_points,
-                pose: pose_xy_yaw,
-                frame_timestamp_s: last_frame_at.map(|_| frame.timestamp_s),
+                tracked_points: self.pipeline.tracker().tracked_points().count(),
+                pose: state.last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
+                frame_timestamp_s: state.last_frame_at.map(|_| frame.timestamp_s),
                 goal: goal.map(|g| [g.x, g.y]),
                 frames_rejected: self.camera.rejects(),
                 command: out,
                 stop,
-                deadline_misses,
-                slam_ms: slam_time * 1e3,
-                overhead_ms: if got { ((t_sent - t_frame).as_secs_f64() - slam_time) * 1e3 } else { 0.0 },
+                deadline_misses: state.deadline_misses,
+                slam_ms: sensed.slam_s * 1e3,
+                overhead_ms: if got { ((t_sent - t_frame).as_secs_f64() - sensed.slam_s) * 1e3 } else { 0.0 },
             };
             // A status that cannot go out is a fault like any other (`run` sends the zero).
             self.drive.heartbeat(&beat)?;
-            last_command = (out.linear_mps, out.angular_radps);
-            if let Some(r) = stop {
-                *stops.entry(r.as_str().to_string()).or_default() += 1;
-            }
-            if stop != last_stop {
-                match stop {
-                    Some(StopReason::GoalReached) => tracing::info!(period = periods, time_s, "goal reached"),
-                    Some(r) => tracing::warn!(period = periods, time_s, reason = r.as_str(), "robot stopped"),
-                    None => tracing::info!(period = periods, time_s, "driving"),
-                }
-                last_stop = stop;
-            }
+            state.last_command = (out.linear_mps, out.angular_radps);
+            state.count_stop(stop, time_s);
             if got {
-                timings.period(periods, (t_sent - t_frame).as_secs_f64(), slam_time, decided);
+                state.timings.period(state.periods, (t_sent - t_frame).as_secs_f64(), sensed.slam_s, sensed.decided);
+                state.last_frame_wall = Instant::now();
             }
-            periods += 1;
+            state.periods += 1;
             let elapsed = work_start.elapsed();
             if elapsed > period {
-                deadline_misses += 1;
+                state.deadline_misses += 1;
             }
-            if opts.status_every_s > 0.0 && time_s >= next_status {
-                next_status += opts.status_every_s;
-                let rss = rss_mb();
-                max_rss = max_opt(max_rss, rss);
-                if periods > 1 && first_rss.is_none() {
-                    first_rss = rss;
-                }
+            if opts.status_every_s > 0.0 && time_s >= state.next_status {
+                state.next_status += opts.status_every_s;
+                state.sample_memory();
                 on_status(&Status {
                     beat,
                     time_s,
@@ -336,41 +257,11 @@ impl Runner<'_> {
             if interrupted {
                 break RunOutcome::Interrupted;
             }
-            if goal_reached {
-                match self.mission.goal_reached() {
-                    Some(next) => {
-                        tracing::info!(period = periods, x_m = next.x, y_m = next.y, "next goal");
-                        self.pipeline.set_goal(Point3::new(next.x, next.y, 0.0));
-                        hold.release();
-                    }
-                    None if self.mission.finished() => break RunOutcome::GoalReached,
-                    None => tracing::info!(period = periods, "waiting for the next goal"),
-                }
+            if goal_reached && let Some(end) = self.next_goal(&mut state) {
+                break end;
             }
-            if opts.end_on_collision && self.truth.is_some_and(|t| t.collided()) {
-                break RunOutcome::Collision;
-            }
-            // Never initialised counts as lost: a robot facing a blank wall waits, stopped, as
-            // long as it would wait for relocalisation.
-            lost_since = match (tracking, lost_since) {
-                (TrackingState::Ok, _) => None,
-                (_, None) => Some(time_s),
-                (_, s) => s,
-            };
-            if lost_since.is_some_and(|s| time_s - s >= opts.lost_timeout_s) {
-                break RunOutcome::Lost;
-            }
-            // Wall time: in lock-step with a sim that has gone, robot time crawls one period per
-            // frame wait.
-            if got {
-                last_frame_wall = Instant::now();
-            }
-            let since_frame = last_frame_wall.elapsed().as_secs_f64();
-            if opts.exit_without_frames_s.is_some_and(|limit| since_frame >= limit) {
-                break RunOutcome::SourceEnded;
-            }
-            if time_s + opts.period_s >= opts.max_duration_s {
-                break RunOutcome::Timeout;
+            if let Some(end) = self.end_condition(opts, &mut state, tracking, time_s) {
+                break end;
             }
             if opts.realtime && elapsed < period {
                 std::thread::sleep(period - elapsed);
@@ -378,9 +269,118 @@ impl Runner<'_> {
         };
         // Whatever ended the run, the last command is zero.
         self.drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
-        tracing::info!(?outcome, periods, "run ended; zero command sent");
+        tracing::info!(?outcome, periods = state.periods, "run ended; zero command sent");
+        Ok(self.summary(outcome, opts, &clock, state))
+    }
+
+    /// A period with a new frame: SLAM, and where it tracks and a goal is set, the policy's
+    /// command (decided afresh, or the last decision's while it stands).
+    fn sense_and_decide(
+        &mut self,
+        frame: &Frame,
+        goal: Option<Point2<f64>>,
+        clock: &LoopClock,
+        state: &mut LoopState,
+    ) -> Sensed {
+        let t_frame = Instant::now();
+        let now = clock.at(state.periods);
+        state.last_frame_at = Some(now);
+        warn_about_clock(state.ages.observe(
+            crate::io::unix_now_s(),
+            frame.timestamp_s,
+            self.governor.config().frame_timeout_s,
+        ));
+        let digest = content_digest(frame);
+        if state.content.is_none_or(|(d, _)| d != digest) {
+            state.content = Some((digest, now));
+        }
+        let pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
+        let mut sensed = Sensed { pose, slam_s: t_frame.elapsed().as_secs_f64(), ..Sensed::default() };
+        let Some(p) = pose else {
+            // Lost: the next tracked frame decides afresh.
+            state.hold.release();
+            return sensed;
+        };
+        if let Some(q) = state.last_pose {
+            state.path_m += (p.translation.vector - q.translation.vector).xy().norm();
+        }
+        state.last_pose = Some(p);
+        if goal.is_none() {
+            // Waiting for a goal: nothing to decide.
+        } else if let Some(standing) = state.hold.standing() {
+            // Between decisions the policy's last command stands, as in training.
+            sensed.command = Some(standing);
+        } else {
+            let (w, h) = (frame.width(), frame.height());
+            let t_encode = Instant::now();
+            let observation = self.pipeline.encode(p, &frame.depth_m, w, h, state.last_command).ok();
+            let t_actor = Instant::now();
+            sensed.command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
+                let (v, om) = self.action.command(a);
+                DriveCommand { linear_mps: v, angular_radps: om }
+            });
+            state.timings.decision(state.periods, (t_actor - t_encode).as_secs_f64(), t_actor.elapsed().as_secs_f64());
+            state.hold.decided(sensed.command);
+            sensed.decided = true;
+        }
+        sensed
+    }
+
+    /// The goal was reached: on to the mission's next goal, or the end of the run.
+    fn next_goal(&mut self, state: &mut LoopState) -> Option<RunOutcome> {
+        match self.mission.goal_reached() {
+            Some(next) => {
+                tracing::info!(period = state.periods, x_m = next.x, y_m = next.y, "next goal");
+                self.pipeline.set_goal(Point3::new(next.x, next.y, 0.0));
+                state.hold.release();
+                None
+            }
+            None if self.mission.finished() => Some(RunOutcome::GoalReached),
+            None => {
+                tracing::info!(period = state.periods, "waiting for the next goal");
+                None
+            }
+        }
+    }
+
+    /// The ends that are not the goal's or an interrupt's: a collision, tracking lost too long,
+    /// a camera gone, the time limit.
+    fn end_condition(
+        &self,
+        opts: &RunOptions,
+        state: &mut LoopState,
+        tracking: TrackingState,
+        time_s: f64,
+    ) -> Option<RunOutcome> {
+        if opts.end_on_collision && self.truth.is_some_and(|t| t.collided()) {
+            return Some(RunOutcome::Collision);
+        }
+        // Never initialised counts as lost: a robot facing a blank wall waits, stopped, as
+        // long as it would wait for relocalisation.
+        state.lost_since = match (tracking, state.lost_since) {
+            (TrackingState::Ok, _) => None,
+            (_, None) => Some(time_s),
+            (_, s) => s,
+        };
+        if state.lost_since.is_some_and(|s| time_s - s >= opts.lost_timeout_s) {
+            return Some(RunOutcome::Lost);
+        }
+        // Wall time: in lock-step with a sim that has gone, robot time crawls one period per
+        // frame wait.
+        let since_frame = state.last_frame_wall.elapsed().as_secs_f64();
+        if opts.exit_without_frames_s.is_some_and(|limit| since_frame >= limit) {
+            return Some(RunOutcome::SourceEnded);
+        }
+        if time_s + opts.period_s >= opts.max_duration_s {
+            return Some(RunOutcome::Timeout);
+        }
+        None
+    }
+
+    fn summary(&self, outcome: RunOutcome, opts: &RunOptions, clock: &LoopClock, state: LoopState) -> RunSummary {
         // The goal last driven to (the mission's current one, or the one just reached).
         let last_goal = self.pipeline.goal().coords.xy();
+        let last_pose = state.last_pose;
         let final_goal_distance_m = last_pose.map(|p| (last_goal - p.translation.vector.xy()).norm());
         let (true_distance, loc_error, collided) = match self.truth {
             Some(t) => {
@@ -391,15 +391,15 @@ impl Runner<'_> {
             None => (None, None, None),
         };
         let rejected = self.camera.rejects();
-        let timing = timings.summary();
-        Ok(RunSummary {
+        let timing = state.timings.summary();
+        RunSummary {
             outcome,
-            periods,
-            duration_s: periods as f64 * opts.period_s,
-            wall_s: start.elapsed().as_secs_f64(),
-            path_length_m: path,
-            deadline_misses,
-            stops,
+            periods: state.periods,
+            duration_s: state.periods as f64 * opts.period_s,
+            wall_s: clock.start.elapsed().as_secs_f64(),
+            path_length_m: state.path_m,
+            deadline_misses: state.deadline_misses,
+            stops: state.stops,
             frames_dropped: rejected.total(),
             frames_rejected: rejected,
             goals_reached: self.mission.reached,
@@ -414,10 +414,97 @@ impl Runner<'_> {
             decision_overhead: timing.decision_overhead,
             encode: timing.encode,
             actor: timing.actor,
-            first_rss_mb: first_rss,
-            max_rss_mb: max_opt(max_rss, rss_mb()),
-            max_map_points,
-        })
+            first_rss_mb: state.first_rss,
+            max_rss_mb: max_opt(state.max_rss, rss_mb()),
+            max_map_points: state.max_map_points,
+        }
+    }
+}
+
+/// What a period with a new frame produced.
+#[derive(Default)]
+struct Sensed {
+    /// SLAM's pose, when it tracked.
+    pose: Option<Isometry3<f64>>,
+    /// The policy's command (None: waiting for a goal, lost, or no action).
+    command: Option<DriveCommand>,
+    slam_s: f64,
+    /// Whether the policy decided this period (rather than holding its last decision).
+    decided: bool,
+}
+
+/// What the loop carries from one period to the next.
+struct LoopState {
+    periods: u64,
+    /// When the last frame arrived (loop clock), and on the wall clock.
+    last_frame_at: Option<f64>,
+    last_frame_wall: Instant,
+    /// When the frames' content last changed (loop clock), and its digest.
+    content: Option<(u64, f64)>,
+    ages: FrameAge,
+    last_pose: Option<Isometry3<f64>>,
+    /// The command sent last period (the encoder's last-action input).
+    last_command: (f64, f64),
+    last_stop: Option<StopReason>,
+    hold: DecisionHold,
+    lost_since: Option<f64>,
+    // For the summary.
+    path_m: f64,
+    stops: BTreeMap<String, u64>,
+    deadline_misses: u64,
+    timings: PeriodTimings,
+    first_rss: Option<f64>,
+    max_rss: Option<f64>,
+    max_map_points: usize,
+    next_status: f64,
+}
+
+impl LoopState {
+    fn new(action_repeat: u32, stamps: StampClock) -> Self {
+        Self {
+            periods: 0,
+            last_frame_at: None,
+            last_frame_wall: Instant::now(),
+            content: None,
+            ages: FrameAge::new(stamps),
+            last_pose: None,
+            last_command: (0.0, 0.0),
+            last_stop: None,
+            hold: DecisionHold::new(action_repeat),
+            lost_since: None,
+            path_m: 0.0,
+            stops: BTreeMap::new(),
+            deadline_misses: 0,
+            timings: PeriodTimings::new(),
+            first_rss: None,
+            max_rss: rss_mb(),
+            max_map_points: 0,
+            next_status: 0.0,
+        }
+    }
+
+    /// Counts a stopped period by reason, and logs each change between driving and stopped.
+    fn count_stop(&mut self, stop: Option<StopReason>, time_s: f64) {
+        if let Some(r) = stop {
+            *self.stops.entry(r.as_str().to_string()).or_default() += 1;
+        }
+        if stop != self.last_stop {
+            match stop {
+                Some(StopReason::GoalReached) => tracing::info!(period = self.periods, time_s, "goal reached"),
+                Some(r) => tracing::warn!(period = self.periods, time_s, reason = r.as_str(), "robot stopped"),
+                None => tracing::info!(period = self.periods, time_s, "driving"),
+            }
+            self.last_stop = stop;
+        }
+    }
+
+    /// Resident memory at a status line: the first after SLAM's first frames, and the largest.
+    fn sample_memory(&mut self) {
+        let rss = rss_mb();
+        self.max_rss = max_opt(self.max_rss, rss);
+        if self.periods > 1 && self.first_rss.is_none() {
+            self.first_rss = rss;
+        }
     }
 }
 
