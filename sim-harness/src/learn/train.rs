@@ -77,21 +77,12 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
 
 /// [`train`] for a caller that already holds the folder's lock (to change the run's budget
 /// first, say).
-pub fn train_locked(
-    run: &Run,
-    _lock: &RunLock,
-    stop_after_steps: Option<u64>,
-    reporter: &mut dyn Reporter,
-) -> Result<Progress, SimError> {
-    let m = &run.method;
-    let tc = &m.training;
-    let file = run.dir.join("config.toml").display().to_string();
-    tc.validate(&file)?;
-    let spec = m.observation_spec();
-    let obs_dims = spec.dims();
+/// Opens a session on the run folder: completes or rolls back an interrupted checkpoint swap,
+/// reads the counters to resume from (or starts at zero), and drops log rows written after
+/// that checkpoint. Returns the progress and whether the session resumes a checkpoint.
+fn open_session(run: &Run) -> Result<(Progress, bool), SimError> {
     run_folder::recover_checkpoint(&run.dir)?;
-    let ckpt = run.dir.join(CHECKPOINT_DIR);
-    let resumed = ckpt.join("learner.json").exists();
+    let resumed = run.dir.join(CHECKPOINT_DIR).join("learner.json").exists();
     let snapshots = run.snapshots()?;
     if !resumed && let Some(last) = snapshots.last() {
         return Err(SimError::Invalid(format!(
@@ -106,8 +97,8 @@ pub fn train_locked(
             return Err(SimError::Invalid(format!("{}: checkpoint without progress.json", run.dir.display())));
         }
         _ => Progress {
-            method: m.method.clone(),
-            rng_state: SplitMix64::derive(tc.seed, 0xAC7).state(),
+            method: run.method.method.clone(),
+            rng_state: SplitMix64::derive(run.method.training.seed, 0xAC7).state(),
             ..Default::default()
         },
     };
@@ -119,7 +110,14 @@ pub fn train_locked(
     run_folder::trim_csv(&run.dir.join("train.csv"), |step| kept(step, steps + 1))?;
     run_folder::trim_csv(&run.dir.join("episodes.csv"), |episode| kept(episode, episodes))?;
     progress.sessions += 1;
-    let (mut agent, mut replay) = if resumed {
+    Ok((progress, resumed))
+}
+
+/// The agent and its replay buffer: from the checkpoint when resuming, fresh otherwise.
+fn load_learner(run: &Run, obs_dims: usize, resumed: bool) -> Result<(Td3, ReplayBuffer), SimError> {
+    let tc = &run.method.training;
+    let ckpt = run.dir.join(CHECKPOINT_DIR);
+    Ok(if resumed {
         (
             Td3::load(tc.learner.clone(), obs_dims, ACTION_DIMS, &ckpt)?,
             ReplayBuffer::load(&ckpt.join("replay.bin"), obs_dims, ACTION_DIMS, tc.buffer_capacity)?,
@@ -129,7 +127,47 @@ pub fn train_locked(
             Td3::new(tc.learner.clone(), obs_dims, ACTION_DIMS, tc.seed),
             ReplayBuffer::new(obs_dims, ACTION_DIMS, tc.buffer_capacity),
         )
-    };
+    })
+}
+
+/// Warm-up: uniform random actions, one per environment.
+fn warmup_actions(n: usize, rng: &mut SplitMix64) -> Vec<[f32; 2]> {
+    (0..n).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+}
+
+/// The actor's actions for every environment's observation, with Gaussian exploration noise of
+/// `sigma`, clamped to the action box. `flat` is the batch buffer (environments × dims).
+fn explore(agent: &Td3, obs: &[Vec<f32>], flat: &mut [f32], sigma: f64, rng: &mut SplitMix64) -> Vec<[f32; 2]> {
+    let n = obs.len();
+    let dims = flat.len() / n.max(1);
+    for (i, o) in obs.iter().enumerate() {
+        flat[i * dims..(i + 1) * dims].copy_from_slice(o);
+    }
+    let a = agent.act(flat, n);
+    (0..n)
+        .map(|i| {
+            let mut out = [0.0f32; ACTION_DIMS];
+            for (k, v) in out.iter_mut().enumerate() {
+                *v = (f64::from(a[i * ACTION_DIMS + k]) + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
+            }
+            out
+        })
+        .collect()
+}
+
+pub fn train_locked(
+    run: &Run,
+    _lock: &RunLock,
+    stop_after_steps: Option<u64>,
+    reporter: &mut dyn Reporter,
+) -> Result<Progress, SimError> {
+    let m = &run.method;
+    let tc = &m.training;
+    let file = run.dir.join("config.toml").display().to_string();
+    tc.validate(&file)?;
+    let obs_dims = m.observation_spec().dims();
+    let (mut progress, resumed) = open_session(run)?;
+    let (mut agent, mut replay) = load_learner(run, obs_dims, resumed)?;
     if tc.normalize_observations && agent.normalizer().is_none() && agent.updates() > 0 {
         return Err(SimError::Invalid(format!(
             "{file}: training.normalize_observations is on, but this run has trained {} updates on raw \
@@ -179,24 +217,10 @@ pub fn train_locked(
     }
 
     while progress.steps < tc.total_steps && progress.steps < session_limit {
-        // Act.
-        let actions: Vec<[f32; 2]> = if progress.steps < tc.warmup_steps {
-            (0..n).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+        let actions = if progress.steps < tc.warmup_steps {
+            warmup_actions(n, &mut rng)
         } else {
-            for (i, o) in obs.iter().enumerate() {
-                flat[i * obs_dims..(i + 1) * obs_dims].copy_from_slice(o);
-            }
-            let a = agent.act(&flat, n);
-            let sigma = tc.noise_at(progress.steps);
-            (0..n)
-                .map(|i| {
-                    let mut out = [0.0f32; 2];
-                    for (k, v) in out.iter_mut().enumerate() {
-                        *v = (f64::from(a[i * ACTION_DIMS + k]) + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
-                    }
-                    out
-                })
-                .collect()
+            explore(&agent, &obs, &mut flat, tc.noise_at(progress.steps), &mut rng)
         };
         // Step (and, overlapping, learn from what is already stored), then store.
         envs.send_step(&actions, progress.steps)?;
