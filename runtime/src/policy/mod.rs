@@ -253,6 +253,22 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
             });
         }
     }
+    // The encoder scales the last command by the observation's speed limits and the actor's
+    // actions are scaled by the action's: a file in which they differ would feed the policy its
+    // own commands at another scale than it produced them.
+    let o = &body.observation;
+    for (field, observed, acted) in [
+        ("observation.max_linear_mps", o.max_linear_mps, a.max_linear_mps),
+        ("observation.max_angular_radps", o.max_angular_radps, a.max_angular_radps),
+    ] {
+        if observed != acted {
+            return Err(PolicyError::Invalid {
+                path: p(),
+                field: field.into(),
+                reason: format!("is {observed}, but the action's limit is {acted}: they must be the same"),
+            });
+        }
+    }
     Ok(body)
 }
 
@@ -340,7 +356,12 @@ pub fn synthetic_policy(spec: ObservationSpec, hidden: &[usize], seed: u64) -> P
     PolicyBody {
         observation: spec,
         observation_hash: spec.hash(),
-        action: ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1, action_repeat: 1 },
+        action: ActionSpec {
+            max_linear_mps: spec.max_linear_mps,
+            max_angular_radps: spec.max_angular_radps,
+            control_period_s: 0.1,
+            action_repeat: 1,
+        },
         layers,
         provenance: Provenance {
             method: "synthetic".into(),

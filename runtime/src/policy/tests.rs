@@ -84,6 +84,22 @@ fn an_implausible_decision_period_is_refused() {
     assert!(e.to_string().contains("action.action_repeat"), "{e}");
 }
 
+/// The observation's speed limits (how the last command is scaled for the actor) and the
+/// action's (how the actor's output is scaled to a command) are one specification: a file in
+/// which they differ is refused, naming the field.
+#[test]
+fn speed_limits_that_differ_between_observation_and_action_are_refused() {
+    let mut b = body(ObservationSpec::paper(12), &[8], 4);
+    b.action.max_linear_mps = 0.26;
+    let e = decode_policy(&encode_policy(&b).unwrap(), "limits.policy").unwrap_err().to_string();
+    assert!(e.contains("observation.max_linear_mps") && e.contains("0.26"), "{e}");
+    let mut b = body(ObservationSpec::paper(12), &[8], 4);
+    b.observation.max_angular_radps = 1.0;
+    b.observation_hash = b.observation.hash();
+    let e = decode_policy(&encode_policy(&b).unwrap(), "limits.policy").unwrap_err().to_string();
+    assert!(e.contains("observation.max_angular_radps"), "{e}");
+}
+
 /// A file whose checksum holds but whose action limits are not positive finite numbers is
 /// refused at load, naming the field, instead of stopping every period as `invalid-command`.
 #[test]
