@@ -146,6 +146,19 @@ fn the_learner_checks_differ_only_in_the_learner() {
     assert_eq!(without_norm, small.training.learner, "small-ln is small plus LayerNorm");
 }
 
+/// The hindsight check is the chosen learner's check with relabelling switched on, and nothing
+/// else changed.
+#[test]
+fn the_hindsight_check_is_the_learner_check_plus_relabelling() {
+    let base = preset("checks/gallery-learner-small-ln");
+    let her = preset("checks/gallery-her-small-ln");
+    assert_eq!(her.training.hindsight.map(|h| h.relabelled_per_decision), Some(4));
+    assert_eq!(base.training.hindsight, None);
+    let mut without = her.clone();
+    without.training.hindsight = None;
+    assert_eq!(without, base);
+}
+
 /// Every training preset trains with the learner the check chose (small-ln: its networks,
 /// batch and LayerNorm, and one update per decision), so that the methods compare at one
 /// learner; the DDPG ablation changes only the algorithm.

@@ -266,3 +266,22 @@ fn overlapped_updates_keep_the_update_count_and_are_reproducible() {
     assert_eq!(again_actor, overlapped_actor, "overlapped training is reproducible");
     assert_ne!(overlapped_actor, sequential_actor, "the acting actor is one decision older, so the runs differ");
 }
+
+/// With hindsight relabelling, every finished episode adds relabelled decisions to the replay
+/// buffer, among them arrivals (a goal at a place the robot reached); `progress.json` counts both.
+#[test]
+fn hindsight_relabelling_stores_arrivals_the_episodes_never_had() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("her.toml");
+    let text =
+        TINY.replace("[training.learner]", "[training.hindsight]\nrelabelled_per_decision = 2\n[training.learner]");
+    std::fs::write(&cfg, text).unwrap();
+    let run = Run::create(&dir.path().join("run"), MethodConfig::load(&cfg).unwrap()).unwrap();
+    let p = train(&run, None, &mut Quiet).unwrap();
+    assert!(p.episodes >= 4, "{}", p.episodes);
+    assert!(p.relabelled > 0, "no decision relabelled over {} episodes", p.episodes);
+    assert!(p.relabelled_arrivals > 0 && p.relabelled_arrivals <= p.relabelled, "{p:?}");
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.dir.join("checkpoint/progress.json")).unwrap()).unwrap();
+    assert_eq!(saved["relabelled"], p.relabelled);
+}

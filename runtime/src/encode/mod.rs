@@ -32,6 +32,8 @@ pub const ENCODER_VERSION: u32 = 1;
 pub const RINGS: usize = 2;
 /// Features per region: [N, σ²x, σ²y, σ²z].
 pub const ETA: usize = 4;
+/// Values of O_tgt: goal distance and bearing.
+pub const TARGET_DIMS: usize = 2;
 
 /// Errors from building an encoder or encoding.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -129,13 +131,30 @@ impl ObservationSpec {
         s.iter().copied().chain(s.iter().map(|k| k + self.sectors)).collect()
     }
 
+    /// Where O_tgt starts in the observation (it is [`TARGET_DIMS`] long).
+    pub fn target_offset(&self) -> usize {
+        match self.variant {
+            Variant::Full => ETA * (self.t_regions().len() + self.regions()),
+            Variant::NoPointDistribution => 0,
+        }
+    }
+
+    /// O_tgt for a robot pose and a goal: the goal's distance (÷ `goal_range_ref_m`, clipped
+    /// at 1) and bearing (÷ π) in the robot frame. The one definition, so that a goal relabelled
+    /// in hindsight rewrites exactly what the encoder would have written.
+    pub fn target(&self, world_from_robot: &Isometry3<f64>, goal: &Point3<f64>) -> [f32; TARGET_DIMS] {
+        let g = world_from_robot.inverse() * goal;
+        let d = (g.x * g.x + g.y * g.y).sqrt();
+        [(d / self.goal_range_ref_m).min(1.0) as f32, (g.y.atan2(g.x) / std::f64::consts::PI) as f32]
+    }
+
     /// Length of the observation vector.
     pub fn dims(&self) -> usize {
         let dis = match self.variant {
             Variant::Full => ETA * (self.t_regions().len() + self.regions()),
             Variant::NoPointDistribution => 0,
         };
-        dis + 2 + self.depth_bins + 2
+        dis + TARGET_DIMS + self.depth_bins + 2
     }
 
     pub fn validate(&self) -> Result<(), EncodeError> {
@@ -430,11 +449,8 @@ impl Encoder {
             }
         }
         // O_tgt
-        let g = robot_from_world * input.goal;
-        let d = (g.x * g.x + g.y * g.y).sqrt();
-        out[k] = (d / s.goal_range_ref_m).min(1.0) as f32;
-        out[k + 1] = (g.y.atan2(g.x) / std::f64::consts::PI) as f32;
-        k += 2;
+        out[k..k + TARGET_DIMS].copy_from_slice(&s.target(&input.world_from_robot, &input.goal));
+        k += TARGET_DIMS;
         // O_dep (eq. 5): rows m/2 .. 3m/4, column blocks of width n/bins, block minima. Row by
         // row into per-column minima first: an element-wise min the compiler vectorises (a
         // float min-reduction per block it may not reorder, so it would not).

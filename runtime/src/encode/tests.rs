@@ -274,3 +274,19 @@ fn sector_lookup_table_equals_binary_search() {
         }
     }
 }
+
+/// O_tgt is where `target_offset` says, and `target` writes exactly what the encoder wrote (the
+/// contract hindsight relabelling relies on), in both variants.
+#[test]
+fn the_target_features_are_where_and_what_the_spec_says() {
+    let pose = planar(0.4, -0.3, 0.7);
+    let points = [polar(1.0, 10.0, 0.2), polar(2.0, 200.0, 0.5)];
+    for spec in [ObservationSpec::paper(12), ObservationSpec::naive()] {
+        let out = encode_points(spec, pose, &points, &points);
+        let k = spec.target_offset();
+        let expected = spec.target(&pose, &Point3::new(3.0, 0.0, 0.0));
+        assert_eq!(out[k..k + TARGET_DIMS], expected, "{:?}", spec.variant);
+        // 2.6 m ahead-right of a robot turned 0.7 rad left: a bearing to the right (negative).
+        assert!(expected[1] < 0.0 && (expected[0] - 0.52).abs() < 0.05, "{expected:?}");
+    }
+}

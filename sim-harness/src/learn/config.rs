@@ -4,12 +4,15 @@
 
 use crate::SimError;
 use crate::learn::td3::Td3Config;
+use crate::mdp::hindsight::HindsightConfig;
 use serde::{Deserialize, Serialize};
 use slamnav_world::SamplerConfig;
 
 /// A value whose warm-up spread is below this is scaled by at most 1 / 0.05 = 20 (encoder units,
 /// most of which span [0, 1]).
 const DEFAULT_OBSERVATION_STD_FLOOR: f64 = 0.05;
+/// Most relabelled copies per decision: beyond HER's tested range, and each copy is a replay row.
+const MAX_RELABELLED_PER_DECISION: u32 = 16;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -56,6 +59,9 @@ pub struct TrainingConfig {
     /// before an evaluation, a checkpoint or the end are run first, so those see the same
     /// networks either way.
     pub overlap_updates: bool,
+    /// Hindsight goal relabelling (HER, "future" strategy): every finished episode's decisions
+    /// are stored again with goals the robot reached later in it (`mdp::hindsight`).
+    pub hindsight: Option<HindsightConfig>,
     pub learner: Td3Config,
 }
 
@@ -100,6 +106,7 @@ impl Default for TrainingConfig {
             normalize_observations: false,
             observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
             overlap_updates: false,
+            hindsight: None,
             learner: Td3Config::default(),
         }
     }
@@ -136,6 +143,14 @@ impl TrainingConfig {
                     format!("must be in ({}, {}] m, got {}", full.min_goal_m, full.max_goal_m, c.start_max_goal_m),
                 ));
             }
+        }
+        if let Some(h) = &self.hindsight
+            && !(1..=MAX_RELABELLED_PER_DECISION).contains(&h.relabelled_per_decision)
+        {
+            return Err(bad(
+                "hindsight.relabelled_per_decision",
+                format!("must be 1–{MAX_RELABELLED_PER_DECISION}, got {}", h.relabelled_per_decision),
+            ));
         }
         if self.max_episode_steps == Some(0) {
             return Err(bad("max_episode_steps", "must be ≥ 1 control period".into()));

@@ -38,6 +38,12 @@ pub struct Progress {
     pub rng_state: u64,
     pub finished: bool,
     pub last_eval: Option<Summary>,
+    /// Decisions stored again with a goal reached later (hindsight relabelling), and how many of
+    /// them arrive.
+    #[serde(default)]
+    pub relabelled: u64,
+    #[serde(default)]
+    pub relabelled_arrivals: u64,
 }
 
 /// One evaluation row of eval.csv.

@@ -18,6 +18,7 @@ use crate::learn::run::{EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow, EvalRo
 use crate::learn::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
 use crate::learn::td3::Td3;
 use crate::mdp::env::Outcome;
+use crate::mdp::hindsight;
 use crate::mdp::reward::RewardCase;
 use crate::mdp::vec_env::{SamplerSchedule, VecEnv, fixed_schedule};
 use crate::method::MethodConfig;
@@ -206,6 +207,9 @@ pub fn train_locked(
     // `periods` is what the budget has counted of it so far.
     let mut episode_rows: Vec<EpisodeRow> =
         envs.initial_starts().into_iter().enumerate().map(|(i, start)| EpisodeRow::new(i, start)).collect();
+    // With hindsight relabelling: each environment's running episode, decision by decision.
+    let mut running: Vec<Vec<hindsight::Stored>> = vec![Vec::new(); n];
+    let spec = m.observation_spec();
     let wall = || wall_before + session_start.elapsed().as_secs_f64();
 
     if progress.steps == 0 && !resumed {
@@ -237,6 +241,14 @@ pub fn train_locked(
             progress.steps += u64::from(t.result.info.step.saturating_sub(row.periods));
             let next = t.final_observation.as_deref().unwrap_or(&t.observation);
             replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
+            if tc.hindsight.is_some() {
+                running[i].push(hindsight::Stored {
+                    observation: obs[i].clone(),
+                    action: actions[i],
+                    next_observation: next.to_vec(),
+                    trace: t.trace,
+                });
+            }
             row.decisions += 1;
             row.periods = t.result.info.step;
             row.episode_return += t.result.reward;
@@ -251,6 +263,22 @@ pub fn train_locked(
                 })?;
                 *row = EpisodeRow::new(i, start);
                 progress.episodes += 1;
+                if let Some(h) = tc.hindsight {
+                    let episode = std::mem::take(&mut running[i]);
+                    let copies = hindsight::future_copies(
+                        &episode,
+                        h.relabelled_per_decision,
+                        &spec,
+                        m.reward,
+                        &m.reward_constants,
+                        &mut rng,
+                    );
+                    for c in &copies {
+                        replay.push(&c.observation, &c.action, c.reward, &c.next_observation, c.terminated);
+                        progress.relabelled += 1;
+                        progress.relabelled_arrivals += u64::from(c.case == RewardCase::Arrive);
+                    }
+                }
                 if recent.len() == RECENT_EPISODES {
                     recent.pop_front();
                 }

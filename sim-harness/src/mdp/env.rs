@@ -2,7 +2,7 @@
 //! robot and goal, `step` applies an action for one control period, renders the camera, runs
 //! the runtime's SLAM tracker and encoder, and applies the paper's termination rules.
 
-use crate::mdp::reward::{Reward, RewardCase, RewardConfig, RewardKind, StepFacts, rpe};
+use crate::mdp::reward::{Reward, RewardCase, RewardConfig, RewardKind, StepFacts, pay, rpe};
 use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::encode::ObservationSpec;
@@ -96,6 +96,81 @@ pub enum Outcome {
     Timeout,
 }
 
+/// The termination rules of one control period, in their order of precedence: arrival, then a
+/// collision, then (under the SLAM rules) a lost or diverged pose, then the time limit.
+pub fn outcome_of(success: bool, p: &PeriodTrace, slam_rules: bool) -> Option<Outcome> {
+    if success {
+        Some(Outcome::Success)
+    } else if p.collided {
+        Some(Outcome::Collision)
+    } else if slam_rules && p.lost {
+        Some(Outcome::SlamLost)
+    } else if slam_rules && p.diverged {
+        Some(Outcome::PoseDiverged)
+    } else if p.timeout {
+        Some(Outcome::Timeout)
+    } else {
+        None
+    }
+}
+
+/// Planar distance from `p` to the goal, metres (the one the rewards and the rules read).
+pub fn goal_distance(goal: [f64; 2], p: [f64; 2]) -> f64 {
+    ((goal[0] - p[0]).powi(2) + (goal[1] - p[1]).powi(2)).sqrt()
+}
+
+/// One control period of a decision as hindsight relabelling needs it: the poses behind its
+/// goal-dependent values and its goal-independent termination facts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeriodTrace {
+    /// The pose O_tgt was computed from after the period (SLAM's, or the truth where the
+    /// policy sees the truth or SLAM has no pose), world frame.
+    pub policy_pose: Isometry3<f64>,
+    /// The position the SLAM goal distance is measured from (the truth while SLAM is lost).
+    pub slam_xy: [f64; 2],
+    pub true_xy: [f64; 2],
+    pub collided: bool,
+    pub lost: bool,
+    pub diverged: bool,
+    pub timeout: bool,
+}
+
+/// One decision as hindsight relabelling needs it (see `mdp::hindsight`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecisionTrace {
+    /// The pose O_tgt of the decision's observation was computed from, world frame.
+    pub start_policy_pose: Isometry3<f64>,
+    /// The position the decision's approach is measured from.
+    pub start_slam_xy: [f64; 2],
+    /// The control periods the decision ran (fewer than `repeat` when the episode ended).
+    pub periods: Vec<PeriodTrace>,
+    /// The decision period it was held for, control periods.
+    pub repeat: u32,
+    /// Whether the episode's termination rules were SLAM's (the policy sees SLAM's pose).
+    pub slam_rules: bool,
+    /// The reward's goal-independent facts: its pose judgement and the RPE and ATE it saw.
+    pub pose_bad: bool,
+    pub rpe_m: Option<f64>,
+    pub ate_prev_m: f64,
+    pub ate_m: f64,
+}
+
+impl Default for DecisionTrace {
+    fn default() -> Self {
+        Self {
+            start_policy_pose: Isometry3::identity(),
+            start_slam_xy: [0.0; 2],
+            periods: Vec::new(),
+            repeat: 1,
+            slam_rules: true,
+            pose_bad: false,
+            rpe_m: None,
+            ate_prev_m: 0.0,
+            ate_m: 0.0,
+        }
+    }
+}
+
 /// Per-step diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StepInfo {
@@ -141,6 +216,11 @@ pub struct NavEnv {
     prev_est: Option<Isometry3<f64>>,
     prev_d_slam: f64,
     prev_ate: f64,
+    /// Where the last SLAM goal distance was measured from, and the pose O_tgt last used.
+    prev_slam_xy: [f64; 2],
+    prev_policy_pose: Isometry3<f64>,
+    /// The last decision, for hindsight relabelling.
+    trace: DecisionTrace,
 }
 
 impl NavEnv {
@@ -191,6 +271,9 @@ impl NavEnv {
             prev_est: None,
             prev_d_slam: 0.0,
             prev_ate: 0.0,
+            prev_slam_xy: [0.0; 2],
+            prev_policy_pose: Isometry3::identity(),
+            trace: DecisionTrace::default(),
         })
     }
 
@@ -262,15 +345,21 @@ impl NavEnv {
         let est = self.sense();
         self.prev_truth = truth;
         self.prev_est = est;
+        self.prev_slam_xy = xy(&est.unwrap_or(truth));
         self.prev_d_slam = self.goal_distance(&est.unwrap_or(truth));
         self.prev_ate = 0.0;
+        self.trace = DecisionTrace::default();
         self.encode(est, truth);
         self.pipeline.observation()
     }
 
     fn goal_distance(&self, world_from_robot: &Isometry3<f64>) -> f64 {
-        let p = world_from_robot.translation.vector;
-        ((self.goal.x - p.x).powi(2) + (self.goal.y - p.y).powi(2)).sqrt()
+        goal_distance([self.goal.x, self.goal.y], xy(world_from_robot))
+    }
+
+    /// The last decision's trace (what `step` returned last), for hindsight relabelling.
+    pub fn last_decision(&self) -> &DecisionTrace {
+        &self.trace
     }
 
     /// Renders, tracks, and returns the estimated robot pose (None when SLAM has none).
@@ -286,6 +375,7 @@ impl NavEnv {
             (PoseSource::Slam, Some(p)) => p,
             _ => truth,
         };
+        self.prev_policy_pose = pose;
         let (w, h) = (self.gray.width, self.gray.height);
         // Sizes are fixed at construction, so encoding cannot fail here.
         let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.last_command);
@@ -304,6 +394,11 @@ impl NavEnv {
     pub fn step(&mut self, action: [f32; 2]) -> StepResult {
         let repeat = self.episode.action_repeat.max(1);
         let start = (self.prev_truth, self.prev_est, self.prev_d_slam, self.prev_ate);
+        self.trace.start_policy_pose = self.prev_policy_pose;
+        self.trace.start_slam_xy = self.prev_slam_xy;
+        self.trace.periods.clear();
+        self.trace.repeat = repeat;
+        self.trace.slam_rules = self.pose_source == PoseSource::Slam;
         let mut collided = false;
         let mut period = self.step_period(action);
         for k in 1..=repeat {
@@ -330,7 +425,12 @@ impl NavEnv {
             ate_prev_m: ate0,
             ate_m: self.prev_ate,
         };
-        let (reward, case) = self.reward.step(&facts);
+        let pose_bad = self.reward.judge_pose(&facts);
+        let (reward, case) = pay(self.reward_kind, &self.reward_config, &facts, pose_bad);
+        self.trace.pose_bad = pose_bad;
+        self.trace.rpe_m = decision_rpe;
+        self.trace.ate_prev_m = ate0;
+        self.trace.ate_m = self.prev_ate;
         let truncated = period.outcome == Some(Outcome::Timeout);
         StepResult {
             reward,
@@ -380,25 +480,24 @@ impl NavEnv {
             None => (None, false),
         };
         let success = d_slam < self.reward_config.arrive_slam_m && d_gt < self.reward_config.arrive_gt_m;
-        let slam_rules = self.pose_source == PoseSource::Slam;
-        let outcome = if success {
-            Some(Outcome::Success)
-        } else if moved.collided {
-            Some(Outcome::Collision)
-        } else if slam_rules && lost {
-            Some(Outcome::SlamLost)
-        } else if slam_rules && diverged {
-            Some(Outcome::PoseDiverged)
-        } else if self.steps >= e.max_steps {
-            Some(Outcome::Timeout)
-        } else {
-            None
+        let mut facts = PeriodTrace {
+            policy_pose: Isometry3::identity(),
+            slam_xy: xy(&slam_pose),
+            true_xy: xy(&truth),
+            collided: moved.collided,
+            lost,
+            diverged,
+            timeout: self.steps >= e.max_steps,
         };
+        let outcome = outcome_of(success, &facts, self.pose_source == PoseSource::Slam);
         self.prev_truth = truth;
         self.prev_est = est;
         self.prev_d_slam = d_slam;
+        self.prev_slam_xy = facts.slam_xy;
         self.prev_ate = ate.unwrap_or(self.prev_ate);
         self.encode(est, truth);
+        facts.policy_pose = self.prev_policy_pose;
+        self.trace.periods.push(facts);
         Period { outcome, collided: moved.collided, d_gt, ate_m: ate }
     }
 }
@@ -409,4 +508,8 @@ struct Period {
     collided: bool,
     d_gt: f64,
     ate_m: Option<f64>,
+}
+
+fn xy(p: &Isometry3<f64>) -> [f64; 2] {
+    [p.translation.vector.x, p.translation.vector.y]
 }

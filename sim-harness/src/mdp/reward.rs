@@ -171,32 +171,23 @@ impl Reward {
 
     /// The reward of one step and the case that produced it; updates the RPE window.
     pub fn step(&mut self, f: &StepFacts) -> (f64, RewardCase) {
-        let c = &self.config;
-        let arrived = f.d_slam < c.arrive_slam_m && f.d_gt < c.arrive_gt_m;
-        let approach = c.approach_scale * (f.d_slam_prev - f.d_slam);
+        let pose_bad = self.judge_pose(f);
+        pay(self.kind, &self.config, f, pose_bad)
+    }
+
+    /// Whether this step's pose is bad (its RPE above the threshold, or the ATE above its limit
+    /// for P-ATE), judged against the steps before it; then adds its RPE to the window. The
+    /// only part of the reward with state, and it does not depend on the goal.
+    pub fn judge_pose(&mut self, f: &StepFacts) -> bool {
         let pose_bad = match (self.kind, f.rpe_m) {
             (RewardKind::DynamicRpe | RewardKind::FixedRpe { .. }, Some(e)) => self.threshold().is_some_and(|t| e > t),
-            (RewardKind::Ate, _) => f.ate_m > c.ate_limit_m,
+            (RewardKind::Ate, _) => f.ate_m > self.config.ate_limit_m,
             _ => false,
         };
         if let Some(e) = f.rpe_m {
             self.threshold.push(e);
         }
-        if arrived {
-            (c.arrive, RewardCase::Arrive)
-        } else if f.collision {
-            (c.collision, RewardCase::Collision)
-        } else if self.kind == RewardKind::Naive {
-            (approach, RewardCase::Approach)
-        } else if pose_bad {
-            (c.pose, RewardCase::Pose)
-        } else if f.slam_lost {
-            (c.lost, RewardCase::Lost)
-        } else if self.kind == RewardKind::Ate {
-            (approach + c.ate_scale * (f.ate_prev_m - f.ate_m), RewardCase::Approach)
-        } else {
-            (approach, RewardCase::Approach)
-        }
+        pose_bad
     }
 
     /// The current dynamic threshold (None during warm-up or for other kinds).
@@ -206,6 +197,28 @@ impl Reward {
             RewardKind::FixedRpe { threshold_m } => Some(threshold_m),
             _ => None,
         }
+    }
+}
+
+/// Eq. 7's cases in order, for a step whose pose has been judged (`Reward::judge_pose`): pure,
+/// so that a goal relabelled in hindsight is paid exactly as the environment would have paid it.
+pub fn pay(kind: RewardKind, c: &RewardConfig, f: &StepFacts, pose_bad: bool) -> (f64, RewardCase) {
+    let arrived = f.d_slam < c.arrive_slam_m && f.d_gt < c.arrive_gt_m;
+    let approach = c.approach_scale * (f.d_slam_prev - f.d_slam);
+    if arrived {
+        (c.arrive, RewardCase::Arrive)
+    } else if f.collision {
+        (c.collision, RewardCase::Collision)
+    } else if kind == RewardKind::Naive {
+        (approach, RewardCase::Approach)
+    } else if pose_bad {
+        (c.pose, RewardCase::Pose)
+    } else if f.slam_lost {
+        (c.lost, RewardCase::Lost)
+    } else if kind == RewardKind::Ate {
+        (approach + c.ate_scale * (f.ate_prev_m - f.ate_m), RewardCase::Approach)
+    } else {
+        (approach, RewardCase::Approach)
     }
 }
 

@@ -9,7 +9,7 @@
 //! run continues where it stopped, and the schedule keeps that determinism.
 
 use crate::SimError;
-use crate::mdp::env::{NavEnv, StepResult};
+use crate::mdp::env::{DecisionTrace, NavEnv, StepResult};
 use serde::Serialize;
 use slamnav_world::{EpisodeSampler, EpisodeSpec, RobotConfig, SamplerConfig};
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -31,6 +31,8 @@ pub struct Transition {
     pub episode_seed: u64,
     /// The episode this step started (after the previous one ended), if any.
     pub started: Option<EpisodeStart>,
+    /// The decision as hindsight relabelling needs it.
+    pub trace: DecisionTrace,
 }
 
 /// What training drew for an episode: the numbers a run's `episodes.csv` records, so that what
@@ -110,6 +112,7 @@ impl VecEnv {
                     let mut seed = first.seed;
                     while let Ok(Request::Step(action, clock)) = worker_rx.recv() {
                         let result = env.step(action);
+                        let trace = env.last_decision().clone();
                         let ended = result.terminated || result.truncated;
                         let final_observation = ended.then(|| env.observation().to_vec());
                         let answer = if ended {
@@ -133,6 +136,7 @@ impl VecEnv {
                             final_observation,
                             episode_seed: seed,
                             started,
+                            trace,
                         });
                         if worker_tx.send(msg).is_err() {
                             break;
