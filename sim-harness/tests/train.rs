@@ -285,3 +285,66 @@ fn hindsight_relabelling_stores_arrivals_the_episodes_never_had() {
         serde_json::from_str(&std::fs::read_to_string(run.dir.join("checkpoint/progress.json")).unwrap()).unwrap();
     assert_eq!(saved["relabelled"], p.relabelled);
 }
+
+/// The warm-up's controller acts as `baseline`'s does on the same observations, one per
+/// environment, and forgets an episode when it ends; unset, the warm-up stays uniform random.
+#[test]
+fn a_warm_up_controller_acts_as_the_baseline_does() {
+    use slamnav_runtime::encode::ObservationSpec;
+    use slamnav_sim::baseline::{GreedyConfig, GreedyController};
+    use slamnav_sim::eval::Controller;
+    use slamnav_sim::learn::config::WarmupController;
+    use slamnav_sim::learn::train::WarmupActor;
+    use slamnav_util::rng::SplitMix64;
+
+    let spec = ObservationSpec::paper(12);
+    let dims = spec.dims();
+    let k = spec.target_offset();
+    // Goals ahead-left, ahead-right and behind; clear depth everywhere.
+    let obs = |bearing: f32| {
+        let mut o = vec![1.0; dims];
+        o[k] = 0.6;
+        o[k + 1] = bearing;
+        o
+    };
+    let mut warmup = WarmupActor::new(Some(WarmupController::Greedy), &spec, 2).unwrap();
+    let mut reference =
+        [GreedyController::new(&spec, GreedyConfig::default()), GreedyController::new(&spec, GreedyConfig::default())];
+    let mut rng = SplitMix64::new(1);
+    for (t, bearings) in [[0.2, -0.3], [0.9, 0.1], [-0.8, 0.0]].into_iter().enumerate() {
+        let mut batch: Vec<Vec<f32>> = bearings.iter().map(|&b| obs(b)).collect();
+        if t == 0 {
+            // A wall 0.4 m ahead of the first robot: its controller starts an avoidance turn,
+            // state that the end of its episode must clear.
+            batch[0][k + 2..k + 2 + spec.depth_bins].fill(0.1);
+        }
+        let got = warmup.act(&batch, &mut rng);
+        let want: Vec<[f32; 2]> = reference.iter_mut().zip(&batch).map(|(c, o)| c.act(o)).collect();
+        assert_eq!(got, want, "decision {t}");
+        if t == 1 {
+            assert!(reference[0].avoiding(), "the wall started an avoidance manoeuvre");
+            warmup.episode_ended(0);
+            reference[0].reset();
+        }
+    }
+    let mut random = WarmupActor::new(None, &spec, 2).unwrap();
+    let a = random.act(&[obs(0.0), obs(0.0)], &mut SplitMix64::new(7));
+    assert!(a.iter().flatten().all(|v| (-1.0..=1.0).contains(v)) && a[0] != a[1]);
+    // The SLAM-aware controller needs the map-point state.
+    assert!(WarmupActor::new(Some(WarmupController::Aware), &ObservationSpec::naive(), 1).is_err());
+    WarmupActor::new(Some(WarmupController::Aware), &spec, 1).unwrap();
+}
+
+/// A run whose warm-up is driven by the greedy controller trains to its end.
+#[test]
+fn a_run_with_a_greedy_warm_up_trains() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("greedy.toml");
+    std::fs::write(&cfg, TINY.replace("[training.learner]", "warmup_controller = \"greedy\"\n[training.learner]"))
+        .unwrap();
+    let method = MethodConfig::load(&cfg).unwrap();
+    assert_eq!(method.training.warmup_controller, Some(slamnav_sim::learn::config::WarmupController::Greedy));
+    let run = Run::create(&dir.path().join("run"), method).unwrap();
+    let p = train(&run, None, &mut Quiet).unwrap();
+    assert!(p.finished && p.episodes >= 4, "{p:?}");
+}

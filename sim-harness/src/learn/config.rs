@@ -62,7 +62,22 @@ pub struct TrainingConfig {
     /// Hindsight goal relabelling (HER, "future" strategy): every finished episode's decisions
     /// are stored again with goals the robot reached later in it (`mdp::hindsight`).
     pub hindsight: Option<HindsightConfig>,
+    /// Who acts during the warm-up: uniform random actions (unset), or a hand-written
+    /// controller reading the same observation (`greedy`, or `aware` for the map-point state),
+    /// so that the replay buffer starts with arrivals in it.
+    pub warmup_controller: Option<WarmupController>,
     pub learner: Td3Config,
+}
+
+/// A hand-written controller for the warm-up (`baseline`'s controllers, on the method's own
+/// observation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WarmupController {
+    /// Head for the goal, turn away from near depth returns.
+    Greedy,
+    /// Greedy steered by the map-point state (needs the full observation).
+    Aware,
 }
 
 /// Training goals start near and move out to the full band: paper §4.1 reports that early
@@ -107,6 +122,7 @@ impl Default for TrainingConfig {
             observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
             overlap_updates: false,
             hindsight: None,
+            warmup_controller: None,
             learner: Td3Config::default(),
         }
     }

@@ -10,7 +10,10 @@
 //! interrupted at any point is completed or rolled back on resume ([`run_folder`]).
 
 use crate::SimError;
+use crate::baseline::{AwareConfig, AwareController, GreedyConfig, GreedyController};
+use crate::eval::Controller;
 use crate::eval::{self, Summary};
+use crate::learn::config::WarmupController;
 use crate::learn::export::policy_body;
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
@@ -22,6 +25,7 @@ use crate::mdp::hindsight;
 use crate::mdp::reward::RewardCase;
 use crate::mdp::vec_env::{SamplerSchedule, VecEnv, fixed_schedule};
 use crate::method::MethodConfig;
+use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::policy::FrozenActor;
 use slamnav_util::rng::SplitMix64;
 use std::collections::VecDeque;
@@ -131,9 +135,45 @@ fn load_learner(run: &Run, obs_dims: usize, resumed: bool) -> Result<(Td3, Repla
     })
 }
 
-/// Warm-up: uniform random actions, one per environment.
-fn warmup_actions(n: usize, rng: &mut SplitMix64) -> Vec<[f32; 2]> {
-    (0..n).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+/// Who acts during the warm-up.
+pub enum WarmupActor {
+    /// Uniform random actions.
+    Random,
+    /// One hand-written controller per environment.
+    Controllers(Vec<Box<dyn Controller + Send>>),
+}
+
+impl WarmupActor {
+    /// The actor `controller` asks for, one controller per environment, on `spec`'s observation.
+    pub fn new(controller: Option<WarmupController>, spec: &ObservationSpec, envs: usize) -> Result<Self, SimError> {
+        let Some(c) = controller else { return Ok(Self::Random) };
+        let one = || -> Result<Box<dyn Controller + Send>, SimError> {
+            Ok(match c {
+                WarmupController::Greedy => Box::new(GreedyController::new(spec, GreedyConfig::default())),
+                WarmupController::Aware => Box::new(AwareController::new(spec, AwareConfig::default())?),
+            })
+        };
+        Ok(Self::Controllers((0..envs).map(|_| one()).collect::<Result<_, _>>()?))
+    }
+
+    /// One action per environment for its current observation.
+    pub fn act(&mut self, obs: &[Vec<f32>], rng: &mut SplitMix64) -> Vec<[f32; 2]> {
+        match self {
+            Self::Random => {
+                (0..obs.len()).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+            }
+            Self::Controllers(c) => c.iter_mut().zip(obs).map(|(c, o)| c.act(o)).collect(),
+        }
+    }
+
+    /// Environment `i` started a new episode (controllers with memory forget the last one).
+    pub fn episode_ended(&mut self, i: usize) {
+        if let Self::Controllers(c) = self
+            && let Some(c) = c.get_mut(i)
+        {
+            c.reset();
+        }
+    }
 }
 
 /// The actor's actions for every environment's observation, with Gaussian exploration noise of
@@ -210,6 +250,7 @@ pub fn train_locked(
     // With hindsight relabelling: each environment's running episode, decision by decision.
     let mut running: Vec<Vec<hindsight::Stored>> = vec![Vec::new(); n];
     let spec = m.observation_spec();
+    let mut warmup = WarmupActor::new(tc.warmup_controller, &spec, n)?;
     let wall = || wall_before + session_start.elapsed().as_secs_f64();
 
     if progress.steps == 0 && !resumed {
@@ -222,7 +263,7 @@ pub fn train_locked(
 
     while progress.steps < tc.total_steps && progress.steps < session_limit {
         let actions = if progress.steps < tc.warmup_steps {
-            warmup_actions(n, &mut rng)
+            warmup.act(&obs, &mut rng)
         } else {
             explore(&agent, &obs, &mut flat, tc.noise_at(progress.steps), &mut rng)
         };
@@ -263,6 +304,7 @@ pub fn train_locked(
                 })?;
                 *row = EpisodeRow::new(i, start);
                 progress.episodes += 1;
+                warmup.episode_ended(i);
                 if let Some(h) = tc.hindsight {
                     let episode = std::mem::take(&mut running[i]);
                     let copies = hindsight::future_copies(
