@@ -270,10 +270,20 @@ pub fn plot_episode(
         view.polyline(&pts(e), SLAM_RGBA, 1.5);
     }
     let start = nalgebra::Isometry2::new(nalgebra::Vector2::new(spec.start[0], spec.start[1]), spec.start[2]);
-    view.robot(&start, slamnav_world::RobotConfig::default().radius_m, 58f64.to_radians(), TRUTH_RGBA);
+    view.robot(
+        &start,
+        slamnav_world::RobotConfig::default().radius_m,
+        slamnav_world::camera::XTION_HFOV_DEG.to_radians(),
+        TRUTH_RGBA,
+    );
     if let Some(last) = record.truth.as_ref().and_then(|t| t.last()) {
         let end = nalgebra::Isometry2::new(nalgebra::Vector2::new(last[0], last[1]), last[2]);
-        view.robot(&end, slamnav_world::RobotConfig::default().radius_m, 58f64.to_radians(), [200, 30, 30, 255]);
+        view.robot(
+            &end,
+            slamnav_world::RobotConfig::default().radius_m,
+            slamnav_world::camera::XTION_HFOV_DEG.to_radians(),
+            [200, 30, 30, 255],
+        );
     }
     view.save(path)
 }

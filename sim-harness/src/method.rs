@@ -9,6 +9,10 @@ use slamnav_runtime::encode::{ObservationSpec, Variant};
 use slamnav_world::{CameraConfig, RobotConfig, load_world};
 use std::path::Path;
 
+/// The training camera's horizontal field of view, degrees: the paper's Xtion, the one value the
+/// camera's intrinsics and the encoder's field-of-view regions are both made from.
+const CAMERA_HFOV_DEG: f64 = slamnav_world::camera::XTION_HFOV_DEG;
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MethodConfig {
@@ -96,19 +100,25 @@ impl MethodConfig {
         self.training.validate(file)
     }
 
-    /// The encoder spec this method trains with.
+    /// The encoder spec this method trains with, built here once and carried whole into the
+    /// environment, the exported policy file and (adapted only to a robot camera's field of
+    /// view) the runtime: the layout from the preset, the field of view from the method's
+    /// camera, the speed limits from its action specification (the same numbers the policy
+    /// file's action carries; a file in which they differ is refused at load).
     pub fn observation_spec(&self) -> ObservationSpec {
-        let base = ObservationSpec::paper(self.observation.regions / 2);
+        let action = self.episode.action_spec();
         ObservationSpec {
             variant: self.observation.variant,
-            max_linear_mps: self.episode.max_linear_mps,
-            max_angular_radps: self.episode.max_angular_radps,
-            ..base
+            camera_hfov_deg: CAMERA_HFOV_DEG,
+            max_linear_mps: action.max_linear_mps,
+            max_angular_radps: action.max_angular_radps,
+            ..ObservationSpec::paper(self.observation.regions / 2)
         }
     }
 
+    /// The method's camera: the paper's Xtion at the preset's resolution.
     pub fn camera(&self) -> CameraConfig {
-        CameraConfig::xtion(self.camera_width, self.camera_height)
+        CameraConfig::from_hfov(self.camera_width, self.camera_height, CAMERA_HFOV_DEG)
     }
 
     /// A fresh environment for this method.

@@ -1,6 +1,6 @@
 //! The method presets under configs/train load, build environments and mean what they say.
 
-use slamnav_runtime::encode::Variant;
+use slamnav_runtime::encode::{ObservationSpec, Variant};
 use slamnav_sim::learn::td3::Td3Config;
 use slamnav_sim::mdp::env::PoseSource;
 use slamnav_sim::mdp::reward::RewardKind;
@@ -144,6 +144,22 @@ fn the_learner_checks_differ_only_in_the_learner() {
     assert!(small_ln.training.learner.critic_layer_norm);
     let without_norm = Td3Config { critic_layer_norm: false, ..small_ln.training.learner.clone() };
     assert_eq!(without_norm, small.training.learner, "small-ln is small plus LayerNorm");
+}
+
+/// A method's observation spec is built from its camera and its action specification: the
+/// field of view its intrinsics were made from, and the speed limits its policy file's action
+/// carries (the runtime refuses a file in which the two differ).
+#[test]
+fn the_observation_spec_is_built_from_the_camera_and_the_action() {
+    for name in ["ours-24", "np-slam", "checks/gallery-learner-small-ln"] {
+        let m = preset(name);
+        let spec = m.observation_spec();
+        let action = m.episode.action_spec();
+        assert_eq!((spec.max_linear_mps, spec.max_angular_radps), (action.max_linear_mps, action.max_angular_radps));
+        let hfov = m.camera().intrinsics.hfov_rad().to_degrees();
+        assert!((spec.camera_hfov_deg - hfov).abs() < 1e-9, "{name}: {} against {hfov}", spec.camera_hfov_deg);
+        assert_eq!(spec, ObservationSpec { camera_hfov_deg: 58.0, ..spec }, "{name}: the shipped policies' value");
+    }
 }
 
 /// The hindsight check is the chosen learner's check with relabelling switched on, and nothing

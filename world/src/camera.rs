@@ -115,8 +115,13 @@ pub struct CameraConfig {
 }
 
 impl CameraConfig {
+    /// A camera of the given horizontal field of view with the Xtion's depth model.
+    pub fn from_hfov(width: u32, height: u32, hfov_deg: f64) -> Self {
+        Self { intrinsics: Intrinsics::from_hfov(width, height, hfov_deg), depth: DepthModel::default(), noise_seed: 0 }
+    }
+
     pub fn xtion(width: u32, height: u32) -> Self {
-        Self { intrinsics: Intrinsics::xtion(width, height), depth: DepthModel::default(), noise_seed: 0 }
+        Self::from_hfov(width, height, XTION_HFOV_DEG)
     }
 }
 

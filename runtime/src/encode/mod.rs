@@ -81,7 +81,11 @@ pub struct ObservationSpec {
 }
 
 impl ObservationSpec {
-    /// The paper's layout with `sectors` × 2 regions and our normalisation defaults.
+    /// The paper's layout with `sectors` × 2 regions and our normalisation defaults, for the
+    /// paper's camera (58°, the Xtion) and speed limits. A training method builds its own spec
+    /// from this with its camera's field of view and its action's limits
+    /// (`slamnav_sim::method::MethodConfig::observation_spec`); tests and the hand-written
+    /// baselines use it as it is.
     pub fn paper(sectors: usize) -> Self {
         Self {
             variant: Variant::Full,

@@ -251,7 +251,7 @@ pub fn plot_rescued(
         view.polyline(&pts(gt), GREEDY_RGBA, 2.0);
         view.polyline(&pts(ge), GREEDY_SLAM_RGBA, 1.2);
         let start = Isometry2::new(Vector2::new(spec.start[0], spec.start[1]), spec.start[2]);
-        let hfov = slamnav_runtime::encode::ObservationSpec::naive().camera_hfov_deg.to_radians();
+        let hfov = slamnav_world::camera::XTION_HFOV_DEG.to_radians();
         view.robot(&start, robot, hfov, AWARE_RGBA);
         if let Some(last) = gt.last() {
             let end = Isometry2::new(Vector2::new(last[0], last[1]), last[2]);
