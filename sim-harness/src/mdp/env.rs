@@ -211,10 +211,9 @@ pub struct NavEnv {
     goal: Point3<f64>,
     steps: u32,
     last_command: (f64, f64),
-    /// Last true and estimated robot poses (RPE), last SLAM goal distance and ATE.
+    /// Last true and estimated robot poses (RPE) and ATE.
     prev_truth: Isometry3<f64>,
     prev_est: Option<Isometry3<f64>>,
-    prev_d_slam: f64,
     prev_ate: f64,
     /// Where the last SLAM goal distance was measured from, and the pose O_tgt last used.
     prev_slam_xy: [f64; 2],
@@ -269,7 +268,6 @@ impl NavEnv {
             last_command: (0.0, 0.0),
             prev_truth: Isometry3::identity(),
             prev_est: None,
-            prev_d_slam: 0.0,
             prev_ate: 0.0,
             prev_slam_xy: [0.0; 2],
             prev_policy_pose: Isometry3::identity(),
@@ -346,7 +344,6 @@ impl NavEnv {
         self.prev_truth = truth;
         self.prev_est = est;
         self.prev_slam_xy = xy(&est.unwrap_or(truth));
-        self.prev_d_slam = self.goal_distance(&est.unwrap_or(truth));
         self.prev_ate = 0.0;
         self.trace = DecisionTrace::default();
         self.encode(est, truth);
@@ -355,6 +352,11 @@ impl NavEnv {
 
     fn goal_distance(&self, world_from_robot: &Isometry3<f64>) -> f64 {
         goal_distance([self.goal.x, self.goal.y], xy(world_from_robot))
+    }
+
+    /// The goal distance from where SLAM last put the robot (the truth while it is lost).
+    fn slam_goal_distance(&self) -> f64 {
+        goal_distance([self.goal.x, self.goal.y], self.prev_slam_xy)
     }
 
     /// The last decision's trace (what `step` returned last), for hindsight relabelling.
@@ -393,7 +395,7 @@ impl NavEnv {
     /// telescopes, stays the same.
     pub fn step(&mut self, action: [f32; 2]) -> StepResult {
         let repeat = self.episode.action_repeat.max(1);
-        let start = (self.prev_truth, self.prev_est, self.prev_d_slam, self.prev_ate);
+        let start = (self.prev_truth, self.prev_est, self.slam_goal_distance(), self.prev_ate);
         self.trace.start_policy_pose = self.prev_policy_pose;
         self.trace.start_slam_xy = self.prev_slam_xy;
         self.trace.periods.clear();
@@ -415,7 +417,7 @@ impl NavEnv {
         };
         let facts = StepFacts {
             d_slam_prev: d_slam0,
-            d_slam: self.prev_d_slam,
+            d_slam: self.slam_goal_distance(),
             d_gt: period.d_gt,
             collision: collided,
             // A pose that diverged from the truth is a SLAM failure (the paper's "SLAM fails"):
@@ -492,7 +494,6 @@ impl NavEnv {
         let outcome = outcome_of(success, &facts, self.pose_source == PoseSource::Slam);
         self.prev_truth = truth;
         self.prev_est = est;
-        self.prev_d_slam = d_slam;
         self.prev_slam_xy = facts.slam_xy;
         self.prev_ate = ate.unwrap_or(self.prev_ate);
         self.encode(est, truth);
