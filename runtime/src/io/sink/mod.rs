@@ -92,32 +92,18 @@ impl Heartbeat {
     }
 }
 
-/// SLAM's state as the status message spells it.
-#[derive(serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-enum TrackingWire {
-    NotInitialised,
-    Ok,
-    Lost,
-}
-
+/// SLAM's state on the wire: its one spelling, `TrackingState::name`.
 fn tracking_to_wire<S: serde::Serializer>(state: &crate::slam::TrackingState, s: S) -> Result<S::Ok, S::Error> {
-    use crate::slam::TrackingState;
-    let wire = match state {
-        TrackingState::NotInitialised => TrackingWire::NotInitialised,
-        TrackingState::Ok => TrackingWire::Ok,
-        TrackingState::Lost => TrackingWire::Lost,
-    };
-    serde::Serialize::serialize(&wire, s)
+    s.serialize_str(state.name())
 }
 
 fn tracking_from_wire<'de, D: serde::Deserializer<'de>>(d: D) -> Result<crate::slam::TrackingState, D::Error> {
     use crate::slam::TrackingState;
-    Ok(match <TrackingWire as serde::Deserialize>::deserialize(d)? {
-        TrackingWire::NotInitialised => TrackingState::NotInitialised,
-        TrackingWire::Ok => TrackingState::Ok,
-        TrackingWire::Lost => TrackingState::Lost,
-    })
+    let text = <String as serde::Deserialize>::deserialize(d)?;
+    [TrackingState::NotInitialised, TrackingState::Ok, TrackingState::Lost]
+        .into_iter()
+        .find(|t| t.name() == text)
+        .ok_or_else(|| serde::de::Error::custom(format!("unknown tracking state `{text}`")))
 }
 
 #[cfg(test)]
