@@ -1,19 +1,44 @@
 #!/usr/bin/env bash
-# TD3 update time: our learner (burn) against PyTorch-CPU, in the same run, at batch 256 and 64.
+# TD3 update time: our learner against PyTorch-CPU in the same run, at the paper's sizes
+# (actor 3 × 512, critics 512-512, batch 256) and at the presets' (3 × 256, 256-256 with
+# LayerNorm, batch 128), with 1 and 2 threads each. Run it on idle cores.
 # Installs torch into bench/.venv on first use (large download).
-#   bench/td3.sh
+#   bench/td3.sh [ROUNDS]     (default 3 rounds; prints the median of each figure over rounds)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+ROUNDS=${1:-3}
 VENV=bench/.venv
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
 "$VENV/bin/python" -c 'import torch' 2>/dev/null || "$VENV/bin/pip" install --quiet torch
 cargo build --release -q -p slamnav-sim
-for batch in 256 64; do
-    ours=$(target_dir=${CARGO_TARGET_DIR:-target}; "$target_dir/release/slamnav-sim" bench-td3 --batch "$batch" --updates 40 --json | tail -1)
-    torch=$("$VENV/bin/python" bench/td3_torch.py --batch "$batch" --updates 40 --threads 2)
-    python3 - "$ours" "$torch" <<'PY'
-import json, sys
-ours, torch = json.loads(sys.argv[1]), json.loads(sys.argv[2])
-print(f"batch {ours['batch_size']}: burn {ours['median_ms']:.1f} ms, {torch['framework']} {torch['median_ms']:.1f} ms, ratio {ours['median_ms'] / torch['median_ms']:.2f}")
-PY
+BIN=${CARGO_TARGET_DIR:-target}/release/slamnav-sim
+OUT=$(mktemp)
+for round in $(seq "$ROUNDS"); do
+  for size in paper presets; do
+    if [ "$size" = paper ]; then
+      ours=(--batch 256); torch=(--batch 256)
+    else
+      ours=(--batch 128 --actor-hidden 256,256,256 --critic-hidden 256,256 --layer-norm)
+      torch=(--batch 128 --actor-hidden 256,256,256 --critic-hidden 256,256 --layer-norm)
+    fi
+    for threads in 1 2; do
+      echo "$size $threads ours $("$BIN" bench-td3 "${ours[@]}" --threads "$threads" --updates 40 --json | tail -1)" >> "$OUT"
+      echo "$size $threads torch $("$VENV/bin/python" bench/td3_torch.py "${torch[@]}" --threads "$threads" --updates 40)" >> "$OUT"
+    done
+  done
 done
+python3 - "$OUT" <<'PY'
+import json, statistics, sys
+from collections import defaultdict
+times = defaultdict(list)
+for line in open(sys.argv[1]):
+    size, threads, who, js = line.split(" ", 3)
+    times[(size, int(threads), who)].append(json.loads(js)["median_ms"])
+print("| sizes | threads | ours (ms) | PyTorch (ms) | ours / PyTorch |")
+print("|---|---|---|---|---|")
+for size in ("paper", "presets"):
+    for threads in (1, 2):
+        o, t = statistics.median(times[(size, threads, "ours")]), statistics.median(times[(size, threads, "torch")])
+        print(f"| {size} | {threads} | {o:.2f} | {t:.2f} | {o / t:.2f} |")
+PY
+rm -f "$OUT"

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""One TD3 update in PyTorch (CPU) at the paper's sizes, the same computation as
-`slamnav-sim bench-td3`: twin critics 136→512, (+2) 514→512→1; actor 136→3×512→2 tanh; Adam;
-target smoothing; actor and Polyak target update every second call. Prints JSON."""
+"""One TD3 update in PyTorch (CPU), the same computation as `slamnav-sim bench-td3`: twin
+critics obs→h1, (+2 action) →h2→1, optionally LayerNorm (no gain or bias) on their hidden
+layers; actor obs→hidden→2 tanh; Adam; target smoothing; actor and Polyak target update every
+second call. Defaults are the paper's sizes (actor 3×512, critics 512-512). Prints JSON."""
 import argparse
 import copy
 import json
@@ -24,15 +25,16 @@ def mlp(sizes, out_act=None):
 
 
 class Critic(nn.Module):
-    def __init__(self, obs, act, h1=512, h2=512):
+    def __init__(self, obs, act, h1=512, h2=512, layer_norm=False):
         super().__init__()
         self.l1 = nn.Linear(obs, h1)
         self.l2 = nn.Linear(h1 + act, h2)
         self.l3 = nn.Linear(h2, 1)
+        self.norm = (lambda x: nn.functional.layer_norm(x, x.shape[-1:])) if layer_norm else (lambda x: x)
 
     def forward(self, o, a):
-        x = torch.relu(self.l1(o))
-        x = torch.relu(self.l2(torch.cat([x, a], 1)))
+        x = torch.relu(self.norm(self.l1(o)))
+        x = torch.relu(self.norm(self.l2(torch.cat([x, a], 1))))
         return self.l3(x)
 
 
@@ -42,12 +44,17 @@ def main():
     p.add_argument("--updates", type=int, default=40)
     p.add_argument("--obs-dims", type=int, default=136)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--actor-hidden", default="512,512,512")
+    p.add_argument("--critic-hidden", default="512,512")
+    p.add_argument("--layer-norm", action="store_true")
     a = p.parse_args()
     torch.set_num_threads(a.threads)
     torch.manual_seed(0)
     obs, act, b = a.obs_dims, 2, a.batch
-    actor = mlp([obs, 512, 512, 512, act], nn.Tanh())
-    q1, q2 = Critic(obs, act), Critic(obs, act)
+    actor_hidden = [int(w) for w in a.actor_hidden.split(",")]
+    h1, h2 = (int(w) for w in a.critic_hidden.split(","))
+    actor = mlp([obs, *actor_hidden, act], nn.Tanh())
+    q1, q2 = Critic(obs, act, h1, h2, a.layer_norm), Critic(obs, act, h1, h2, a.layer_norm)
     actor_t, q1_t, q2_t = copy.deepcopy(actor), copy.deepcopy(q1), copy.deepcopy(q2)
     opt_a = torch.optim.Adam(actor.parameters(), lr=1e-4)
     opt_c = torch.optim.Adam(list(q1.parameters()) + list(q2.parameters()), lr=1e-3)
@@ -78,6 +85,7 @@ def main():
         if k >= 5:
             times.append((time.perf_counter() - t0) * 1e3)
     print(json.dumps({"framework": f"pytorch {torch.__version__}", "threads": a.threads, "batch_size": b,
+                      "actor_hidden": actor_hidden, "critic_hidden": [h1, h2], "layer_norm": a.layer_norm,
                       "median_ms": statistics.median(times), "updates": a.updates}))
 
 

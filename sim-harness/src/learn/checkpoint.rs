@@ -2,7 +2,7 @@
 //! ([inputs, outputs]) and `<net>.<layer>.bias` ([outputs]) — readable by any safetensors tool.
 
 use crate::SimError;
-use crate::learn::nets::DenseWeights;
+use crate::learn::mlp::DenseWeights;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -1,7 +1,7 @@
 //! From trained actor weights to the frozen `.policy` body the runtime loads.
 
 use crate::SimError;
-use crate::learn::nets::DenseWeights;
+use crate::learn::mlp::DenseWeights;
 use crate::learn::normalize::ObsNormalizer;
 use crate::method::MethodConfig;
 use slamnav_runtime::policy::{Activation, Layer, PolicyBody, Provenance};
@@ -117,26 +117,29 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
     })
 }
 
-/// Max |Δ| between the checkpoint's actor run by the training framework (on standardised
+/// Max |Δ| between the checkpoint's actor run by the learner's own networks (on standardised
 /// inputs, when it was trained so) and the frozen actor of `body` (on raw inputs), over `samples`
 /// observations drawn uniformly from [−1, 1.5] per value (a superset of the encoder's ranges).
 pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u64) -> Result<f64, SimError> {
-    use burn::tensor::{Device, Tensor, TensorData};
-    let device = Device::flex();
-    let net = crate::learn::nets::Actor::from_weights(&ckpt.weights, &device, "actor");
+    use crate::learn::mlp::{Mlp, OutputActivation, Tape, parallelism};
+    let net = Mlp { layers: ckpt.weights.clone(), output: OutputActivation::Tanh, layer_norm: false, join_at: 0 };
     let mut frozen = slamnav_runtime::policy::FrozenActor::new(body, "policy")?;
     let dims = frozen.input_dims();
+    if net.input_dims() != dims {
+        return Err(SimError::Invalid(format!(
+            "the checkpoint's actor takes {} inputs, the policy {dims}",
+            net.input_dims()
+        )));
+    }
     let mut rng = slamnav_util::rng::SplitMix64::new(seed);
     let obs: Vec<f32> = (0..samples * dims).map(|_| rng.uniform(-1.0, 1.5) as f32).collect();
     let mut net_input = obs.clone();
     if let Some(n) = &ckpt.normalizer {
         n.apply(&mut net_input);
     }
-    let reference = net
-        .forward(Tensor::<2>::from_data(TensorData::new(net_input, [samples, dims]), &device))
-        .into_data()
-        .try_to_vec::<f32>()
-        .map_err(|e| SimError::Invalid(format!("reading the network output: {e:?}")))?;
+    let mut tape = Tape::default();
+    net.forward(&mut tape, &net_input, None, samples, parallelism(1));
+    let reference = tape.output();
     let mut worst = 0.0f64;
     for k in 0..samples {
         let a = frozen

@@ -1,4 +1,4 @@
-//! Learning: the paper's DDPG/TD3 agent (burn, CPU), its replay buffer and checkpoints, the
+//! Learning: the paper's DDPG/TD3 agent (dense networks on CPU), its replay buffer and checkpoints, the
 //! training loop over the vectorised environments, policy export, learning curves, and checks
 //! of the learner on a known task.
 
@@ -7,7 +7,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod curves;
 pub mod export;
-pub mod nets;
+pub mod mlp;
 pub mod normalize;
 pub mod pendulum;
 pub mod replay;

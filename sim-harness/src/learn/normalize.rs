@@ -20,7 +20,7 @@
 
 use crate::SimError;
 use crate::learn::checkpoint::Tensors;
-use crate::learn::nets::DenseWeights;
+use crate::learn::mlp::DenseWeights;
 
 /// Tensor names of the statistics inside `networks.safetensors`.
 pub const MEAN_TENSOR: &str = "obs_norm.mean";

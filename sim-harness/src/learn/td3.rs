@@ -2,15 +2,13 @@
 //! critic): clipped double-Q targets, target-policy smoothing, delayed actor updates.
 
 use crate::SimError;
-use crate::learn::nets::{Actor, Critic, DenseWeights, TwinCritic};
+use crate::learn::checkpoint::{self, NETWORKS_FILE};
+use crate::learn::mlp::{Adam, DenseWeights, Mlp, OutputActivation, Tape, parallelism};
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::Batch;
-use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor, TensorData};
+use gemm::Parallelism;
 use serde::{Deserialize, Serialize};
 use slamnav_util::rng::SplitMix64;
-use std::collections::HashMap;
 use std::path::Path;
 
 /// Learner settings (defaults: the paper's networks, TD3's published constants).
@@ -39,8 +37,13 @@ pub struct Td3Config {
     /// navigation task early critics rate "do not move" best, the linear-speed output pins at
     /// −1 and stays there after the critic has learned better. 0 is plain TD3.
     pub preactivation_penalty: f64,
-    /// LayerNorm (no gain or bias) on the critics' hidden layers; see [`Critic::layer_norm`].
+    /// LayerNorm (no gain or bias) on the critics' hidden layers. It bounds how strongly a few
+    /// inputs can drive Q, which is what memorising replayed transitions through η(M) needs;
+    /// parameter-free, so the weights, the checkpoint layout and the exported actor do not
+    /// change with it.
     pub critic_layer_norm: bool,
+    /// Threads the matrix products of an update may use (1: the calling thread only).
+    pub threads: usize,
 }
 
 impl Default for Td3Config {
@@ -59,6 +62,7 @@ impl Default for Td3Config {
             policy_delay: 2,
             preactivation_penalty: 0.01,
             critic_layer_norm: false,
+            threads: 1,
         }
     }
 }
@@ -82,6 +86,9 @@ impl Td3Config {
                 return Err(bad(f, format!("must be in (0, 1], got {v}")));
             }
         }
+        if self.threads == 0 {
+            return Err(bad("threads", "must be ≥ 1".into()));
+        }
         if self.batch_size == 0 || self.policy_delay == 0 {
             return Err(bad("batch_size", "batch_size and policy_delay must be ≥ 1".into()));
         }
@@ -103,56 +110,114 @@ pub struct UpdateStats {
     pub mean_q: f32,
 }
 
+/// File of the Adam moments inside a checkpoint folder.
+pub const OPTIMIZER_FILE: &str = "optimizer.safetensors";
+/// What a checkpoint of the earlier, burn-based learner holds instead of [`OPTIMIZER_FILE`].
+const OLD_OPTIMIZER_FILE: &str = "actor_optimizer.bpk";
+/// Stream of the target-policy smoothing noise, derived from the learner's seed.
+pub const NOISE_STREAM: u64 = 0x7D3;
+/// The critic networks' names in checkpoints, in order.
+const CRITIC_NAMES: [&str; 2] = ["q1", "q2"];
+
+/// The buffers of one update, allocated once per batch size.
+#[derive(Default)]
+struct Workspace {
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    next_act: Vec<f32>,
+    target_q: Vec<f32>,
+    y: Vec<f32>,
+    d_q: Vec<f32>,
+    d_action: Vec<f32>,
+    d_actor_pre: Vec<f32>,
+    target_tape: Tape,
+    critic_tapes: [Tape; 2],
+    actor_tape: Tape,
+    actor_critic_tape: Tape,
+    critic_grads: [Vec<DenseWeights>; 2],
+    actor_grads: Vec<DenseWeights>,
+}
+
+/// The TD3 learner: actor, twin critics, their targets and Adam moments, on [`Mlp`]s.
 pub struct Td3 {
     config: Td3Config,
-    device: Device,
     obs_dims: usize,
     act_dims: usize,
-    actor: Actor,
-    actor_target: Actor,
-    critics: TwinCritic,
-    critics_target: TwinCritic,
-    actor_opt: ModuleOptimizer,
-    critic_opt: ModuleOptimizer,
+    actor: Mlp,
+    actor_target: Mlp,
+    critics: [Mlp; 2],
+    critics_target: [Mlp; 2],
+    actor_adam: Adam,
+    critic_adam: [Adam; 2],
     updates: u64,
     rng: SplitMix64,
     /// Input standardisation applied before every network; `None` feeds raw observations.
     normalizer: Option<ObsNormalizer>,
+    par: Parallelism,
+    work: Workspace,
 }
 
-fn tensor2(data: &[f32], rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    Tensor::<2>::from_data(TensorData::new(data.to_vec(), [rows, cols]), device)
+/// The actor's architecture: observation → hidden ReLU layers → tanh action in [−1, 1]^k.
+fn actor_sizes(obs_dims: usize, hidden: &[usize], act_dims: usize) -> Vec<usize> {
+    let mut sizes = vec![obs_dims];
+    sizes.extend_from_slice(hidden);
+    sizes.push(act_dims);
+    sizes
+}
+
+/// The critic's: observation → first hidden layer; the action joins its output (the paper's
+/// 512 → 514); further ReLU layers; a linear Q.
+fn critic_sizes(obs_dims: usize, hidden: &[usize]) -> Vec<usize> {
+    let mut sizes = vec![obs_dims];
+    sizes.extend_from_slice(hidden);
+    sizes.push(1);
+    sizes
+}
+
+/// Layer at whose input the critic's action joins.
+const CRITIC_JOIN_LAYER: usize = 1;
+
+fn shapes(ws: &[DenseWeights]) -> Vec<(usize, usize)> {
+    ws.iter().map(|w| (w.inputs, w.outputs)).collect()
 }
 
 impl Td3 {
     pub fn new(config: Td3Config, obs_dims: usize, act_dims: usize, seed: u64) -> Self {
-        let device = Device::flex().autodiff();
-        device.seed(seed);
-        let actor = Actor::new(obs_dims, &config.actor_hidden, act_dims, &device, "actor");
-        let critics = TwinCritic {
-            q1: Critic::new(obs_dims, act_dims, &config.critic_hidden, config.critic_layer_norm, &device, "q1"),
-            q2: Critic::new(obs_dims, act_dims, &config.critic_hidden, config.critic_layer_norm, &device, "q2"),
+        let mut init = SplitMix64::derive(seed, 0x1417);
+        let actor = Mlp::new(
+            &actor_sizes(obs_dims, &config.actor_hidden, act_dims),
+            0,
+            0,
+            OutputActivation::Tanh,
+            false,
+            &mut init,
+        );
+        let critic = |rng: &mut SplitMix64| {
+            Mlp::new(
+                &critic_sizes(obs_dims, &config.critic_hidden),
+                CRITIC_JOIN_LAYER,
+                act_dims,
+                OutputActivation::Linear,
+                config.critic_layer_norm,
+                rng,
+            )
         };
-        let actor_target = Actor::from_weights(&actor.weights(), &device, "actor_target").no_grad();
-        let critics_target = TwinCritic {
-            q1: Critic::from_weights(&critics.q1.weights(), config.critic_layer_norm, &device, "q1_target"),
-            q2: Critic::from_weights(&critics.q2.weights(), config.critic_layer_norm, &device, "q2_target"),
-        }
-        .no_grad();
+        let critics = [critic(&mut init), critic(&mut init)];
         Self {
-            actor_opt: AdamConfig::new().init(),
-            critic_opt: AdamConfig::new().init(),
+            actor_adam: Adam::new(&actor),
+            critic_adam: [Adam::new(&critics[0]), Adam::new(&critics[1])],
+            actor_target: actor.clone(),
+            critics_target: critics.clone(),
+            actor,
+            critics,
+            par: parallelism(config.threads),
             config,
-            device,
             obs_dims,
             act_dims,
-            actor,
-            actor_target,
-            critics,
-            critics_target,
             updates: 0,
-            rng: SplitMix64::derive(seed, 0x7D3),
+            rng: SplitMix64::derive(seed, NOISE_STREAM),
             normalizer: None,
+            work: Workspace::default(),
         }
     }
 
@@ -181,171 +246,239 @@ impl Td3 {
         Ok(())
     }
 
-    /// The networks' view of raw observations (a copy, standardised when a normaliser is set).
-    fn input(&self, raw: &[f32], rows: usize) -> Tensor<2> {
-        let mut x = raw.to_vec();
-        if let Some(n) = &self.normalizer {
-            n.apply(&mut x);
+    /// The networks' view of raw observations, standardised when a normaliser is set.
+    fn standardise(normalizer: Option<&ObsNormalizer>, raw: &[f32], out: &mut Vec<f32>) {
+        out.clear();
+        out.extend_from_slice(raw);
+        if let Some(n) = normalizer {
+            n.apply(out);
         }
-        Tensor::<2>::from_data(TensorData::new(x, [rows, self.obs_dims]), &self.device)
     }
 
     /// Deterministic actions for `rows` observations (row-major), in [−1, 1].
     pub fn act(&self, observations: &[f32], rows: usize) -> Vec<f32> {
-        let x = self.input(observations, rows);
-        self.actor
-            .forward(x)
-            .detach()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_else(|_| vec![0.0; rows * self.act_dims])
+        let mut x = Vec::new();
+        Self::standardise(self.normalizer.as_ref(), observations, &mut x);
+        let mut tape = Tape::default();
+        self.actor.forward(&mut tape, &x, None, rows, self.par);
+        tape.output().to_vec()
     }
 
     /// One gradient step of the critics, and of the actor and targets every `policy_delay`.
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let c = &self.config;
         let (b, a) = (batch.size, self.act_dims);
-        let dev = &self.device;
-        let obs = self.input(&batch.observations, b);
-        let act = tensor2(&batch.actions, b, a, dev);
-        let next_obs = self.input(&batch.next_observations, b);
-        let reward = tensor2(&batch.rewards, b, 1, dev);
-        let not_done = tensor2(&batch.terminals.iter().map(|t| 1.0 - t).collect::<Vec<_>>(), b, 1, dev);
+        let par = self.par;
+        let w = &mut self.work;
+        Self::standardise(self.normalizer.as_ref(), &batch.observations, &mut w.obs);
+        Self::standardise(self.normalizer.as_ref(), &batch.next_observations, &mut w.next_obs);
+        if w.actor_grads.is_empty() {
+            w.actor_grads = self.actor.zeros_like();
+            w.critic_grads = [self.critics[0].zeros_like(), self.critics[1].zeros_like()];
+        }
 
         // Target: r + γ (1 − done) min_i Q'_i(s', clip(π'(s') + ε)).
-        let mut next_act = self.actor_target.forward(next_obs.clone());
+        self.actor_target.forward(&mut w.target_tape, &w.next_obs, None, b, par);
+        w.next_act.clear();
+        w.next_act.extend_from_slice(w.target_tape.output());
         if c.target_noise > 0.0 {
             let clip = c.target_noise_clip;
-            let noise: Vec<f32> =
-                (0..b * a).map(|_| (self.rng.normal() * c.target_noise).clamp(-clip, clip) as f32).collect();
-            next_act = next_act.add(tensor2(&noise, b, a, dev)).clamp(-1.0, 1.0);
+            for v in &mut w.next_act {
+                let noise = (self.rng.normal() * c.target_noise).clamp(-clip, clip) as f32;
+                *v = (*v + noise).clamp(-1.0, 1.0);
+            }
         }
-        let tq1 = self.critics_target.q1.forward(next_obs.clone(), next_act.clone());
-        let tq = if c.twin_critics { tq1.min_pair(self.critics_target.q2.forward(next_obs, next_act)) } else { tq1 };
-        let y = reward.add(not_done.mul(tq).mul_scalar(c.gamma as f32)).detach();
-
-        let q1 = self.critics.q1.forward(obs.clone(), act.clone());
-        let mean_q = q1.clone().detach().mean().into_scalar::<f32>();
-        let mut critic_loss = q1.sub(y.clone()).square().mean();
+        self.critics_target[0].forward(&mut w.target_tape, &w.next_obs, Some(&w.next_act), b, par);
+        w.target_q.clear();
+        w.target_q.extend_from_slice(w.target_tape.output());
         if c.twin_critics {
-            critic_loss = critic_loss.add(self.critics.q2.forward(obs.clone(), act).sub(y).square().mean());
+            self.critics_target[1].forward(&mut w.target_tape, &w.next_obs, Some(&w.next_act), b, par);
+            for (t, &q2) in w.target_q.iter_mut().zip(w.target_tape.output()) {
+                *t = t.min(q2);
+            }
         }
-        let critic_loss_value = critic_loss.clone().detach().into_scalar::<f32>();
-        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.critics);
-        self.critics = self.critic_opt.step(c.critic_lr, self.critics.clone(), grads);
+        let gamma = c.gamma as f32;
+        w.y.clear();
+        w.y.extend(
+            batch
+                .rewards
+                .iter()
+                .zip(&batch.terminals)
+                .zip(&w.target_q)
+                .map(|((r, done), q)| r + (1.0 - done) * q * gamma),
+        );
+
+        // Critics: mean (Q_i − y)², summed over the critics in use.
+        let mut critic_loss = 0.0f32;
+        let mut mean_q = 0.0f32;
+        let in_use = if c.twin_critics { 2 } else { 1 };
+        for i in 0..in_use {
+            let tape = &mut w.critic_tapes[i];
+            self.critics[i].forward(tape, &w.obs, Some(&batch.actions), b, par);
+            let q = tape.output();
+            if i == 0 {
+                mean_q = q.iter().sum::<f32>() / b as f32;
+            }
+            critic_loss += q.iter().zip(&w.y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() / b as f32;
+            w.d_q.clear();
+            w.d_q.extend(q.iter().zip(&w.y).map(|(q, y)| 2.0 * (q - y) / b as f32));
+            self.critics[i].backward(tape, &w.d_q, Some(&mut w.critic_grads[i]), par);
+        }
+        for i in 0..in_use {
+            self.critic_adam[i].step(&mut self.critics[i], &w.critic_grads[i], c.critic_lr as f32);
+        }
         self.updates += 1;
 
-        let mut actor_loss_value = None;
-        if self.updates.is_multiple_of(c.policy_delay as u64) {
-            let (action, pre) = self.actor.forward_with_preactivation(obs.clone());
-            let mut actor_loss = self.critics.q1.forward(obs, action).mean().neg();
-            if c.preactivation_penalty > 0.0 {
-                actor_loss = actor_loss.add(pre.square().mean().mul_scalar(c.preactivation_penalty as f32));
-            }
-            actor_loss_value = Some(actor_loss.clone().detach().into_scalar::<f32>());
-            let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
-            self.actor = self.actor_opt.step(c.actor_lr, self.actor.clone(), grads);
-            let tau = c.tau as f32;
-            self.actor_target = std::mem::replace(&mut self.actor_target, Actor { layers: Vec::new() })
-                .soft_update(&self.actor, tau)
-                .no_grad();
-            let t = std::mem::replace(
-                &mut self.critics_target,
-                TwinCritic {
-                    q1: Critic { layers: Vec::new(), layer_norm: false },
-                    q2: Critic { layers: Vec::new(), layer_norm: false },
-                },
+        let mut actor_loss = None;
+        if self.updates.is_multiple_of(u64::from(c.policy_delay)) {
+            // Actor: −mean Q_1(s, π(s)) + penalty · mean(u²) on the pre-tanh outputs u.
+            self.actor.forward(&mut w.actor_tape, &w.obs, None, b, par);
+            let critic = &self.critics[0];
+            critic.forward(&mut w.actor_critic_tape, &w.obs, Some(w.actor_tape.output()), b, par);
+            let q_mean = w.actor_critic_tape.output().iter().sum::<f32>() / b as f32;
+            let pre = w.actor_tape.last_pre_activation();
+            let penalty = c.preactivation_penalty as f32;
+            let n = (b * a) as f32;
+            let pre_square_mean = pre.iter().map(|u| u * u).sum::<f32>() / n;
+            actor_loss = Some(-q_mean + if penalty > 0.0 { penalty * pre_square_mean } else { 0.0 });
+            w.d_q.clear();
+            w.d_q.resize(b, -1.0 / b as f32);
+            critic.backward(&mut w.actor_critic_tape, &w.d_q, None, par);
+            critic.join_gradient(&w.actor_critic_tape, &mut w.d_action);
+            w.d_actor_pre.clear();
+            w.d_actor_pre.extend(
+                w.d_action.iter().zip(w.actor_tape.output()).zip(pre).map(|((g, act), u)| {
+                    g * (1.0 - act * act) + if penalty > 0.0 { penalty * 2.0 * u / n } else { 0.0 }
+                }),
             );
-            self.critics_target =
-                TwinCritic { q1: t.q1.soft_update(&self.critics.q1, tau), q2: t.q2.soft_update(&self.critics.q2, tau) }
-                    .no_grad();
+            self.actor.backward(&mut w.actor_tape, &w.d_actor_pre, Some(&mut w.actor_grads), par);
+            self.actor_adam.step(&mut self.actor, &w.actor_grads, c.actor_lr as f32);
+            let tau = c.tau as f32;
+            self.actor_target.polyak_towards(&self.actor, tau);
+            for (t, o) in self.critics_target.iter_mut().zip(&self.critics) {
+                t.polyak_towards(o, tau);
+            }
         }
-        UpdateStats { critic_loss: critic_loss_value, actor_loss: actor_loss_value, mean_q }
+        UpdateStats { critic_loss, actor_loss, mean_q }
     }
 
     /// The actor's layers as trained (on standardised inputs when a normaliser is set).
     pub fn actor_weights(&self) -> Vec<DenseWeights> {
-        self.actor.weights()
+        self.actor.layers.clone()
     }
 
-    /// Writes networks (safetensors), optimizer states and the learner's counters into `dir`.
+    /// Every network's layers by checkpoint name: actor, actor_target, q1, q2, q1_target,
+    /// q2_target.
+    pub fn networks(&self) -> Vec<(&'static str, &[DenseWeights])> {
+        vec![
+            ("actor", &self.actor.layers),
+            ("actor_target", &self.actor_target.layers),
+            ("q1", &self.critics[0].layers),
+            ("q2", &self.critics[1].layers),
+            ("q1_target", &self.critics_target[0].layers),
+            ("q2_target", &self.critics_target[1].layers),
+        ]
+    }
+
+    /// Writes networks (safetensors), Adam moments (safetensors) and the learner's counters
+    /// into `dir`.
     pub fn save(&self, dir: &Path) -> Result<(), SimError> {
-        let mut named: Vec<(String, DenseWeights)> = Vec::new();
-        let mut add = |prefix: &str, ws: Vec<DenseWeights>| {
-            for (i, w) in ws.into_iter().enumerate() {
-                named.push((format!("{prefix}.{i}"), w));
-            }
+        let named = |groups: Vec<(String, &[DenseWeights])>| -> Vec<(String, DenseWeights)> {
+            groups
+                .into_iter()
+                .flat_map(|(prefix, ws)| ws.iter().enumerate().map(move |(i, w)| (format!("{prefix}.{i}"), w.clone())))
+                .collect()
         };
-        add("actor", self.actor.weights());
-        add("actor_target", self.actor_target.weights());
-        add("q1", self.critics.q1.weights());
-        add("q2", self.critics.q2.weights());
-        add("q1_target", self.critics_target.q1.weights());
-        add("q2_target", self.critics_target.q2.weights());
+        let networks = named(self.networks().into_iter().map(|(n, w)| (n.to_string(), w)).collect());
         let vectors = self.normalizer.as_ref().map(|n| n.tensors().to_vec()).unwrap_or_default();
-        crate::learn::checkpoint::write_safetensors(
-            &dir.join(crate::learn::checkpoint::NETWORKS_FILE),
-            &named,
-            &vectors,
-        )?;
-        let opt_err = |e: burn::store::RecordError| SimError::Invalid(format!("saving optimizer state: {e}"));
-        self.actor_opt.save(dir.join("actor_optimizer.bpk")).map_err(opt_err)?;
-        self.critic_opt.save(dir.join("critic_optimizer.bpk")).map_err(opt_err)?;
-        let state = serde_json::json!({ "updates": self.updates, "rng_state": self.rng.state() });
+        checkpoint::write_safetensors(&dir.join(NETWORKS_FILE), &networks, &vectors)?;
+        let mut moments = Vec::new();
+        for (name, adam) in self.adams() {
+            moments.push((format!("adam.{name}.first"), adam.first.as_slice()));
+            moments.push((format!("adam.{name}.second"), adam.second.as_slice()));
+        }
+        checkpoint::write_safetensors(&dir.join(OPTIMIZER_FILE), &named(moments), &[])?;
+        let state = serde_json::json!({
+            "updates": self.updates,
+            "rng_state": self.rng.state(),
+            "adam_steps": self.adams().iter().map(|(n, a)| (n.to_string(), a.steps)).collect::<std::collections::BTreeMap<_, _>>(),
+        });
         std::fs::write(dir.join("learner.json"), state.to_string())
             .map_err(|source| SimError::Io { path: dir.join("learner.json").display().to_string(), source })
+    }
+
+    fn adams(&self) -> [(&'static str, &Adam); 3] {
+        [("actor", &self.actor_adam), ("q1", &self.critic_adam[0]), ("q2", &self.critic_adam[1])]
     }
 
     /// Restores what [`Self::save`] wrote; the config must describe the same networks.
     pub fn load(config: Td3Config, obs_dims: usize, act_dims: usize, dir: &Path) -> Result<Self, SimError> {
         let mut t = Self::new(config, obs_dims, act_dims, 0);
-        let tensors = crate::learn::checkpoint::read_safetensors(&dir.join(crate::learn::checkpoint::NETWORKS_FILE))?;
-        let group = |prefix: &str| -> Result<Vec<DenseWeights>, SimError> {
-            crate::learn::checkpoint::layers(&tensors, prefix)
-        };
-        let check = |name: &str, got: &[DenseWeights], want: &[DenseWeights]| -> Result<(), SimError> {
-            let shape = |ws: &[DenseWeights]| ws.iter().map(|w| (w.inputs, w.outputs)).collect::<Vec<_>>();
-            if shape(got) != shape(want) {
-                return Err(SimError::Invalid(format!(
-                    "{}: {name} has layers {:?}, the config describes {:?}",
-                    dir.display(),
-                    shape(got),
-                    shape(want)
-                )));
-            }
-            Ok(())
-        };
-        let dev = t.device.clone();
-        let actor = group("actor")?;
-        check("actor", &actor, &t.actor.weights())?;
-        let (q1, q2) = (group("q1")?, group("q2")?);
-        check("q1", &q1, &t.critics.q1.weights())?;
-        check("q2", &q2, &t.critics.q2.weights())?;
-        t.actor = Actor::from_weights(&actor, &dev, "actor");
-        t.actor_target = Actor::from_weights(&group("actor_target")?, &dev, "actor_target").no_grad();
-        let norm = t.config.critic_layer_norm;
-        t.critics = TwinCritic {
-            q1: Critic::from_weights(&q1, norm, &dev, "q1"),
-            q2: Critic::from_weights(&q2, norm, &dev, "q2"),
-        };
-        t.critics_target = TwinCritic {
-            q1: Critic::from_weights(&group("q1_target")?, norm, &dev, "q1_target"),
-            q2: Critic::from_weights(&group("q2_target")?, norm, &dev, "q2_target"),
+        if !dir.join(OPTIMIZER_FILE).exists() && dir.join(OLD_OPTIMIZER_FILE).exists() {
+            return Err(SimError::Invalid(format!(
+                "{}: this checkpoint was written by the earlier burn-based learner (its Adam state is in {OLD_OPTIMIZER_FILE}); \
+                 it can still be exported, but training cannot resume from it: start the run again",
+                dir.display()
+            )));
         }
-        .no_grad();
+        let tensors = checkpoint::read_safetensors(&dir.join(NETWORKS_FILE))?;
+        let moments = checkpoint::read_safetensors(&dir.join(OPTIMIZER_FILE))?;
+        let read =
+            |tensors: &checkpoint::Tensors, name: &str, like: &[DenseWeights]| -> Result<Vec<DenseWeights>, SimError> {
+                let got = checkpoint::layers(tensors, name)
+                    .map_err(|e| SimError::Invalid(format!("{}: {e}", dir.display())))?;
+                if shapes(&got) != shapes(like) {
+                    return Err(SimError::Invalid(format!(
+                        "{}: {name} has layers {:?}, the config describes {:?}",
+                        dir.display(),
+                        shapes(&got),
+                        shapes(like)
+                    )));
+                }
+                Ok(got)
+            };
+        t.actor.layers = read(&tensors, "actor", &t.actor.layers)?;
+        t.actor_target.layers = read(&tensors, "actor_target", &t.actor.layers)?;
+        for (i, name) in CRITIC_NAMES.iter().enumerate() {
+            t.critics[i].layers = read(&tensors, name, &t.critics[i].layers)?;
+            t.critics_target[i].layers = read(&tensors, &format!("{name}_target"), &t.critics[i].layers)?;
+        }
         t.normalizer = ObsNormalizer::from_tensors(&tensors, obs_dims)
             .map_err(|e| SimError::Invalid(format!("{}: {e}", dir.display())))?;
-        let opt_err =
-            |e: burn::store::RecordError| SimError::Invalid(format!("{}: optimizer state: {e}", dir.display()));
-        t.actor_opt = AdamConfig::new().init().load(dir.join("actor_optimizer.bpk")).map_err(opt_err)?;
-        t.critic_opt = AdamConfig::new().init().load(dir.join("critic_optimizer.bpk")).map_err(opt_err)?;
+
         let path = dir.join("learner.json");
         let text = std::fs::read_to_string(&path)
             .map_err(|source| SimError::Io { path: path.display().to_string(), source })?;
-        let v: HashMap<String, u64> =
+        #[derive(Deserialize)]
+        struct State {
+            updates: u64,
+            rng_state: u64,
+            adam_steps: std::collections::BTreeMap<String, u64>,
+        }
+        let state: State =
             serde_json::from_str(&text).map_err(|e| SimError::Invalid(format!("{}: {e}", path.display())))?;
-        t.updates = v.get("updates").copied().unwrap_or(0);
-        t.rng = SplitMix64::new(v.get("rng_state").copied().unwrap_or(0));
+        let steps = |name: &str| -> Result<u64, SimError> {
+            state
+                .adam_steps
+                .get(name)
+                .copied()
+                .ok_or_else(|| SimError::Invalid(format!("{}: adam_steps has no entry for {name}", path.display())))
+        };
+        let actor_adam = Adam {
+            first: read(&moments, "adam.actor.first", &t.actor.layers)?,
+            second: read(&moments, "adam.actor.second", &t.actor.layers)?,
+            steps: steps("actor")?,
+        };
+        t.actor_adam = actor_adam;
+        for (i, name) in CRITIC_NAMES.iter().enumerate() {
+            t.critic_adam[i] = Adam {
+                first: read(&moments, &format!("adam.{name}.first"), &t.critics[i].layers)?,
+                second: read(&moments, &format!("adam.{name}.second"), &t.critics[i].layers)?,
+                steps: steps(name)?,
+            };
+        }
+        t.updates = state.updates;
+        t.rng = SplitMix64::new(state.rng_state);
         Ok(t)
     }
 }
@@ -418,10 +551,13 @@ mod tests {
         let raw = [0.3f32, 1.2, -0.4, 2.5, 0.0, 0.7, 0.1, 3.0];
         let mut standardised = raw;
         loaded.normalizer().unwrap().apply(&mut standardised);
-        let device = Device::flex();
-        let net = Actor::from_weights(&loaded.actor_weights(), &device, "net");
-        let on_std = net.forward(tensor2(&standardised, 2, 4, &device)).into_data().try_to_vec::<f32>().unwrap();
-        let on_raw = net.forward(tensor2(&raw, 2, 4, &device)).into_data().try_to_vec::<f32>().unwrap();
+        let net = Mlp { layers: loaded.actor_weights(), output: OutputActivation::Tanh, layer_norm: false, join_at: 0 };
+        let run = |x: &[f32]| {
+            let mut tape = Tape::default();
+            net.forward(&mut tape, x, None, 2, Parallelism::None);
+            tape.output().to_vec()
+        };
+        let (on_std, on_raw) = (run(&standardised), run(&raw));
         for (a, b) in agent.act(&raw, 2).iter().zip(&on_std) {
             assert!((a - b).abs() < 1e-6, "agent {a} vs the network on standardised inputs {b}");
         }
