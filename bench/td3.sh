@@ -3,7 +3,7 @@
 # (actor 3 × 512, critics 512-512, batch 256) and at the presets' (3 × 256, 256-256 with
 # LayerNorm, batch 128), with 1 and 2 threads each. Run it on idle cores.
 # Installs torch into bench/.venv on first use (large download).
-#   bench/td3.sh [ROUNDS]     (default 3 rounds; prints the median of each figure over rounds)
+#   bench/td3.sh [ROUNDS]     (default 3 rounds; the median over rounds of each mean update time)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROUNDS=${1:-3}
@@ -33,7 +33,8 @@ from collections import defaultdict
 times = defaultdict(list)
 for line in open(sys.argv[1]):
     size, threads, who, js = line.split(" ", 3)
-    times[(size, int(threads), who)].append(json.loads(js)["median_ms"])
+    times[(size, int(threads), who)].append(json.loads(js)["mean_ms"])
+print("mean time per update (every second update also steps the actor and the targets), median over rounds")
 print("| sizes | threads | ours (ms) | PyTorch (ms) | ours / PyTorch |")
 print("|---|---|---|---|---|")
 for size in ("paper", "presets"):

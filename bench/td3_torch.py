@@ -86,7 +86,7 @@ def main():
             times.append((time.perf_counter() - t0) * 1e3)
     print(json.dumps({"framework": f"pytorch {torch.__version__}", "threads": a.threads, "batch_size": b,
                       "actor_hidden": actor_hidden, "critic_hidden": [h1, h2], "layer_norm": a.layer_norm,
-                      "median_ms": statistics.median(times), "updates": a.updates}))
+                      "mean_ms": statistics.mean(times), "median_ms": statistics.median(times), "updates": a.updates}))
 
 
 if __name__ == "__main__":

@@ -45,13 +45,14 @@ pub fn run(args: Args) -> Result<()> {
         print_json(&r)?;
     } else {
         println!(
-            "TD3 update, batch {}, obs {}, actor {:?}, critic {:?}, layer norm {}, {} thread(s): median {:.2} ms, p90 {:.2} ms over {} updates",
+            "TD3 update, batch {}, obs {}, actor {:?}, critic {:?}, layer norm {}, {} thread(s): mean {:.2} ms, median {:.2} ms, p90 {:.2} ms over {} updates",
             r.batch_size,
             r.observation_dims,
             r.actor_hidden,
             r.critic_hidden,
             r.layer_norm,
             r.threads,
+            r.mean_ms,
             r.median_ms,
             r.p90_ms,
             r.updates

@@ -116,6 +116,9 @@ pub struct UpdateBench {
     pub layer_norm: bool,
     pub threads: usize,
     pub updates: usize,
+    /// Mean over the updates: the cost per update, since every second one also steps the
+    /// actor and the targets (the median of such a two-valued mix sits at either value).
+    pub mean_ms: f64,
     pub median_ms: f64,
     pub p90_ms: f64,
 }
@@ -142,6 +145,7 @@ pub fn bench_update(config: Td3Config, observation_dims: usize, updates: usize) 
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
     }
+    let mean_ms = times.iter().sum::<f64>() / times.len().max(1) as f64;
     times.sort_by(f64::total_cmp);
     let p90 = times.get(times.len() * 9 / 10).copied().unwrap_or(0.0);
     UpdateBench {
@@ -152,6 +156,7 @@ pub fn bench_update(config: Td3Config, observation_dims: usize, updates: usize) 
         layer_norm: config.critic_layer_norm,
         threads: config.threads,
         updates,
+        mean_ms,
         median_ms: slamnav_util::stats::median(&mut times),
         p90_ms: p90,
     }

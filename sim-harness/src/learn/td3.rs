@@ -3,7 +3,7 @@
 
 use crate::SimError;
 use crate::learn::checkpoint::{self, NETWORKS_FILE};
-use crate::learn::mlp::{Adam, DenseWeights, Mlp, OutputActivation, Tape, parallelism};
+use crate::learn::mlp::{Adam, DenseWeights, Mlp, OutputActivation, Tape};
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::Batch;
 use gemm::Parallelism;
@@ -42,7 +42,9 @@ pub struct Td3Config {
     /// parameter-free, so the weights, the checkpoint layout and the exported actor do not
     /// change with it.
     pub critic_layer_norm: bool,
-    /// Threads the matrix products of an update may use (1: the calling thread only).
+    /// Threads of an update: with 2 or more, the two critics (their targets, then their
+    /// forward and backward passes) run side by side. Each matrix product runs on one thread:
+    /// at these sizes, splitting a product costs more in wake-ups than it saves.
     pub threads: usize,
 }
 
@@ -127,10 +129,11 @@ struct Workspace {
     next_act: Vec<f32>,
     target_q: Vec<f32>,
     y: Vec<f32>,
-    d_q: Vec<f32>,
+    d_q: [Vec<f32>; 2],
     d_action: Vec<f32>,
     d_actor_pre: Vec<f32>,
-    target_tape: Tape,
+    actor_target_tape: Tape,
+    critic_target_tapes: [Tape; 2],
     critic_tapes: [Tape; 2],
     actor_tape: Tape,
     actor_critic_tape: Tape,
@@ -153,8 +156,39 @@ pub struct Td3 {
     rng: SplitMix64,
     /// Input standardisation applied before every network; `None` feeds raw observations.
     normalizer: Option<ObsNormalizer>,
-    par: Parallelism,
     work: Workspace,
+}
+
+/// Each matrix product on the calling thread (see [`Td3Config::threads`]).
+const PRODUCTS: Parallelism = Parallelism::None;
+
+/// Runs `a` and `b` side by side on the thread pool when `split`, else one after the other.
+fn both<A: FnOnce() -> RA + Send, B: FnOnce() -> RB + Send, RA: Send, RB: Send>(split: bool, a: A, b: B) -> (RA, RB) {
+    if split { rayon::join(a, b) } else { (a(), b()) }
+}
+
+/// One critic's forward and backward pass on the batch: its loss mean (Q − y)² and mean Q,
+/// with the gradient of that loss in `grads`.
+#[allow(clippy::too_many_arguments)]
+fn critic_pass(
+    critic: &Mlp,
+    tape: &mut Tape,
+    grads: &mut [DenseWeights],
+    d_q: &mut Vec<f32>,
+    obs: &[f32],
+    actions: &[f32],
+    y: &[f32],
+    rows: usize,
+) -> (f32, f32) {
+    critic.forward(tape, obs, Some(actions), rows, PRODUCTS);
+    let q = tape.output();
+    let n = rows as f32;
+    let mean_q = q.iter().sum::<f32>() / n;
+    let loss = q.iter().zip(y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() / n;
+    d_q.clear();
+    d_q.extend(q.iter().zip(y).map(|(q, y)| 2.0 * (q - y) / n));
+    critic.backward(tape, d_q, Some(grads), PRODUCTS);
+    (loss, mean_q)
 }
 
 /// The actor's architecture: observation → hidden ReLU layers → tanh action in [−1, 1]^k.
@@ -210,7 +244,6 @@ impl Td3 {
             critics_target: critics.clone(),
             actor,
             critics,
-            par: parallelism(config.threads),
             config,
             obs_dims,
             act_dims,
@@ -260,7 +293,7 @@ impl Td3 {
         let mut x = Vec::new();
         Self::standardise(self.normalizer.as_ref(), observations, &mut x);
         let mut tape = Tape::default();
-        self.actor.forward(&mut tape, &x, None, rows, self.par);
+        self.actor.forward(&mut tape, &x, None, rows, PRODUCTS);
         tape.output().to_vec()
     }
 
@@ -268,7 +301,8 @@ impl Td3 {
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let c = &self.config;
         let (b, a) = (batch.size, self.act_dims);
-        let par = self.par;
+        let split = c.twin_critics && c.threads > 1;
+        let par = PRODUCTS;
         let w = &mut self.work;
         Self::standardise(self.normalizer.as_ref(), &batch.observations, &mut w.obs);
         Self::standardise(self.normalizer.as_ref(), &batch.next_observations, &mut w.next_obs);
@@ -278,9 +312,9 @@ impl Td3 {
         }
 
         // Target: r + γ (1 − done) min_i Q'_i(s', clip(π'(s') + ε)).
-        self.actor_target.forward(&mut w.target_tape, &w.next_obs, None, b, par);
+        self.actor_target.forward(&mut w.actor_target_tape, &w.next_obs, None, b, par);
         w.next_act.clear();
-        w.next_act.extend_from_slice(w.target_tape.output());
+        w.next_act.extend_from_slice(w.actor_target_tape.output());
         if c.target_noise > 0.0 {
             let clip = c.target_noise_clip;
             for v in &mut w.next_act {
@@ -288,12 +322,24 @@ impl Td3 {
                 *v = (*v + noise).clamp(-1.0, 1.0);
             }
         }
-        self.critics_target[0].forward(&mut w.target_tape, &w.next_obs, Some(&w.next_act), b, par);
+        {
+            let [t0, t1] = &self.critics_target;
+            let [tape0, tape1] = &mut w.critic_target_tapes;
+            let (next_obs, next_act) = (&w.next_obs, &w.next_act);
+            both(
+                split,
+                || t0.forward(tape0, next_obs, Some(next_act), b, par),
+                || {
+                    if c.twin_critics {
+                        t1.forward(tape1, next_obs, Some(next_act), b, par);
+                    }
+                },
+            );
+        }
         w.target_q.clear();
-        w.target_q.extend_from_slice(w.target_tape.output());
+        w.target_q.extend_from_slice(w.critic_target_tapes[0].output());
         if c.twin_critics {
-            self.critics_target[1].forward(&mut w.target_tape, &w.next_obs, Some(&w.next_act), b, par);
-            for (t, &q2) in w.target_q.iter_mut().zip(w.target_tape.output()) {
+            for (t, &q2) in w.target_q.iter_mut().zip(w.critic_target_tapes[1].output()) {
                 *t = t.min(q2);
             }
         }
@@ -309,21 +355,20 @@ impl Td3 {
         );
 
         // Critics: mean (Q_i − y)², summed over the critics in use.
-        let mut critic_loss = 0.0f32;
-        let mut mean_q = 0.0f32;
+        let ((loss_1, mean_q), (loss_2, _)) = {
+            let [q0, q1] = &self.critics;
+            let [tape0, tape1] = &mut w.critic_tapes;
+            let [g0, g1] = &mut w.critic_grads;
+            let [d0, d1] = &mut w.d_q;
+            let (obs, y, actions) = (&w.obs, &w.y, &batch.actions);
+            both(
+                split,
+                || critic_pass(q0, tape0, g0, d0, obs, actions, y, b),
+                || if c.twin_critics { critic_pass(q1, tape1, g1, d1, obs, actions, y, b) } else { (0.0, 0.0) },
+            )
+        };
+        let critic_loss = loss_1 + loss_2;
         let in_use = if c.twin_critics { 2 } else { 1 };
-        for i in 0..in_use {
-            let tape = &mut w.critic_tapes[i];
-            self.critics[i].forward(tape, &w.obs, Some(&batch.actions), b, par);
-            let q = tape.output();
-            if i == 0 {
-                mean_q = q.iter().sum::<f32>() / b as f32;
-            }
-            critic_loss += q.iter().zip(&w.y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() / b as f32;
-            w.d_q.clear();
-            w.d_q.extend(q.iter().zip(&w.y).map(|(q, y)| 2.0 * (q - y) / b as f32));
-            self.critics[i].backward(tape, &w.d_q, Some(&mut w.critic_grads[i]), par);
-        }
         for i in 0..in_use {
             self.critic_adam[i].step(&mut self.critics[i], &w.critic_grads[i], c.critic_lr as f32);
         }
@@ -341,9 +386,10 @@ impl Td3 {
             let n = (b * a) as f32;
             let pre_square_mean = pre.iter().map(|u| u * u).sum::<f32>() / n;
             actor_loss = Some(-q_mean + if penalty > 0.0 { penalty * pre_square_mean } else { 0.0 });
-            w.d_q.clear();
-            w.d_q.resize(b, -1.0 / b as f32);
-            critic.backward(&mut w.actor_critic_tape, &w.d_q, None, par);
+            let d_q = &mut w.d_q[0];
+            d_q.clear();
+            d_q.resize(b, -1.0 / b as f32);
+            critic.backward(&mut w.actor_critic_tape, d_q, None, par);
             critic.join_gradient(&w.actor_critic_tape, &mut w.d_action);
             w.d_actor_pre.clear();
             w.d_actor_pre.extend(
