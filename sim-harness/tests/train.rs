@@ -267,6 +267,35 @@ fn overlapped_updates_keep_the_update_count_and_are_reproducible() {
     assert_ne!(overlapped_actor, sequential_actor, "the acting actor is one decision older, so the runs differ");
 }
 
+/// Round-robin stepping (no barrier between the environments) is reproducible, with and
+/// without overlapped updates, and trains the same budget with the same number of updates as
+/// lock-step; the runs differ from lock-step's, since actions are chosen at other moments.
+#[test]
+fn round_robin_stepping_is_reproducible_and_keeps_the_budget() {
+    let run = |extra: &str| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = dir.path().join("tiny.toml");
+        std::fs::write(&cfg, TINY.replace("[training]\n", &format!("[training]\n{extra}"))).unwrap();
+        let run_dir = dir.path().join("run");
+        let run = Run::create(&run_dir, MethodConfig::load(&cfg).unwrap()).unwrap();
+        let p = train(&run, None, &mut Quiet).unwrap();
+        (p, load_checkpoint_actor(&run_dir).unwrap().weights)
+    };
+    let (lock_step, lock_step_actor) = run("");
+    for overlap in [false, true] {
+        let extra = format!("stepping = \"round-robin\"\noverlap_updates = {overlap}\n");
+        let (first, first_actor) = run(&extra);
+        let (again, again_actor) = run(&extra);
+        assert!(first.finished && first.steps >= 240, "{first:?}");
+        assert!(first.updates > 0);
+        // Both stepping modes earn updates_per_step per decision; they may end a decision apart.
+        assert!(first.updates.abs_diff(lock_step.updates) <= 2, "{} vs {}", first.updates, lock_step.updates);
+        assert_eq!((again.steps, again.updates, again.episodes), (first.steps, first.updates, first.episodes));
+        assert_eq!(again_actor, first_actor, "round-robin training (overlap {overlap}) is reproducible");
+        assert_ne!(first_actor, lock_step_actor, "actions are chosen at other moments than in lock-step");
+    }
+}
+
 /// With hindsight relabelling, every finished episode adds relabelled decisions to the replay
 /// buffer, among them arrivals (a goal at a place the robot reached); `progress.json` counts both.
 #[test]

@@ -59,6 +59,8 @@ pub struct TrainingConfig {
     /// before an evaluation, a checkpoint or the end are run first, so those see the same
     /// networks either way.
     pub overlap_updates: bool,
+    /// How the parallel environments take turns (see [`Stepping`]).
+    pub stepping: Stepping,
     /// Hindsight goal relabelling (HER, "future" strategy): every finished episode's decisions
     /// are stored again with goals the robot reached later in it (`mdp::hindsight`).
     pub hindsight: Option<HindsightConfig>,
@@ -78,6 +80,21 @@ pub enum WarmupController {
     Greedy,
     /// Greedy steered by the map-point state (needs the full observation).
     Aware,
+}
+
+/// How the trainer steps its parallel environments. Both are reproducible: the order in which
+/// results are stored, updates run and actions chosen is fixed, not a race.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stepping {
+    /// Every environment steps, all results are stored, the learner updates, then every
+    /// environment gets its next action: the fastest waits for the slowest.
+    #[default]
+    LockStep,
+    /// The environments take turns: environment i's result is stored, the learner runs the
+    /// updates it earned, and i gets its next action at once, while the others keep stepping.
+    /// No barrier, and the learner's updates run beside the other environments' steps.
+    RoundRobin,
 }
 
 /// Training goals start near and move out to the full band: paper §4.1 reports that early
@@ -121,6 +138,7 @@ impl Default for TrainingConfig {
             normalize_observations: false,
             observation_std_floor: DEFAULT_OBSERVATION_STD_FLOOR,
             overlap_updates: false,
+            stepping: Stepping::LockStep,
             hindsight: None,
             warmup_controller: None,
             learner: Td3Config::default(),

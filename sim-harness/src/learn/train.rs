@@ -13,7 +13,7 @@ use crate::SimError;
 use crate::baseline::{AwareConfig, AwareController, GreedyConfig, GreedyController};
 use crate::eval::Controller;
 use crate::eval::{self, Summary};
-use crate::learn::config::WarmupController;
+use crate::learn::config::{Stepping, WarmupController};
 use crate::learn::export::policy_body;
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
@@ -158,11 +158,19 @@ impl WarmupActor {
 
     /// One action per environment for its current observation.
     pub fn act(&mut self, obs: &[Vec<f32>], rng: &mut SplitMix64) -> Vec<[f32; 2]> {
+        let every: Vec<usize> = (0..obs.len()).collect();
+        self.act_for(&every, obs, rng)
+    }
+
+    /// Actions for the environments `group` (in that order), `obs[k]` being `group[k]`'s.
+    pub fn act_for(&mut self, group: &[usize], obs: &[Vec<f32>], rng: &mut SplitMix64) -> Vec<[f32; 2]> {
         match self {
             Self::Random => {
-                (0..obs.len()).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
+                (0..group.len()).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
             }
-            Self::Controllers(c) => c.iter_mut().zip(obs).map(|(c, o)| c.act(o)).collect(),
+            Self::Controllers(c) => {
+                group.iter().zip(obs).map(|(&i, o)| c.get_mut(i).map_or([0.0, 0.0], |c| c.act(o))).collect()
+            }
         }
     }
 
@@ -261,22 +269,42 @@ pub fn train_locked(
         progress.last_eval = Some(row.summary);
     }
 
-    while progress.steps < tc.total_steps && progress.steps < session_limit {
-        let actions = if progress.steps < tc.warmup_steps {
-            warmup.act(&obs, &mut rng)
+    let running_budget = |p: &Progress| p.steps < tc.total_steps && p.steps < session_limit;
+    let round_robin = tc.stepping == Stepping::RoundRobin;
+    let every: Vec<usize> = (0..n).collect();
+    // The action each environment is stepping with. Every environment gets its first one now;
+    // after that, each gets its next as soon as its result is stored (round-robin), or all
+    // together once every result is (lock-step).
+    let mut actions = vec![[0.0f32; ACTION_DIMS]; n];
+    let choose = |group: &[usize],
+                  progress: &Progress,
+                  obs: &[Vec<f32>],
+                  agent: &Td3,
+                  warmup: &mut WarmupActor,
+                  flat: &mut [f32],
+                  rng: &mut SplitMix64| {
+        let group_obs: Vec<Vec<f32>> = group.iter().map(|&i| obs[i].clone()).collect();
+        if progress.steps < tc.warmup_steps {
+            warmup.act_for(group, &group_obs, rng)
         } else {
-            explore(&agent, &obs, &mut flat, tc.noise_at(progress.steps), &mut rng)
-        };
-        // Step (and, overlapping, learn from what is already stored), then store.
-        envs.send_step(&actions, progress.steps)?;
-        if pending_updates > 0 {
-            let due = std::mem::take(&mut pending_updates);
-            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
-                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
-            })?;
+            explore(agent, &group_obs, &mut flat[..group.len() * obs_dims], tc.noise_at(progress.steps), rng)
         }
-        let transitions = envs.receive()?;
-        for (i, t) in transitions.into_iter().enumerate() {
+    };
+    if running_budget(&progress) {
+        for (&i, a) in every.iter().zip(choose(&every, &progress, &obs, &agent, &mut warmup, &mut flat, &mut rng)) {
+            actions[i] = a;
+            envs.send(i, a, progress.steps)?;
+        }
+    }
+    let mut turn = 0usize;
+
+    while running_budget(&progress) {
+        // Store what came back: environment `turn`'s result (round-robin) or every result.
+        let group: Vec<usize> = if round_robin { vec![turn] } else { every.clone() };
+        turn = (turn + 1) % n;
+        let transitions: Vec<(usize, crate::mdp::vec_env::Transition)> =
+            group.iter().map(|&i| envs.receive_from(i).map(|t| (i, t))).collect::<Result<_, _>>()?;
+        for (i, t) in transitions {
             let row = &mut episode_rows[i];
             // Budgets count control periods, whatever the decision period (action_repeat).
             progress.steps += u64::from(t.result.info.step.saturating_sub(row.periods));
@@ -334,7 +362,7 @@ pub fn train_locked(
                 let fitted = ObsNormalizer::fit(replay.observations(), obs_dims, tc.observation_std_floor)?;
                 agent.set_normalizer(fitted)?;
             }
-            update_credit += tc.updates_per_step * n as f64;
+            update_credit += tc.updates_per_step * group.len() as f64;
             let due = update_credit.floor();
             update_credit -= due;
             pending_updates += due as u32;
@@ -380,6 +408,20 @@ pub fn train_locked(
         }
         if interrupted {
             break;
+        }
+        // Act: the next action of every environment whose result was just stored, and (with
+        // `overlap_updates`) the updates it earned while they step.
+        if running_budget(&progress) {
+            for (&i, a) in group.iter().zip(choose(&group, &progress, &obs, &agent, &mut warmup, &mut flat, &mut rng)) {
+                actions[i] = a;
+                envs.send(i, a, progress.steps)?;
+            }
+            if pending_updates > 0 {
+                let due = std::mem::take(&mut pending_updates);
+                run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
+                    train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
+                })?;
+            }
         }
     }
     Ok(progress)

@@ -64,8 +64,8 @@ struct Worker {
 
 pub struct VecEnv {
     workers: Vec<Worker>,
-    /// A step was sent and its results not yet received ([`VecEnv::send_step`]).
-    in_flight: bool,
+    /// Per environment: a step was sent and its result not yet received.
+    in_flight: Vec<bool>,
 }
 
 /// Which episodes to draw at a given point of the run's clock (control periods over all
@@ -146,7 +146,7 @@ impl VecEnv {
                 .map_err(|e| SimError::Invalid(format!("cannot start environment thread: {e}")))?;
             workers.push(Worker { tx, rx, handle: Some(handle), first_obs, first_start });
         }
-        Ok(Self { workers, in_flight: false })
+        Ok(Self { in_flight: vec![false; workers.len()], workers })
     }
 
     pub fn len(&self) -> usize {
@@ -179,9 +179,6 @@ impl VecEnv {
     /// while the caller does other work (the trainer's learner updates), then
     /// [`VecEnv::receive`] collects the results.
     pub fn send_step(&mut self, actions: &[[f32; 2]], clock: u64) -> Result<(), SimError> {
-        if self.in_flight {
-            return Err(SimError::Invalid("a step is already in flight: receive its results first".into()));
-        }
         if actions.len() != self.workers.len() {
             return Err(SimError::Invalid(format!(
                 "{} actions for {} environments",
@@ -189,28 +186,52 @@ impl VecEnv {
                 self.workers.len()
             )));
         }
-        for (w, a) in self.workers.iter().zip(actions) {
-            w.tx.send(Request::Step(*a, clock))
-                .map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?;
+        if self.in_flight.iter().any(|&f| f) {
+            return Err(SimError::Invalid("a step is already in flight: receive its results first".into()));
         }
-        self.in_flight = true;
+        for (i, a) in actions.iter().enumerate() {
+            self.send(i, *a, clock)?;
+        }
         Ok(())
     }
 
     /// The results of the step [`VecEnv::send_step`] started, in environment order.
     pub fn receive(&mut self) -> Result<Vec<Transition>, SimError> {
-        if !self.in_flight {
+        if !self.in_flight.iter().all(|&f| f) {
             return Err(SimError::Invalid("no step in flight: send one first".into()));
         }
-        self.in_flight = false;
-        self.workers
-            .iter()
-            .map(|w| {
-                w.rx.recv()
-                    .map_err(|_| SimError::Invalid("an environment thread has stopped".into()))?
-                    .map_err(SimError::Invalid)
-            })
-            .collect()
+        (0..self.workers.len()).map(|i| self.receive_from(i)).collect()
+    }
+
+    /// Starts environment `i`'s step with `action` and returns at once; the others keep
+    /// stepping or waiting as they are (the trainer's round-robin stepping).
+    pub fn send(&mut self, i: usize, action: [f32; 2], clock: u64) -> Result<(), SimError> {
+        let n = self.workers.len();
+        let (Some(w), Some(flight)) = (self.workers.get(i), self.in_flight.get_mut(i)) else {
+            return Err(SimError::Invalid(format!("environment {i} of {n} does not exist")));
+        };
+        if *flight {
+            return Err(SimError::Invalid(format!("environment {i} already has a step in flight")));
+        }
+        w.tx.send(Request::Step(action, clock))
+            .map_err(|_| SimError::Invalid(format!("environment thread {i} has stopped")))?;
+        *flight = true;
+        Ok(())
+    }
+
+    /// Waits for environment `i`'s step that [`VecEnv::send`] started.
+    pub fn receive_from(&mut self, i: usize) -> Result<Transition, SimError> {
+        let n = self.workers.len();
+        let (Some(w), Some(flight)) = (self.workers.get(i), self.in_flight.get_mut(i)) else {
+            return Err(SimError::Invalid(format!("environment {i} of {n} does not exist")));
+        };
+        if !*flight {
+            return Err(SimError::Invalid(format!("environment {i} has no step in flight: send one first")));
+        }
+        *flight = false;
+        w.rx.recv()
+            .map_err(|_| SimError::Invalid(format!("environment thread {i} has stopped")))?
+            .map_err(SimError::Invalid)
     }
 }
 
