@@ -5,8 +5,9 @@
 //! (`base + index + k·N` for its k-th draw; draws whose start cannot initialise SLAM are skipped).
 //! An optional goal-distance schedule is a function of the run's clock: the control periods
 //! run over all environments, the count `progress.json` reports. The trainer sends it with
-//! every step (all environments step together), so every worker reads the same clock, a resumed
-//! run continues where it stopped, and the schedule keeps that determinism.
+//! every step (all environments at once in lock-step, one at a time in round-robin, at points
+//! of the run that do not depend on thread timing), so a resumed run continues where it
+//! stopped and the schedule keeps that determinism.
 
 use crate::SimError;
 use crate::mdp::env::{DecisionTrace, NavEnv, StepResult};
