@@ -121,8 +121,8 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
 /// inputs, when it was trained so) and the frozen actor of `body` (on raw inputs), over `samples`
 /// observations drawn uniformly from [−1, 1.5] per value (a superset of the encoder's ranges).
 pub fn verify(ckpt: &CheckpointActor, body: &PolicyBody, samples: usize, seed: u64) -> Result<f64, SimError> {
-    use crate::learn::mlp::{Mlp, OutputActivation, Tape, parallelism};
-    let net = Mlp { layers: ckpt.weights.clone(), output: OutputActivation::Tanh, layer_norm: false, join_at: 0 };
+    use crate::learn::mlp::{Tape, parallelism};
+    let net = crate::learn::td3::actor_network(ckpt.weights.clone());
     let mut frozen = slamnav_runtime::policy::FrozenActor::new(body, "policy")?;
     let dims = frozen.input_dims();
     if net.input_dims() != dims {

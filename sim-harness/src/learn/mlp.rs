@@ -161,10 +161,6 @@ impl Tape {
         &self.output
     }
 
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
     /// The last layer's pre-activations (the actor's input to tanh).
     pub fn last_pre_activation(&self) -> &[f32] {
         self.pre.last().map_or(&[], Vec::as_slice)
@@ -208,14 +204,6 @@ impl Mlp {
 
     pub fn output_dims(&self) -> usize {
         self.layers.last().map_or(0, |l| l.outputs)
-    }
-
-    /// Width of the joined input (0 when nothing joins).
-    pub fn join_dims(&self) -> usize {
-        match (self.join_at, self.layers.get(self.join_at), self.join_at.checked_sub(1)) {
-            (0, _, _) | (_, None, _) | (_, _, None) => 0,
-            (_, Some(l), Some(p)) => l.inputs - self.layers[p].outputs,
-        }
     }
 
     /// Gradient buffers of the same shapes, zeroed.

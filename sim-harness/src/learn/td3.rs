@@ -191,24 +191,22 @@ fn critic_pass(
     (loss, mean_q)
 }
 
-/// The actor's architecture: observation → hidden ReLU layers → tanh action in [−1, 1]^k.
-fn actor_sizes(obs_dims: usize, hidden: &[usize], act_dims: usize) -> Vec<usize> {
-    let mut sizes = vec![obs_dims];
+/// Widths of a network: its inputs, its hidden layers, its outputs.
+fn layer_sizes(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
+    let mut sizes = vec![inputs];
     sizes.extend_from_slice(hidden);
-    sizes.push(act_dims);
+    sizes.push(outputs);
     sizes
 }
 
-/// The critic's: observation → first hidden layer; the action joins its output (the paper's
-/// 512 → 514); further ReLU layers; a linear Q.
-fn critic_sizes(obs_dims: usize, hidden: &[usize]) -> Vec<usize> {
-    let mut sizes = vec![obs_dims];
-    sizes.extend_from_slice(hidden);
-    sizes.push(1);
-    sizes
+/// The actor as a network of these layers: observation → hidden ReLU layers → tanh action in
+/// [−1, 1]^k. What the learner trains and what export checks a frozen policy against.
+pub fn actor_network(layers: Vec<DenseWeights>) -> Mlp {
+    Mlp { layers, output: OutputActivation::Tanh, layer_norm: false, join_at: 0 }
 }
 
-/// Layer at whose input the critic's action joins.
+/// Layer at whose input the critic's action joins: observation → first hidden layer; the
+/// action joins its output (the paper's 512 → 514); further ReLU layers; a linear Q.
 const CRITIC_JOIN_LAYER: usize = 1;
 
 fn shapes(ws: &[DenseWeights]) -> Vec<(usize, usize)> {
@@ -219,7 +217,7 @@ impl Td3 {
     pub fn new(config: Td3Config, obs_dims: usize, act_dims: usize, seed: u64) -> Self {
         let mut init = SplitMix64::derive(seed, 0x1417);
         let actor = Mlp::new(
-            &actor_sizes(obs_dims, &config.actor_hidden, act_dims),
+            &layer_sizes(obs_dims, &config.actor_hidden, act_dims),
             0,
             0,
             OutputActivation::Tanh,
@@ -228,7 +226,7 @@ impl Td3 {
         );
         let critic = |rng: &mut SplitMix64| {
             Mlp::new(
-                &critic_sizes(obs_dims, &config.critic_hidden),
+                &layer_sizes(obs_dims, &config.critic_hidden, 1),
                 CRITIC_JOIN_LAYER,
                 act_dims,
                 OutputActivation::Linear,
@@ -597,7 +595,8 @@ mod tests {
         let raw = [0.3f32, 1.2, -0.4, 2.5, 0.0, 0.7, 0.1, 3.0];
         let mut standardised = raw;
         loaded.normalizer().unwrap().apply(&mut standardised);
-        let net = Mlp { layers: loaded.actor_weights(), output: OutputActivation::Tanh, layer_norm: false, join_at: 0 };
+        let net = actor_network(loaded.actor_weights());
+        assert_eq!(net, loaded.actor, "actor_network describes the actor the learner trains");
         let run = |x: &[f32]| {
             let mut tape = Tape::default();
             net.forward(&mut tape, x, None, 2, Parallelism::None);

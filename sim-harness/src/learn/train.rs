@@ -162,15 +162,19 @@ impl WarmupActor {
         self.act_for(&every, obs, rng)
     }
 
-    /// Actions for the environments `group` (in that order), `obs[k]` being `group[k]`'s.
+    /// Actions for the environments `group` (in that order), each for its observation in `obs`.
     pub fn act_for(&mut self, group: &[usize], obs: &[Vec<f32>], rng: &mut SplitMix64) -> Vec<[f32; 2]> {
         match self {
             Self::Random => {
                 (0..group.len()).map(|_| [rng.uniform(-1.0, 1.0) as f32, rng.uniform(-1.0, 1.0) as f32]).collect()
             }
-            Self::Controllers(c) => {
-                group.iter().zip(obs).map(|(&i, o)| c.get_mut(i).map_or([0.0, 0.0], |c| c.act(o))).collect()
-            }
+            Self::Controllers(c) => group
+                .iter()
+                .map(|&i| match (c.get_mut(i), obs.get(i)) {
+                    (Some(c), Some(o)) => c.act(o),
+                    _ => [0.0, 0.0],
+                })
+                .collect(),
         }
     }
 
@@ -184,20 +188,28 @@ impl WarmupActor {
     }
 }
 
-/// The actor's actions for every environment's observation, with Gaussian exploration noise of
-/// `sigma`, clamped to the action box. `flat` is the batch buffer (environments × dims).
-fn explore(agent: &Td3, obs: &[Vec<f32>], flat: &mut [f32], sigma: f64, rng: &mut SplitMix64) -> Vec<[f32; 2]> {
-    let n = obs.len();
-    let dims = flat.len() / n.max(1);
-    for (i, o) in obs.iter().enumerate() {
-        flat[i * dims..(i + 1) * dims].copy_from_slice(o);
+/// The actor's actions for the environments `group` (in that order), each for its observation
+/// in `obs`, with Gaussian exploration noise of `sigma`, clamped to the action box. `flat` is
+/// the batch buffer (at least `group.len()` × dims).
+fn explore(
+    agent: &Td3,
+    group: &[usize],
+    obs: &[Vec<f32>],
+    flat: &mut [f32],
+    sigma: f64,
+    rng: &mut SplitMix64,
+) -> Vec<[f32; 2]> {
+    let dims = obs.first().map_or(0, Vec::len);
+    let rows = group.len();
+    for (k, &i) in group.iter().enumerate() {
+        flat[k * dims..(k + 1) * dims].copy_from_slice(&obs[i]);
     }
-    let a = agent.act(flat, n);
-    (0..n)
-        .map(|i| {
+    let a = agent.act(&flat[..rows * dims], rows);
+    (0..rows)
+        .map(|k| {
             let mut out = [0.0f32; ACTION_DIMS];
-            for (k, v) in out.iter_mut().enumerate() {
-                *v = (f64::from(a[i * ACTION_DIMS + k]) + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
+            for (j, v) in out.iter_mut().enumerate() {
+                *v = (f64::from(a[k * ACTION_DIMS + j]) + sigma * rng.normal()).clamp(-1.0, 1.0) as f32;
             }
             out
         })
@@ -272,33 +284,30 @@ pub fn train_locked(
     let running_budget = |p: &Progress| p.steps < tc.total_steps && p.steps < session_limit;
     let round_robin = tc.stepping == Stepping::RoundRobin;
     let every: Vec<usize> = (0..n).collect();
-    // The action each environment is stepping with. Every environment gets its first one now;
-    // after that, each gets its next as soon as its result is stored (round-robin), or all
-    // together once every result is (lock-step).
+    // The action each environment is stepping with, and the environments waiting for their
+    // next one: at first all of them; then those whose results were just stored (one in
+    // round-robin, all in lock-step).
     let mut actions = vec![[0.0f32; ACTION_DIMS]; n];
-    let choose = |group: &[usize],
-                  progress: &Progress,
-                  obs: &[Vec<f32>],
-                  agent: &Td3,
-                  warmup: &mut WarmupActor,
-                  flat: &mut [f32],
-                  rng: &mut SplitMix64| {
-        let group_obs: Vec<Vec<f32>> = group.iter().map(|&i| obs[i].clone()).collect();
-        if progress.steps < tc.warmup_steps {
-            warmup.act_for(group, &group_obs, rng)
-        } else {
-            explore(agent, &group_obs, &mut flat[..group.len() * obs_dims], tc.noise_at(progress.steps), rng)
-        }
-    };
-    if running_budget(&progress) {
-        for (&i, a) in every.iter().zip(choose(&every, &progress, &obs, &agent, &mut warmup, &mut flat, &mut rng)) {
-            actions[i] = a;
-            envs.send(i, a, progress.steps)?;
-        }
-    }
+    let mut waiting = every.clone();
     let mut turn = 0usize;
 
     while running_budget(&progress) {
+        // Act, and (with `overlap_updates`) learn from what is already stored while they step.
+        let chosen = if progress.steps < tc.warmup_steps {
+            warmup.act_for(&waiting, &obs, &mut rng)
+        } else {
+            explore(&agent, &waiting, &obs, &mut flat, tc.noise_at(progress.steps), &mut rng)
+        };
+        for (&i, a) in waiting.iter().zip(chosen) {
+            actions[i] = a;
+            envs.send(i, a, progress.steps)?;
+        }
+        if pending_updates > 0 {
+            let due = std::mem::take(&mut pending_updates);
+            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
+                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
+            })?;
+        }
         // Store what came back: environment `turn`'s result (round-robin) or every result.
         let group: Vec<usize> = if round_robin { vec![turn] } else { every.clone() };
         turn = (turn + 1) % n;
@@ -409,20 +418,7 @@ pub fn train_locked(
         if interrupted {
             break;
         }
-        // Act: the next action of every environment whose result was just stored, and (with
-        // `overlap_updates`) the updates it earned while they step.
-        if running_budget(&progress) {
-            for (&i, a) in group.iter().zip(choose(&group, &progress, &obs, &agent, &mut warmup, &mut flat, &mut rng)) {
-                actions[i] = a;
-                envs.send(i, a, progress.steps)?;
-            }
-            if pending_updates > 0 {
-                let due = std::mem::take(&mut pending_updates);
-                run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
-                    train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
-                })?;
-            }
-        }
+        waiting = group;
     }
     Ok(progress)
 }
