@@ -37,14 +37,6 @@ impl DenseWeights {
         let bias = draw(outputs);
         Self { inputs, outputs, weight, bias }
     }
-
-    fn values_mut(&mut self) -> impl Iterator<Item = &mut f32> {
-        self.weight.iter_mut().chain(self.bias.iter_mut())
-    }
-
-    fn values(&self) -> impl Iterator<Item = &f32> {
-        self.weight.iter().chain(self.bias.iter())
-    }
 }
 
 /// How many threads the matrix products may use (1: the calling thread only).
@@ -374,10 +366,16 @@ impl Mlp {
 
     /// `self ← (1 − τ)·self + τ·online` in place (Polyak averaging of a target network).
     pub fn polyak_towards(&mut self, online: &Self, tau: f32) {
-        for (t, o) in self.layers.iter_mut().zip(&online.layers) {
-            for (t, &o) in t.values_mut().zip(o.values()) {
+        // Slice by slice (weights, then biases) rather than over one chained iterator, so
+        // that the compiler vectorises the loop.
+        let blend = |t: &mut [f32], o: &[f32]| {
+            for (t, &o) in t.iter_mut().zip(o) {
                 *t = *t * (1.0 - tau) + o * tau;
             }
+        };
+        for (t, o) in self.layers.iter_mut().zip(&online.layers) {
+            blend(&mut t.weight, &o.weight);
+            blend(&mut t.bias, &o.bias);
         }
     }
 }
@@ -408,12 +406,17 @@ impl Adam {
         let correction2 = (1.0 - ADAM_BETA_2.powi(t)).sqrt();
         let scale = lr * correction2 / (1.0 - ADAM_BETA_1.powi(t));
         let epsilon = ADAM_EPSILON * correction2;
-        for (((p, g), m), v) in net.layers.iter_mut().zip(grads).zip(&mut self.first).zip(&mut self.second) {
-            for (((p, &g), m), v) in p.values_mut().zip(g.values()).zip(m.values_mut()).zip(v.values_mut()) {
+        // Slice by slice (weights, then biases), so that the compiler vectorises the loop.
+        let step = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
                 *m = *m * ADAM_BETA_1 + g * (1.0 - ADAM_BETA_1);
                 *v = *v * ADAM_BETA_2 + g * g * (1.0 - ADAM_BETA_2);
                 *p -= scale * *m / (v.sqrt() + epsilon);
             }
+        };
+        for (((p, g), m), v) in net.layers.iter_mut().zip(grads).zip(&mut self.first).zip(&mut self.second) {
+            step(&mut p.weight, &g.weight, &mut m.weight, &mut v.weight);
+            step(&mut p.bias, &g.bias, &mut m.bias, &mut v.bias);
         }
     }
 }

@@ -42,9 +42,10 @@ pub struct Td3Config {
     /// parameter-free, so the weights, the checkpoint layout and the exported actor do not
     /// change with it.
     pub critic_layer_norm: bool,
-    /// Threads of an update: with 2 or more, the two critics (their targets, then their
-    /// forward and backward passes) run side by side. Each matrix product runs on one thread:
-    /// at these sizes, splitting a product costs more in wake-ups than it saves.
+    /// Threads of an update. With 2 or more, the two critics (their targets, their forward
+    /// and backward passes, their Adam steps) run side by side, each product on one thread;
+    /// the products of the target actor and of the actor's step, which have nothing beside
+    /// them, are split across the threads (docs/training.md, "The learner's implementation").
     pub threads: usize,
 }
 
@@ -159,7 +160,7 @@ pub struct Td3 {
     work: Workspace,
 }
 
-/// Each matrix product on the calling thread (see [`Td3Config::threads`]).
+/// A matrix product on the calling thread (see [`Td3Config::threads`]).
 const PRODUCTS: Parallelism = Parallelism::None;
 
 /// Runs `a` and `b` side by side on the thread pool when `split`, else one after the other.
@@ -179,15 +180,16 @@ fn critic_pass(
     actions: &[f32],
     y: &[f32],
     rows: usize,
+    par: Parallelism,
 ) -> (f32, f32) {
-    critic.forward(tape, obs, Some(actions), rows, PRODUCTS);
+    critic.forward(tape, obs, Some(actions), rows, par);
     let q = tape.output();
     let n = rows as f32;
     let mean_q = q.iter().sum::<f32>() / n;
     let loss = q.iter().zip(y).map(|(q, y)| (q - y) * (q - y)).sum::<f32>() / n;
     d_q.clear();
     d_q.extend(q.iter().zip(y).map(|(q, y)| 2.0 * (q - y) / n));
-    critic.backward(tape, d_q, Some(grads), PRODUCTS);
+    critic.backward(tape, d_q, Some(grads), par);
     (loss, mean_q)
 }
 
@@ -300,7 +302,10 @@ impl Td3 {
         let c = &self.config;
         let (b, a) = (batch.size, self.act_dims);
         let split = c.twin_critics && c.threads > 1;
-        let par = PRODUCTS;
+        // Products outside the critics' side-by-side passes may use every thread.
+        let par = crate::learn::mlp::parallelism(c.threads);
+        // Inside the side-by-side passes, each product on its thread.
+        let inner = if split { PRODUCTS } else { par };
         let w = &mut self.work;
         Self::standardise(self.normalizer.as_ref(), &batch.observations, &mut w.obs);
         Self::standardise(self.normalizer.as_ref(), &batch.next_observations, &mut w.next_obs);
@@ -326,10 +331,10 @@ impl Td3 {
             let (next_obs, next_act) = (&w.next_obs, &w.next_act);
             both(
                 split,
-                || t0.forward(tape0, next_obs, Some(next_act), b, par),
+                || t0.forward(tape0, next_obs, Some(next_act), b, inner),
                 || {
                     if c.twin_critics {
-                        t1.forward(tape1, next_obs, Some(next_act), b, par);
+                        t1.forward(tape1, next_obs, Some(next_act), b, inner);
                     }
                 },
             );
@@ -361,14 +366,22 @@ impl Td3 {
             let (obs, y, actions) = (&w.obs, &w.y, &batch.actions);
             both(
                 split,
-                || critic_pass(q0, tape0, g0, d0, obs, actions, y, b),
-                || if c.twin_critics { critic_pass(q1, tape1, g1, d1, obs, actions, y, b) } else { (0.0, 0.0) },
+                || critic_pass(q0, tape0, g0, d0, obs, actions, y, b, inner),
+                || if c.twin_critics { critic_pass(q1, tape1, g1, d1, obs, actions, y, b, inner) } else { (0.0, 0.0) },
             )
         };
         let critic_loss = loss_1 + loss_2;
         let in_use = if c.twin_critics { 2 } else { 1 };
-        for i in 0..in_use {
-            self.critic_adam[i].step(&mut self.critics[i], &w.critic_grads[i], c.critic_lr as f32);
+        if split {
+            let [q0, q1] = &mut self.critics;
+            let [a0, a1] = &mut self.critic_adam;
+            let [g0, g1] = &w.critic_grads;
+            let lr = c.critic_lr as f32;
+            rayon::join(|| a0.step(q0, g0, lr), || a1.step(q1, g1, lr));
+        } else {
+            for i in 0..in_use {
+                self.critic_adam[i].step(&mut self.critics[i], &w.critic_grads[i], c.critic_lr as f32);
+            }
         }
         self.updates += 1;
 
@@ -396,12 +409,21 @@ impl Td3 {
                 }),
             );
             self.actor.backward(&mut w.actor_tape, &w.d_actor_pre, Some(&mut w.actor_grads), par);
-            self.actor_adam.step(&mut self.actor, &w.actor_grads, c.actor_lr as f32);
             let tau = c.tau as f32;
-            self.actor_target.polyak_towards(&self.actor, tau);
-            for (t, o) in self.critics_target.iter_mut().zip(&self.critics) {
-                t.polyak_towards(o, tau);
-            }
+            let (actor, actor_target, actor_adam) = (&mut self.actor, &mut self.actor_target, &mut self.actor_adam);
+            let (critics_target, critics) = (&mut self.critics_target, &self.critics);
+            both(
+                split,
+                || {
+                    actor_adam.step(actor, &w.actor_grads, c.actor_lr as f32);
+                    actor_target.polyak_towards(actor, tau);
+                },
+                || {
+                    for (t, o) in critics_target.iter_mut().zip(critics) {
+                        t.polyak_towards(o, tau);
+                    }
+                },
+            );
         }
         UpdateStats { critic_loss, actor_loss, mean_q }
     }
@@ -553,6 +575,41 @@ mod tests {
             replay.sample(8, rng, &mut batch);
             agent.update(&batch);
         }
+    }
+
+    #[test]
+    fn two_threads_learn_exactly_what_one_does() {
+        // Wide enough that the actor's products are split across the threads.
+        let config = |threads| Td3Config {
+            actor_hidden: vec![256, 256],
+            critic_hidden: vec![256, 256],
+            batch_size: 128,
+            critic_layer_norm: true,
+            threads,
+            ..Td3Config::default()
+        };
+        let mut rng = SplitMix64::new(9);
+        let mut replay = ReplayBuffer::new(4, 2, 256);
+        for _ in 0..256 {
+            let o: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+            let n: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
+            replay.push(&o, &[rng.uniform(-1.0, 1.0) as f32, 0.3], rng.normal() as f32, &n, rng.next_f64() < 0.1);
+        }
+        let learn = |threads| {
+            let mut agent = Td3::new(config(threads), 4, 2, 11);
+            let (mut rng, mut batch) = (SplitMix64::new(5), Batch::default());
+            for _ in 0..6 {
+                replay.sample(128, &mut rng, &mut batch);
+                agent.update(&batch);
+            }
+            agent
+        };
+        let (one, two) = (learn(1), learn(2));
+        for ((name, a), (_, b)) in one.networks().into_iter().zip(two.networks()) {
+            assert!(a == b, "{name} differs between 1 and 2 threads");
+        }
+        assert_eq!(one.actor_adam, two.actor_adam);
+        assert_eq!(one.critic_adam, two.critic_adam);
     }
 
     #[test]
