@@ -4,6 +4,9 @@
 # warm-up) without periodic evaluations, as lock-step, lock-step with overlapped updates,
 # round-robin, and round-robin with overlapped updates; 2 rounds. Run it on idle cores.
 #   bench/train_throughput.sh [BASELINE_BIN_DIR]   (a second build's slamnav-sim, run as "baseline" in lock-step)
+# WITH_EVALS=1: the preset as it is instead (30 000 periods, evaluations of 50 validation episodes
+# at the start, 15 000 and 30 000), lock-step and round-robin with overlapped updates, 1 round:
+# the throughput of a whole learner check, evaluations included.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p slamnav-sim
@@ -11,9 +14,18 @@ BIN=${CARGO_TARGET_DIR:-target}/release/slamnav-sim
 BASE=${1:-}
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
-sed -e 's/^total_steps = .*/total_steps = 10000/' -e 's/^warmup_steps = .*/warmup_steps = 2000/' \
-    -e 's/^eval_every_steps = .*/eval_every_steps = 1000000/' -e 's/^eval_episodes = .*/eval_episodes = 2/' \
-    configs/train/checks/gallery-her-small-ln.toml > "$WORK/base.toml"
+PRESET=configs/train/checks/gallery-her-small-ln.toml
+ROUNDS="1 2"
+modes="lock-step lock-step+overlap round-robin round-robin+overlap"
+if [ "${WITH_EVALS:-0}" = 1 ]; then
+  cp "$PRESET" "$WORK/base.toml"
+  ROUNDS=1
+  modes="lock-step round-robin+overlap"
+else
+  sed -e 's/^total_steps = .*/total_steps = 10000/' -e 's/^warmup_steps = .*/warmup_steps = 2000/' \
+      -e 's/^eval_every_steps = .*/eval_every_steps = 1000000/' -e 's/^eval_episodes = .*/eval_episodes = 2/' \
+      "$PRESET" > "$WORK/base.toml"
+fi
 mode_lines() {
   case $1 in
     lock-step|baseline) echo "" ;;
@@ -22,11 +34,10 @@ mode_lines() {
     round-robin+overlap) printf 'stepping = "round-robin"\\noverlap_updates = true' ;;
   esac
 }
-modes="lock-step lock-step+overlap round-robin round-robin+overlap"
 [ -n "$BASE" ] && modes="baseline $modes"
 echo "| round | mode | periods | wall (s) | periods/s | CPU | updates |"
 echo "|---|---|---|---|---|---|---|"
-for round in 1 2; do
+for round in $ROUNDS; do
   for m in $modes; do
     sed "s/^envs = 2/envs = 2\n$(mode_lines "$m")/" "$WORK/base.toml" > "$WORK/$m.toml"
     bin=$BIN; [ "$m" = baseline ] && bin=$BASE/slamnav-sim
