@@ -276,13 +276,9 @@ pub fn draw_run(dir: &Path) -> Result<(), SimError> {
     .save(&dir.join("learning-curve.png"))
 }
 
-/// Success rate of several runs on one plot (the paper's Figure 5).
-pub fn draw_runs(dirs: &[&Path], out: &Path, title: &str) -> Result<(), SimError> {
-    draw_runs_until(dirs, None, out, title)
-}
-
-/// As [`draw_runs`], with each curve cut at `until` environment steps when given (a comparison at
-/// one budget should not show what some runs learned after it).
+/// Success rate of several runs on one plot (the paper's Figure 5), each curve cut at `until`
+/// environment steps when given (a comparison at one budget should not show what some runs
+/// learned after it).
 pub fn draw_runs_until(dirs: &[&Path], until: Option<u64>, out: &Path, title: &str) -> Result<(), SimError> {
     let folder = |dir: &Path| dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     let methods: Vec<String> = dirs

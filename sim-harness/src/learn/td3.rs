@@ -371,17 +371,20 @@ impl Td3 {
             )
         };
         let critic_loss = loss_1 + loss_2;
-        let in_use = if c.twin_critics { 2 } else { 1 };
-        if split {
+        {
             let [q0, q1] = &mut self.critics;
             let [a0, a1] = &mut self.critic_adam;
             let [g0, g1] = &w.critic_grads;
             let lr = c.critic_lr as f32;
-            rayon::join(|| a0.step(q0, g0, lr), || a1.step(q1, g1, lr));
-        } else {
-            for i in 0..in_use {
-                self.critic_adam[i].step(&mut self.critics[i], &w.critic_grads[i], c.critic_lr as f32);
-            }
+            both(
+                split,
+                || a0.step(q0, g0, lr),
+                || {
+                    if c.twin_critics {
+                        a1.step(q1, g1, lr);
+                    }
+                },
+            );
         }
         self.updates += 1;
 
@@ -558,10 +561,10 @@ mod tests {
         Td3Config { actor_hidden: vec![16, 16], critic_hidden: vec![16, 16], batch_size: 8, ..Td3Config::default() }
     }
 
-    fn filled_replay() -> ReplayBuffer {
+    fn filled_replay(rows: usize) -> ReplayBuffer {
         let mut rng = SplitMix64::new(3);
-        let mut r = ReplayBuffer::new(4, 2, 64);
-        for _ in 0..64 {
+        let mut r = ReplayBuffer::new(4, 2, rows);
+        for _ in 0..rows {
             let o: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
             let n: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
             r.push(&o, &[rng.uniform(-1.0, 1.0) as f32, 0.3], rng.normal() as f32, &n, rng.next_f64() < 0.1);
@@ -588,13 +591,7 @@ mod tests {
             threads,
             ..Td3Config::default()
         };
-        let mut rng = SplitMix64::new(9);
-        let mut replay = ReplayBuffer::new(4, 2, 256);
-        for _ in 0..256 {
-            let o: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
-            let n: Vec<f32> = (0..4).map(|_| rng.uniform(-1.0, 1.0) as f32).collect();
-            replay.push(&o, &[rng.uniform(-1.0, 1.0) as f32, 0.3], rng.normal() as f32, &n, rng.next_f64() < 0.1);
-        }
+        let replay = filled_replay(256);
         let learn = |threads| {
             let mut agent = Td3::new(config(threads), 4, 2, 11);
             let (mut rng, mut batch) = (SplitMix64::new(5), Batch::default());
@@ -614,7 +611,7 @@ mod tests {
 
     #[test]
     fn save_and_load_continue_exactly_where_training_stopped() {
-        let replay = filled_replay();
+        let replay = filled_replay(64);
         let mut straight = Td3::new(small(), 4, 2, 11);
         let mut rng_a = SplitMix64::new(5);
         train(&mut straight, &replay, &mut rng_a, 12);
@@ -639,7 +636,7 @@ mod tests {
 
     #[test]
     fn a_normaliser_is_saved_loaded_and_applied_to_every_input() {
-        let replay = filled_replay();
+        let replay = filled_replay(64);
         let mut agent = Td3::new(small(), 4, 2, 11);
         let rows: Vec<f32> = (0..40).map(|k| (k % 7) as f32 * 0.1 + (k % 4) as f32).collect();
         agent.set_normalizer(ObsNormalizer::fit(&rows, 4, 0.05).unwrap()).unwrap();
