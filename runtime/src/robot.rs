@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use nalgebra::Isometry3;
 use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig, StampClock};
+use slamnav_runtime::control::decision::DecisionStep;
 use slamnav_runtime::control::governor::{Governor, StopReason};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
@@ -55,6 +56,23 @@ fn load_policy(cfg: &RuntimeConfig, path: &Path) -> Result<(PolicyBody, FrozenAc
             cfg.control.period_s,
             cfg.control.period_s * f64::from(a.action_repeat)
         );
+    }
+    // The robot's own ramp may be gentler than the one the policy was trained with: it then
+    // answers the policy's turns later than training taught it to expect. Allowed (the limits
+    // are the robot's to set), said once.
+    let l = &cfg.limits;
+    for (what, robot, trained) in [
+        ("max_linear_accel_mps2", l.max_linear_accel_mps2, a.max_linear_accel_mps2),
+        ("max_angular_accel_radps2", l.max_angular_accel_radps2, a.max_angular_accel_radps2),
+    ] {
+        if robot < trained && trained.is_finite() {
+            tracing::warn!(
+                key = %format!("limits.{what}"),
+                robot,
+                trained,
+                "the robot ramps more gently than the policy was trained to expect"
+            );
+        }
     }
     Ok((body, actor))
 }
@@ -505,13 +523,14 @@ impl Run<'_> {
         let mut runner = Runner {
             pipeline: &mut pipeline,
             actor: self.actor,
-            action: self.body.action,
+            decision: DecisionStep::on_robot(self.body.action, &self.governor.config().speed_limits()),
             governor: self.governor.clone(),
             camera,
             drive,
             truth,
             mission: &mut self.mission,
             goals: self.goals.as_mut().map(|g| g.as_mut() as &mut dyn GoalInbox),
+            on_decision: None,
         };
         Ok(runner.run(&self.opts, self.shutdown, print_status)?)
     }

@@ -5,6 +5,7 @@
 #![cfg(feature = "sim")]
 
 use nalgebra::{Isometry3, Point2, Point3};
+use slamnav_runtime::control::decision::DecisionStep;
 use slamnav_runtime::control::governor::{Governor, GovernorConfig, StopReason};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runner};
@@ -175,13 +176,14 @@ fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (R
         let mut runner = Runner {
             pipeline: &mut pipeline,
             actor: &mut actor,
-            action: body.action,
+            decision: DecisionStep::on_robot(body.action, &setup.governor.speed_limits()),
             governor: Governor::new(setup.governor),
             camera: &mut camera,
             drive: &mut drive,
             truth: Some(&truth),
             mission: &mut mission,
             goals: goal_at.as_mut().map(|g| g as &mut dyn GoalInbox),
+            on_decision: None,
         };
         runner
             .run(opts, &shutdown, |s| {
@@ -352,13 +354,14 @@ fn a_panic_in_the_loop_still_ends_with_a_zero_command() {
         let mut runner = Runner {
             pipeline: &mut pipeline,
             actor: &mut actor,
-            action: body.action,
+            decision: DecisionStep::on_robot(body.action, &GovernorConfig::default().speed_limits()),
             governor: Governor::new(GovernorConfig::default()),
             camera: &mut camera,
             drive: &mut drive,
             truth: None,
             mission: &mut mission,
             goals: None,
+            on_decision: None,
         };
         runner.run(&opts(10.0), &shutdown, |_| {})
     }));

@@ -1,15 +1,19 @@
 //! The one-path promise: the training environment (as evaluation runs it) and the runtime's
 //! control loop on its embedded simulator, given the same policy, world, start, goal and noise
-//! seed, send the same commands. Both stand on the same simulated robot (`SimRobot`), SLAM and
-//! encoder (`Pipeline`), actor (`FrozenActor`) and action mapping (`ActionSpec::command`); what
-//! differs is the loop around them — the environment's decision hold against the runner's, the
+//! seed, decide on the same observations and send the same commands. Both stand on the same
+//! simulated robot (`SimRobot`), SLAM and encoder (`Pipeline`), actor (`FrozenActor`) and
+//! decision step (`DecisionStep`: hold, action mapping, speed limits and ramp); what differs is
+//! the loop around them — the environment's episode against the runner's fixed-rate loop, the
 //! SLAM map anchored at the true start pose in the world frame against the start-pose frame —
-//! and this test is what keeps those two loops the same.
+//! and this test is what keeps those two loops the same, with the shipped speed and
+//! acceleration limits and a frame the camera drops.
 
 use nalgebra::{Isometry3, Point2, Point3};
+use slamnav_runtime::control::decision::DecisionStep;
 use slamnav_runtime::control::governor::{Governor, GovernorConfig};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, Runner};
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::sim::SimPlatform;
 use slamnav_runtime::io::sink::log::Recording;
 use slamnav_runtime::pipeline::Pipeline;
@@ -26,45 +30,62 @@ const PERIODS: usize = 200;
 /// The shipped policy's camera.
 const WIDTH: u32 = 320;
 const HEIGHT: u32 = 240;
+/// The camera drops the frame after this many control periods: one that falls on a decision
+/// of the shipped policy (5 periods per decision), so that the decision waits for the next.
+const DROPPED_FRAME: u32 = 15;
 /// Commands may differ by rounding only: the two loops express the same poses in two frames
 /// (the world and the start pose), so the last bits differ and the difference grows slowly —
 /// 2e-9 rad/s after 196 periods. A micrometre per second, far below anything a base executes.
 const TOLERANCE: f64 = 1e-6;
+/// Observations are f32: the same rounding, a few units of the last place at most.
+const OBSERVATION_TOLERANCE: f32 = 1e-4;
 
 #[test]
-fn training_and_the_runtime_send_the_same_commands() {
+fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let body = read_policy(&root.join("configs/policies/ours-24.policy")).unwrap();
     let world = slamnav_world::load_world("env1").unwrap();
     // env1's first evaluation episode, as configs/sim.toml drives it, with its own noise seed.
     let spec = episodes::resolve(&world, None, Split::Evaluation).unwrap().episodes[0];
+    // The shipped runtime limits (configs/*.toml [limits]) are the governor's defaults.
+    let limits = GovernorConfig::default();
 
-    // Training's side: the environment evaluation steps, each decision held for its periods.
-    let episode = EpisodeConfig::default().with_action(&body.action);
+    // Training's side: the environment evaluation steps, each decision held for its periods,
+    // ramped by the robot's limits.
+    let episode = EpisodeConfig {
+        max_linear_accel_mps2: limits.max_linear_accel_mps2,
+        max_angular_accel_radps2: limits.max_angular_accel_radps2,
+        ..EpisodeConfig::default()
+    }
+    .with_action(&body.action);
     let mut env =
         evaluation_env(&world, CameraConfig::xtion(WIDTH, HEIGHT), episode, body.observation, PoseSource::Slam)
             .unwrap();
+    env.set_dropped_frames([DROPPED_FRAME]);
     let mut actor = FrozenActor::new(&body, "ours-24").unwrap();
-    let mut trained = Vec::new();
+    let mut trained: Vec<DriveCommand> = Vec::new();
+    let mut trained_decisions: Vec<Vec<f32>> = Vec::new();
     let mut observation = env.reset(&spec).to_vec();
-    let mut periods = 0;
+    let mut long_decisions = 0;
     while trained.len() < PERIODS {
         let action = actor.act(&observation).expect("a well-formed observation");
-        let (v, w) = episode.action_spec().command(action);
+        trained_decisions.push(observation.clone());
         let step = env.step(action);
-        // The periods this decision was held for (fewer where the episode ended).
-        trained.extend(std::iter::repeat_n((v, w), (step.info.step - periods) as usize));
-        periods = step.info.step;
+        let periods = &env.last_decision().periods;
+        long_decisions += usize::from(periods.len() > body.action.action_repeat as usize);
+        trained.extend(periods.iter().map(|p| p.command));
         if step.terminated || step.truncated {
             break;
         }
         observation = env.observation().to_vec();
     }
+    assert_eq!(long_decisions, 1, "the dropped frame made one decision wait for the next frame");
 
-    // The runtime's side: the control loop on the embedded simulator, lock-step, with a
-    // governor that passes the policy's commands (acceleration limits out of the way).
+    // The runtime's side: the control loop on the embedded simulator, lock-step, with the
+    // shipped limits and the same frame dropped.
     let (mut camera, drive, truth, pinhole, robot_from_camera) =
         SimPlatform::new(world.clone(), WIDTH, HEIGHT, spec.start, body.action.control_period_s, spec.seed);
+    camera.drop_frames([u64::from(DROPPED_FRAME)]);
     let (dx, dy) = (spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1]);
     let (cos, sin) = (spec.start[2].cos(), spec.start[2].sin());
     let goal = Point2::new(cos * dx + sin * dy, -sin * dx + cos * dy);
@@ -72,13 +93,6 @@ fn training_and_the_runtime_send_the_same_commands() {
     pipeline.reset(Isometry3::identity(), Point3::new(goal.x, goal.y, 0.0));
     let rules = MissionRules { map_frame: "map".into(), max_goal_distance_m: 50.0 };
     let mut mission = Mission::new(vec![goal], false, rules);
-    let governor = GovernorConfig {
-        max_linear_mps: body.action.max_linear_mps,
-        max_angular_radps: body.action.max_angular_radps,
-        max_linear_accel_mps2: 1e6,
-        max_angular_accel_radps2: 1e6,
-        ..GovernorConfig::default()
-    };
     let mut actor = FrozenActor::new(&body, "ours-24").unwrap();
     let mut drive = Recording::new(drive);
     let opts = RunOptions {
@@ -93,30 +107,39 @@ fn training_and_the_runtime_send_the_same_commands() {
         exit_without_frames_s: None,
     };
     let shutdown = AtomicBool::new(false);
+    let mut runtime_decisions: Vec<Vec<f32>> = Vec::new();
+    let mut record = |obs: &[f32], _: Option<[f32; 2]>| runtime_decisions.push(obs.to_vec());
     Runner {
         pipeline: &mut pipeline,
         actor: &mut actor,
-        action: body.action,
-        governor: Governor::new(governor),
+        decision: DecisionStep::on_robot(body.action, &limits.speed_limits()),
+        governor: Governor::new(limits),
         camera: &mut camera,
         drive: &mut drive,
         truth: Some(&truth),
         mission: &mut mission,
         goals: None,
+        on_decision: Some(&mut record),
     }
     .run(&opts, &shutdown, |_| {})
     .unwrap();
 
     let n = trained.len().min(drive.sent.len());
     assert!(n >= 100, "both drove: training {} periods, runtime {}", trained.len(), drive.sent.len());
-    assert!(trained[..n].iter().any(|(v, _)| *v > 0.0), "the policy moves the robot");
-    for (k, ((v, w), (c, stop))) in trained.iter().zip(&drive.sent).take(n).enumerate() {
+    assert!(trained[..n].iter().any(|c| c.linear_mps > 0.0), "the policy moves the robot");
+    let ramped = trained[..n].windows(2).filter(|w| (w[1].angular_radps - w[0].angular_radps).abs() > 0.1 + 1e-9);
+    assert_eq!(ramped.count(), 0, "ω never changes by more than the ramp allows (1 rad/s² × 0.1 s)");
+    for (k, (t, (c, stop))) in trained.iter().zip(&drive.sent).take(n).enumerate() {
         assert!(stop.is_none(), "period {k}: the runtime stopped ({stop:?})");
         assert!(
-            (c.linear_mps - v).abs() < TOLERANCE && (c.angular_radps - w).abs() < TOLERANCE,
-            "period {k}: training commands ({v}, {w}), the runtime ({}, {})",
-            c.linear_mps,
-            c.angular_radps
+            (c.linear_mps - t.linear_mps).abs() < TOLERANCE && (c.angular_radps - t.angular_radps).abs() < TOLERANCE,
+            "period {k}: training commands {t:?}, the runtime {c:?}",
         );
+    }
+    let decisions = trained_decisions.len().min(runtime_decisions.len());
+    assert!(decisions >= 20, "{decisions} decisions compared");
+    for (k, (t, r)) in trained_decisions.iter().zip(&runtime_decisions).take(decisions).enumerate() {
+        let worst = t.iter().zip(r).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < OBSERVATION_TOLERANCE, "decision {k}: observations differ by {worst}");
     }
 }

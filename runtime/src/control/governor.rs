@@ -1,12 +1,13 @@
-//! The safety governor: the last word on every drive command.
+//! The safety governor: whether the robot may move this period, and if not, why.
 //!
 //! Pure and deterministic: it sees what happened this period (a policy command or none, the
 //! tracking state, how old the newest frame is, how long the period took, whether the goal is
-//! reached, whether shutdown was asked for) and returns the command to send and, when it
-//! stops the robot, why. A stop is an exact zero at once, never a ramp: decelerating gently
-//! on a fault would keep driving blind. Normal commands are clamped to the limits and rate
-//! limited by the acceleration bounds.
+//! reached, whether shutdown was asked for) and returns the reason to stop, if any. A stop is
+//! an exact zero at once, never a ramp: decelerating gently on a fault would keep driving
+//! blind. Commands that may go out are clamped and ramped by `control::decision`, the one
+//! place that defines what the robot receives (in training too).
 
+use crate::control::decision::SpeedLimits;
 use crate::io::DriveCommand;
 use serde::{Deserialize, Serialize};
 
@@ -67,6 +68,19 @@ pub struct GovernorConfig {
     pub overrun_budget_s: f64,
 }
 
+impl GovernorConfig {
+    /// The speed and acceleration bounds of these limits.
+    pub fn speed_limits(&self) -> SpeedLimits {
+        SpeedLimits {
+            max_linear_mps: self.max_linear_mps,
+            min_linear_mps: self.min_linear_mps,
+            max_angular_radps: self.max_angular_radps,
+            max_linear_accel_mps2: self.max_linear_accel_mps2,
+            max_angular_accel_radps2: self.max_angular_accel_radps2,
+        }
+    }
+}
+
 impl Default for GovernorConfig {
     fn default() -> Self {
         Self {
@@ -103,28 +117,21 @@ pub struct GovernorInput {
 #[derive(Debug, Clone)]
 pub struct Governor {
     config: GovernorConfig,
-    last: DriveCommand,
 }
 
 impl Governor {
     pub fn new(config: GovernorConfig) -> Self {
-        Self { config, last: DriveCommand::ZERO }
+        Self { config }
     }
 
     pub fn config(&self) -> &GovernorConfig {
         &self.config
     }
 
-    /// The command last returned.
-    pub fn last(&self) -> DriveCommand {
-        self.last
-    }
-
-    /// Decides this period's command; `dt_s` is the control period.
-    pub fn step(&mut self, input: &GovernorInput, dt_s: f64) -> (DriveCommand, Option<StopReason>) {
+    /// Why the robot must stop this period, most severe first (None: it may move).
+    pub fn check(&self, input: &GovernorInput) -> Option<StopReason> {
         let c = &self.config;
-        // Most severe first: shutdown, then sensing faults, then the goal.
-        let stop = if input.shutdown {
+        if input.shutdown {
             Some(StopReason::Shutdown)
         } else if !input.frame_age_s.is_some_and(|a| a <= c.frame_timeout_s) {
             // (NaN ages fail the comparison and stop too.)
@@ -146,21 +153,7 @@ impl Governor {
                 Some(cmd) if cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite() => None,
                 _ => Some(StopReason::InvalidCommand),
             }
-        };
-        if stop.is_some() {
-            self.last = DriveCommand::ZERO;
-            return (DriveCommand::ZERO, stop);
         }
-        let want = input.command.unwrap_or(DriveCommand::ZERO);
-        let v = want.linear_mps.clamp(c.min_linear_mps, c.max_linear_mps);
-        let w = want.angular_radps.clamp(-c.max_angular_radps, c.max_angular_radps);
-        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
-        let ramp = |from: f64, to: f64, rate: f64| from + (to - from).clamp(-rate * dt, rate * dt);
-        self.last = DriveCommand {
-            linear_mps: ramp(self.last.linear_mps, v, c.max_linear_accel_mps2),
-            angular_radps: ramp(self.last.angular_radps, w, c.max_angular_accel_radps2),
-        };
-        (self.last, None)
     }
 }
 
@@ -185,19 +178,6 @@ mod tests {
     const FAST: DriveCommand = DriveCommand { linear_mps: 1.0, angular_radps: -5.0 };
 
     #[test]
-    fn clamps_and_ramps() {
-        let mut g = Governor::new(GovernorConfig::default());
-        // 0.5 m/s² × 0.1 s = 0.05 m/s per period, capped at 0.06; ω by 0.1 rad/s per period.
-        let (c, stop) = g.step(&ok(FAST), 0.1);
-        assert_eq!(stop, None);
-        assert!((c.linear_mps - 0.05).abs() < 1e-12 && (c.angular_radps + 0.1).abs() < 1e-12, "{c:?}");
-        let (c, _) = g.step(&ok(FAST), 0.1);
-        assert_eq!(c, DriveCommand { linear_mps: 0.06, angular_radps: -0.1 });
-        let (c, _) = g.step(&ok(DriveCommand { linear_mps: -1.0, angular_radps: 0.0 }), 0.1);
-        assert!((c.linear_mps - 0.01).abs() < 1e-12, "no reversing, ramped down: {c:?}");
-    }
-
-    #[test]
     fn every_fault_stops_at_once_with_its_reason() {
         type Fault = fn(&mut GovernorInput);
         let cases: [(&str, Fault, StopReason); 11] = [
@@ -213,29 +193,21 @@ mod tests {
             ("no goal", |i| i.no_goal = true, StopReason::NoGoal),
             ("no command", |i| i.command = None, StopReason::InvalidCommand),
         ];
+        let g = Governor::new(GovernorConfig::default());
+        assert_eq!(g.check(&ok(FAST)), None, "a healthy period moves");
         for (name, fault, reason) in cases {
-            let mut g = Governor::new(GovernorConfig::default());
-            for _ in 0..5 {
-                g.step(&ok(FAST), 0.1);
-            }
-            assert!(g.last().linear_mps > 0.0);
             let mut input = ok(FAST);
             fault(&mut input);
-            assert_eq!(g.step(&input, 0.1), (DriveCommand::ZERO, Some(reason)), "{name}");
-            // Recovery ramps up again from zero.
-            let (c, stop) = g.step(&ok(FAST), 0.1);
-            assert_eq!(stop, None, "{name}");
-            assert!(c.linear_mps <= 0.05 + 1e-12, "{name}: ramps from zero, got {c:?}");
+            assert_eq!(g.check(&input), Some(reason), "{name}");
         }
-        let mut g = Governor::new(GovernorConfig::default());
         let nan = ok(DriveCommand { linear_mps: f64::NAN, angular_radps: 0.0 });
-        assert_eq!(g.step(&nan, 0.1).1, Some(StopReason::InvalidCommand));
+        assert_eq!(g.check(&nan), Some(StopReason::InvalidCommand));
     }
 
     #[test]
     fn shutdown_wins_over_everything() {
-        let mut g = Governor::new(GovernorConfig::default());
+        let g = Governor::new(GovernorConfig::default());
         let input = GovernorInput { shutdown: true, tracking_ok: false, frame_age_s: None, ..ok(FAST) };
-        assert_eq!(g.step(&input, 0.1).1, Some(StopReason::Shutdown));
+        assert_eq!(g.check(&input), Some(StopReason::Shutdown));
     }
 }

@@ -41,6 +41,9 @@ struct State {
     collided: bool,
     /// The command sent in the last period, not yet executed.
     pending: Option<DriveCommand>,
+    /// Frames handed out so far (delivered or dropped), and those to drop.
+    frames: u64,
+    dropped: std::collections::BTreeSet<u64>,
 }
 
 impl State {
@@ -80,6 +83,8 @@ impl SimPlatform {
             time_s: 0.0,
             collided: false,
             pending: None,
+            frames: 0,
+            dropped: std::collections::BTreeSet::new(),
         }));
         (SimCamera(state.clone()), SimDrive(state.clone()), SimTruth(state), pinhole_of(&camera), robot_from_camera)
     }
@@ -89,11 +94,24 @@ pub struct SimCamera(Rc<RefCell<State>>);
 pub struct SimDrive(Rc<RefCell<State>>);
 pub struct SimTruth(Rc<RefCell<State>>);
 
+impl SimCamera {
+    /// Frames not to deliver (fault injection: the robot moves on, SLAM misses them): counted
+    /// from 0, the start pose's frame; frame k is the view after k control periods.
+    pub fn drop_frames(&mut self, frames: impl IntoIterator<Item = u64>) {
+        self.0.borrow_mut().dropped = frames.into_iter().collect();
+    }
+}
+
 impl CameraSource for SimCamera {
     fn next_frame(&mut self, frame: &mut Frame) -> Result<bool, IoError> {
         let mut s = self.0.borrow_mut();
         let st = &mut *s;
         st.advance();
+        let k = st.frames;
+        st.frames += 1;
+        if st.dropped.contains(&k) {
+            return Ok(false);
+        }
         let image = st.robot.render();
         if frame.width() != image.width as usize || frame.height() != image.height as usize {
             *frame = Frame::new(image.width as usize, image.height as usize);

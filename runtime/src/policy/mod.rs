@@ -23,8 +23,10 @@ use std::path::Path;
 
 pub const POLICY_MAGIC: [u8; 8] = *b"SLAMNAVP";
 /// Version of the file layout and body schema this build writes. Version 2 added
-/// [`ActionSpec::action_repeat`]; version-1 files are still read (as one decision per period).
-pub const POLICY_FORMAT_VERSION: u32 = 2;
+/// [`ActionSpec::action_repeat`], version 3 the acceleration limits the policy was trained
+/// with; older files are still read (version 1 as one decision per period, both as trained
+/// without a ramp).
+pub const POLICY_FORMAT_VERSION: u32 = 3;
 /// Oldest format version this build reads.
 pub const POLICY_OLDEST_READABLE_VERSION: u32 = 1;
 /// Largest accepted [`ActionSpec::action_repeat`].
@@ -85,6 +87,48 @@ pub struct ActionSpec {
     /// Control periods each action is held for: the policy decides every `action_repeat`
     /// periods, as it did in training (the runtime holds its command in between).
     pub action_repeat: u32,
+    /// The ramp the commands went through in training (m/s², rad/s²; `f64::INFINITY`: none,
+    /// as in files of format 1 and 2). The runtime ramps by these, or by its own limits where
+    /// those are stricter (`control::decision`).
+    pub max_linear_accel_mps2: f64,
+    pub max_angular_accel_radps2: f64,
+}
+
+/// Version-2 bodies: the same without the acceleration limits.
+#[derive(Serialize, Deserialize)]
+struct ActionSpecV2 {
+    max_linear_mps: f64,
+    max_angular_radps: f64,
+    control_period_s: f64,
+    action_repeat: u32,
+}
+
+#[derive(Serialize, Deserialize)]
+struct PolicyBodyV2 {
+    observation: ObservationSpec,
+    observation_hash: u64,
+    action: ActionSpecV2,
+    layers: Vec<Layer>,
+    provenance: Provenance,
+}
+
+impl From<PolicyBodyV2> for PolicyBody {
+    fn from(v: PolicyBodyV2) -> Self {
+        Self {
+            observation: v.observation,
+            observation_hash: v.observation_hash,
+            action: ActionSpec {
+                max_linear_mps: v.action.max_linear_mps,
+                max_angular_radps: v.action.max_angular_radps,
+                control_period_s: v.action.control_period_s,
+                action_repeat: v.action.action_repeat,
+                max_linear_accel_mps2: f64::INFINITY,
+                max_angular_accel_radps2: f64::INFINITY,
+            },
+            layers: v.layers,
+            provenance: v.provenance,
+        }
+    }
 }
 
 /// Version-1 bodies: the same without [`ActionSpec::action_repeat`].
@@ -114,6 +158,8 @@ impl From<PolicyBodyV1> for PolicyBody {
                 max_angular_radps: v.action.max_angular_radps,
                 control_period_s: v.action.control_period_s,
                 action_repeat: 1,
+                max_linear_accel_mps2: f64::INFINITY,
+                max_angular_accel_radps2: f64::INFINITY,
             },
             layers: v.layers,
             provenance: v.provenance,
@@ -125,6 +171,18 @@ impl ActionSpec {
     /// Seconds between the policy's decisions (each action is held this long).
     pub fn decision_period_s(&self) -> f64 {
         self.control_period_s * f64::from(self.action_repeat)
+    }
+
+    /// The bounds the policy's commands stayed within in training: its speeds (no reversing)
+    /// and its ramp.
+    pub fn speed_limits(&self) -> crate::control::decision::SpeedLimits {
+        crate::control::decision::SpeedLimits {
+            max_linear_mps: self.max_linear_mps,
+            min_linear_mps: 0.0,
+            max_angular_radps: self.max_angular_radps,
+            max_linear_accel_mps2: self.max_linear_accel_mps2,
+            max_angular_accel_radps2: self.max_angular_accel_radps2,
+        }
     }
 
     /// Command (v m/s, ω rad/s) for an action in [−1, 1]².
@@ -227,6 +285,8 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
     let malformed = |e: postcard::Error| PolicyError::Malformed { path: p(), reason: e.to_string() };
     let body: PolicyBody = if version == 1 {
         postcard::from_bytes::<PolicyBodyV1>(payload).map_err(malformed)?.into()
+    } else if version == 2 {
+        postcard::from_bytes::<PolicyBodyV2>(payload).map_err(malformed)?.into()
     } else {
         postcard::from_bytes(payload).map_err(malformed)?
     };
@@ -250,6 +310,19 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
                 path: p(),
                 field: field.into(),
                 reason: format!("must be a positive finite number, got {value}"),
+            });
+        }
+    }
+    for (field, value) in [
+        ("action.max_linear_accel_mps2", a.max_linear_accel_mps2),
+        ("action.max_angular_accel_radps2", a.max_angular_accel_radps2),
+    ] {
+        // Infinity is a valid "no ramp"; NaN, zero and negative rates are not.
+        if value.is_nan() || value <= 0.0 {
+            return Err(PolicyError::Invalid {
+                path: p(),
+                field: field.into(),
+                reason: format!("must be a positive number (inf: no ramp), got {value}"),
             });
         }
     }
@@ -361,6 +434,9 @@ pub fn synthetic_policy(spec: ObservationSpec, hidden: &[usize], seed: u64) -> P
             max_angular_radps: spec.max_angular_radps,
             control_period_s: 0.1,
             action_repeat: 1,
+            // Trained nowhere: no ramp of its own, so the robot's limits are the ramp.
+            max_linear_accel_mps2: f64::INFINITY,
+            max_angular_accel_radps2: f64::INFINITY,
         },
         layers,
         provenance: Provenance {

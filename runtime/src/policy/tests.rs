@@ -65,15 +65,51 @@ fn version_1_file(b: &PolicyBody) -> Vec<u8> {
     framed(1, &postcard::to_stdvec(&v1).unwrap())
 }
 
+/// A file in the version-2 layout (no acceleration limits).
+fn version_2_file(b: &PolicyBody) -> Vec<u8> {
+    let v2 = PolicyBodyV2 {
+        observation: b.observation,
+        observation_hash: b.observation_hash,
+        action: ActionSpecV2 {
+            max_linear_mps: b.action.max_linear_mps,
+            max_angular_radps: b.action.max_angular_radps,
+            control_period_s: b.action.control_period_s,
+            action_repeat: b.action.action_repeat,
+        },
+        layers: b.layers.clone(),
+        provenance: b.provenance.clone(),
+    };
+    framed(2, &postcard::to_stdvec(&v2).unwrap())
+}
+
 #[test]
-fn version_1_files_load_as_one_decision_per_period() {
+fn older_files_load_with_what_their_format_implied() {
     let mut b = body(ObservationSpec::paper(12), &[8], 3);
     b.action.action_repeat = 5;
-    let v2 = decode_policy(&encode_policy(&b).unwrap(), "v2.policy").unwrap();
+    b.action.max_angular_accel_radps2 = 2.0;
+    let v3 = decode_policy(&encode_policy(&b).unwrap(), "v3.policy").unwrap();
+    assert_eq!(v3.action, b.action, "version 3 keeps the decision period and the ramp");
+    let v2 = decode_policy(&version_2_file(&b), "v2.policy").unwrap();
     assert_eq!(v2.action.action_repeat, 5, "version 2 keeps the decision period");
+    assert_eq!(
+        (v2.action.max_linear_accel_mps2, v2.action.max_angular_accel_radps2),
+        (f64::INFINITY, f64::INFINITY),
+        "version 2 was trained without a ramp"
+    );
     let v1 = decode_policy(&version_1_file(&b), "v1.policy").unwrap();
     assert_eq!(v1.action.action_repeat, 1, "version 1 had one decision per period");
+    assert_eq!(v1.action.max_linear_accel_mps2, f64::INFINITY);
     assert_eq!((v1.layers, v1.provenance), (b.layers, b.provenance));
+}
+
+#[test]
+fn a_ramp_that_is_not_a_positive_rate_is_refused() {
+    for bad in [0.0, -1.0, f64::NAN] {
+        let mut b = body(ObservationSpec::paper(12), &[8], 3);
+        b.action.max_linear_accel_mps2 = bad;
+        let e = decode_policy(&encode_policy(&b).unwrap(), "x.policy").unwrap_err().to_string();
+        assert!(e.contains("action.max_linear_accel_mps2"), "{e}");
+    }
 }
 
 #[test]
@@ -223,7 +259,14 @@ fn actor_refuses_bad_layers_and_bad_input() {
 
 #[test]
 fn action_scaling_matches_training() {
-    let a = ActionSpec { max_linear_mps: 0.06, max_angular_radps: 0.1, control_period_s: 0.1, action_repeat: 1 };
+    let a = ActionSpec {
+        max_linear_mps: 0.06,
+        max_angular_radps: 0.1,
+        control_period_s: 0.1,
+        action_repeat: 1,
+        max_linear_accel_mps2: 0.5,
+        max_angular_accel_radps2: 1.0,
+    };
     assert_eq!(a.command([-1.0, 0.0]), (0.0, 0.0));
     assert_eq!(a.command([1.0, -1.0]), (0.06, -0.1));
     assert_eq!(a.command([3.0, 2.0]), (0.06, 0.1), "clamped");

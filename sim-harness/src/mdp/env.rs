@@ -1,11 +1,14 @@
 //! The navigation episode as a Gymnasium-style environment (paper §4.1): `reset` places the
-//! robot and goal, `step` applies an action for one control period, renders the camera, runs
-//! the runtime's SLAM tracker and encoder, and applies the paper's termination rules.
+//! robot and goal, `step` applies an action for one decision (through the runtime's own
+//! `DecisionStep`: its hold, mapping and speed limits), renders the camera each control period,
+//! runs the runtime's SLAM tracker and encoder, and applies the paper's termination rules.
 
 use crate::mdp::reward::{Reward, RewardCase, RewardConfig, RewardKind, StepFacts, pay, rpe};
 use nalgebra::{Isometry2, Isometry3, Point3, Vector2};
 use serde::{Deserialize, Serialize};
+use slamnav_runtime::control::decision::{DecisionStep, SpeedLimits};
 use slamnav_runtime::encode::ObservationSpec;
+use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::ActionSpec;
 use slamnav_runtime::slam::image::GrayImage;
@@ -41,6 +44,11 @@ pub struct EpisodeConfig {
     /// periods). SLAM and the termination rules run every period; the reward is the decision's
     /// (one step of eq. 7, see [`NavEnv::step`]). 1 is one decision per period.
     pub action_repeat: u32,
+    /// The robot's ramp, m/s² and rad/s²: the command the robot receives moves toward the
+    /// policy's by at most this per second, in training as on the robot (the shipped runtime
+    /// configs' `[limits]`).
+    pub max_linear_accel_mps2: f64,
+    pub max_angular_accel_radps2: f64,
 }
 
 /// Largest accepted [`EpisodeConfig::action_repeat`]: what a policy file may carry.
@@ -56,16 +64,27 @@ impl EpisodeConfig {
             max_angular_radps: self.max_angular_radps,
             control_period_s: self.control_period_s,
             action_repeat: self.action_repeat,
+            max_linear_accel_mps2: self.max_linear_accel_mps2,
+            max_angular_accel_radps2: self.max_angular_accel_radps2,
         }
     }
 
-    /// These rules with a policy's action specification (to evaluate it as it was trained).
+    /// The limits on what the simulated robot receives.
+    pub fn speed_limits(&self) -> SpeedLimits {
+        self.action_spec().speed_limits()
+    }
+
+    /// These rules with a policy's action specification (to evaluate it as it was trained),
+    /// on a robot with these rules' ramp: the stricter of the two, as the runtime ramps it
+    /// (`DecisionStep::on_robot`).
     pub fn with_action(self, action: &ActionSpec) -> Self {
         Self {
             control_period_s: action.control_period_s,
             max_linear_mps: action.max_linear_mps,
             max_angular_radps: action.max_angular_radps,
             action_repeat: action.action_repeat,
+            max_linear_accel_mps2: self.max_linear_accel_mps2.min(action.max_linear_accel_mps2),
+            max_angular_accel_radps2: self.max_angular_accel_radps2.min(action.max_angular_accel_radps2),
             ..self
         }
     }
@@ -81,6 +100,8 @@ impl Default for EpisodeConfig {
             max_position_error_m: 0.15,
             max_heading_error_rad: 0.5,
             action_repeat: 1,
+            max_linear_accel_mps2: 0.5,
+            max_angular_accel_radps2: 1.0,
         }
     }
 }
@@ -96,9 +117,11 @@ pub enum Outcome {
     Timeout,
 }
 
-/// The termination rules of one control period, in their order of precedence: arrival, then a
-/// collision, then (under the SLAM rules) a lost or diverged pose, then the time limit.
-pub fn outcome_of(success: bool, p: &PeriodTrace, slam_rules: bool) -> Option<Outcome> {
+/// The termination rules of one control period for `goal`, in their order of precedence:
+/// arrival, then a collision, then (under the SLAM rules) a lost or diverged pose, then the
+/// time limit. A period without a frame cannot arrive (the robot cannot tell it is there).
+pub fn period_outcome(p: &PeriodTrace, goal: [f64; 2], config: &RewardConfig, slam_rules: bool) -> Option<Outcome> {
+    let success = p.sensed && config.arrived(goal_distance(goal, p.slam_xy), goal_distance(goal, p.true_xy));
     if success {
         Some(Outcome::Success)
     } else if p.collided {
@@ -133,6 +156,11 @@ pub struct PeriodTrace {
     pub lost: bool,
     pub diverged: bool,
     pub timeout: bool,
+    /// The camera delivered a frame this period (false: a dropped frame; SLAM's pose is the
+    /// last period's).
+    pub sensed: bool,
+    /// What the robot received this period (after the decision step's limits).
+    pub command: DriveCommand,
 }
 
 /// One decision as hindsight relabelling needs it (see `mdp::hindsight`).
@@ -142,7 +170,8 @@ pub struct DecisionTrace {
     pub start_policy_pose: Isometry3<f64>,
     /// The position the decision's approach is measured from.
     pub start_slam_xy: [f64; 2],
-    /// The control periods the decision ran (fewer than `repeat` when the episode ended).
+    /// The control periods the decision ran (fewer than `repeat` when the episode ended, more
+    /// when it fell due in a period without a frame and stood until the next one).
     pub periods: Vec<PeriodTrace>,
     /// The decision period it was held for, control periods.
     pub repeat: u32,
@@ -153,6 +182,28 @@ pub struct DecisionTrace {
     pub rpe_m: Option<f64>,
     pub ate_prev_m: f64,
     pub ate_m: f64,
+}
+
+impl DecisionTrace {
+    /// What the decision did, for `goal`, up to and including period `end` (where it ended):
+    /// the facts eq. 7 pays. The environment's own reward and hindsight relabelling both read
+    /// them here.
+    pub fn facts(&self, goal: [f64; 2], end: usize, outcome: Option<Outcome>) -> StepFacts {
+        let at = self.periods.get(end).copied();
+        let (slam_xy, true_xy) = at.map_or((self.start_slam_xy, self.start_slam_xy), |p| (p.slam_xy, p.true_xy));
+        StepFacts {
+            d_slam_prev: goal_distance(goal, self.start_slam_xy),
+            d_slam: goal_distance(goal, slam_xy),
+            d_gt: goal_distance(goal, true_xy),
+            collision: self.periods.iter().take(end + 1).any(|p| p.collided),
+            // A pose that diverged from the truth is a SLAM failure (the paper's "SLAM fails"):
+            // it pays r_lost, so ending an episode by divergence never scores above staying.
+            slam_lost: matches!(outcome, Some(Outcome::SlamLost | Outcome::PoseDiverged)),
+            rpe_m: self.rpe_m,
+            ate_prev_m: self.ate_prev_m,
+            ate_m: self.ate_m,
+        }
+    }
 }
 
 impl Default for DecisionTrace {
@@ -210,7 +261,10 @@ pub struct NavEnv {
     reward: Reward,
     goal: Point3<f64>,
     steps: u32,
-    last_command: (f64, f64),
+    /// The hold, the action mapping and the ramp: the runtime's own decision step.
+    decision: DecisionStep,
+    /// Control periods (counted from 1, as `steps`) whose frame the camera drops.
+    dropped_frames: std::collections::BTreeSet<u32>,
     /// Last true and estimated robot poses (RPE) and ATE.
     prev_truth: Isometry3<f64>,
     prev_est: Option<Isometry3<f64>>,
@@ -265,7 +319,8 @@ impl NavEnv {
             reward: Reward::new(reward_kind, reward_config),
             goal: Point3::origin(),
             steps: 0,
-            last_command: (0.0, 0.0),
+            decision: DecisionStep::new(episode.action_spec(), episode.speed_limits()),
+            dropped_frames: std::collections::BTreeSet::new(),
             prev_truth: Isometry3::identity(),
             prev_est: None,
             prev_ate: 0.0,
@@ -336,7 +391,7 @@ impl NavEnv {
         self.sim.place(Isometry2::new(Vector2::new(x, y), yaw), episode.seed);
         self.goal = Point3::new(episode.goal[0], episode.goal[1], 0.0);
         self.steps = 0;
-        self.last_command = (0.0, 0.0);
+        self.decision = DecisionStep::new(self.episode.action_spec(), self.episode.speed_limits());
         self.reward = Reward::new(self.reward_kind, self.reward_config);
         let truth = se2_to_se3(&self.sim.world_from_robot());
         self.pipeline.reset(truth, self.goal);
@@ -348,15 +403,6 @@ impl NavEnv {
         self.trace = DecisionTrace::default();
         self.encode(est, truth);
         self.pipeline.observation()
-    }
-
-    fn goal_distance(&self, world_from_robot: &Isometry3<f64>) -> f64 {
-        goal_distance([self.goal.x, self.goal.y], xy(world_from_robot))
-    }
-
-    /// The goal distance from where SLAM last put the robot (the truth while it is lost).
-    fn slam_goal_distance(&self) -> f64 {
-        goal_distance([self.goal.x, self.goal.y], self.prev_slam_xy)
     }
 
     /// The last decision's trace (what `step` returned last), for hindsight relabelling.
@@ -380,11 +426,19 @@ impl NavEnv {
         self.prev_policy_pose = pose;
         let (w, h) = (self.gray.width, self.gray.height);
         // Sizes are fixed at construction, so encoding cannot fail here.
-        let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.last_command);
+        let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.decision.last_command());
     }
 
-    /// Applies `action` ∈ [−1, 1]² for `action_repeat` control periods (fewer when the episode
-    /// ends first) and rewards the decision once, as the paper rewards its timestep.
+    /// Frames the camera will not deliver in the coming episodes: control periods counted from
+    /// 1 within each episode (fault injection, as the runtime's loop meets a dropped frame).
+    pub fn set_dropped_frames(&mut self, periods: impl IntoIterator<Item = u32>) {
+        self.dropped_frames = periods.into_iter().collect();
+    }
+
+    /// Applies `action` ∈ [−1, 1]² for one decision — `action_repeat` control periods (fewer
+    /// when the episode ends first; more when the decision falls due in a period without a
+    /// frame, as on the robot, where the next frame decides) — and rewards the decision once,
+    /// as the paper rewards its timestep.
     ///
     /// Termination is checked every control period (a collision or a loss ends the episode
     /// where it happens), but the reward reads the decision as one step of eq. 7: the approach
@@ -394,55 +448,43 @@ impl NavEnv {
     /// pose penalty up to `action_repeat` times per decision while the approach reward, which
     /// telescopes, stays the same.
     pub fn step(&mut self, action: [f32; 2]) -> StepResult {
-        let repeat = self.episode.action_repeat.max(1);
-        let start = (self.prev_truth, self.prev_est, self.slam_goal_distance(), self.prev_ate);
+        let start = (self.prev_truth, self.prev_est, self.prev_ate);
         self.trace.start_policy_pose = self.prev_policy_pose;
         self.trace.start_slam_xy = self.prev_slam_xy;
         self.trace.periods.clear();
-        self.trace.repeat = repeat;
+        self.trace.repeat = self.episode.action_repeat.max(1);
         self.trace.slam_rules = self.pose_source == PoseSource::Slam;
-        let mut collided = false;
-        let mut period = self.step_period(action);
-        for k in 1..=repeat {
-            collided |= period.collided;
-            if k == repeat || period.outcome.is_some() {
-                break;
+        self.decision.decide(Some(action));
+        let goal = [self.goal.x, self.goal.y];
+        let (outcome, ate_m) = loop {
+            let period = self.step_period();
+            let outcome = period_outcome(&period.trace, goal, &self.reward_config, self.trace.slam_rules);
+            if outcome.is_some() || (self.decision.due() && period.trace.sensed) {
+                break (outcome, period.ate_m);
             }
-            period = self.step_period(action);
-        }
-        let (truth0, est0, d_slam0, ate0) = start;
+        };
+        let (truth0, est0, ate0) = start;
         let decision_rpe = match (est0, self.prev_est) {
             (Some(p0), Some(p1)) => Some(rpe(&truth0, &self.prev_truth, &p0, &p1)),
             _ => None,
         };
-        let facts = StepFacts {
-            d_slam_prev: d_slam0,
-            d_slam: self.slam_goal_distance(),
-            d_gt: period.d_gt,
-            collision: collided,
-            // A pose that diverged from the truth is a SLAM failure (the paper's "SLAM fails"):
-            // it pays r_lost, so ending an episode by divergence never scores above staying.
-            slam_lost: matches!(period.outcome, Some(Outcome::SlamLost | Outcome::PoseDiverged)),
-            rpe_m: decision_rpe,
-            ate_prev_m: ate0,
-            ate_m: self.prev_ate,
-        };
-        let pose_bad = self.reward.judge_pose(&facts);
-        let (reward, case) = pay(self.reward_kind, &self.reward_config, &facts, pose_bad);
-        self.trace.pose_bad = pose_bad;
         self.trace.rpe_m = decision_rpe;
         self.trace.ate_prev_m = ate0;
         self.trace.ate_m = self.prev_ate;
-        let truncated = period.outcome == Some(Outcome::Timeout);
+        let facts = self.trace.facts(goal, self.trace.periods.len() - 1, outcome);
+        let pose_bad = self.reward.judge_pose(&facts);
+        let (reward, case) = pay(self.reward_kind, &self.reward_config, &facts, pose_bad);
+        self.trace.pose_bad = pose_bad;
+        let truncated = outcome == Some(Outcome::Timeout);
         StepResult {
             reward,
-            terminated: period.outcome.is_some() && !truncated,
+            terminated: outcome.is_some() && !truncated,
             truncated,
             info: StepInfo {
-                outcome: period.outcome,
+                outcome,
                 reward_case: case,
                 rpe_m: decision_rpe,
-                ate_m: period.ate_m,
+                ate_m,
                 tracked_points: self.pipeline.tracker().tracked_points().count(),
                 map_points: self.pipeline.tracker().map().points().len(),
                 step: self.steps,
@@ -450,21 +492,20 @@ impl NavEnv {
         }
     }
 
-    /// One control period: physics, camera, SLAM, encoder and the termination rules.
-    fn step_period(&mut self, action: [f32; 2]) -> Period {
+    /// One control period: the decision step's command, physics, camera, SLAM and encoder;
+    /// its trace is pushed onto the decision's.
+    fn step_period(&mut self) -> Period {
         let e = self.episode;
-        // The runtime's own mapping (policy::ActionSpec::command).
-        let (v, w) = e.action_spec().command(action);
-        self.last_command = (v, w);
-        let moved = self.sim.step(v, w, e.control_period_s);
+        let command = self.decision.drive();
+        let moved = self.sim.step(command.linear_mps, command.angular_radps, e.control_period_s);
         self.steps += 1;
         let truth = se2_to_se3(&self.sim.world_from_robot());
-        let est = self.sense();
+        let sensed = !self.dropped_frames.contains(&self.steps);
+        // Without a frame SLAM's pose is the one it last gave.
+        let est = if sensed { self.sense() } else { self.prev_est };
         let lost = est.is_none() && self.pose_source == PoseSource::Slam;
         let slam_pose = est.unwrap_or(truth);
-        let d_slam = self.goal_distance(&slam_pose);
-        let d_gt = self.goal_distance(&truth);
-        let (ate, diverged) = match est {
+        let (ate, diverged) = match est.filter(|_| sensed) {
             Some(p) => {
                 let (pe, pt) = (se3_to_se2(&p), se3_to_se2(&truth));
                 let dx = (pe.translation.x - pt.translation.x).abs();
@@ -481,33 +522,32 @@ impl NavEnv {
             }
             None => (None, false),
         };
-        let success = d_slam < self.reward_config.arrive_slam_m && d_gt < self.reward_config.arrive_gt_m;
-        let mut facts = PeriodTrace {
-            policy_pose: Isometry3::identity(),
-            slam_xy: xy(&slam_pose),
-            true_xy: xy(&truth),
-            collided: moved.collided,
-            lost,
-            diverged,
-            timeout: self.steps >= e.max_steps,
-        };
-        let outcome = outcome_of(success, &facts, self.pose_source == PoseSource::Slam);
         self.prev_truth = truth;
         self.prev_est = est;
-        self.prev_slam_xy = facts.slam_xy;
+        self.prev_slam_xy = xy(&slam_pose);
         self.prev_ate = ate.unwrap_or(self.prev_ate);
-        self.encode(est, truth);
-        facts.policy_pose = self.prev_policy_pose;
-        self.trace.periods.push(facts);
-        Period { outcome, collided: moved.collided, d_gt, ate_m: ate }
+        if sensed {
+            self.encode(est, truth);
+        }
+        let trace = PeriodTrace {
+            policy_pose: self.prev_policy_pose,
+            slam_xy: self.prev_slam_xy,
+            true_xy: xy(&truth),
+            collided: moved.collided,
+            lost: lost && sensed,
+            diverged,
+            timeout: self.steps >= e.max_steps,
+            sensed,
+            command,
+        };
+        self.trace.periods.push(trace);
+        Period { trace, ate_m: ate }
     }
 }
 
-/// What one control period of a decision leaves for the decision's reward.
+/// One control period of a decision: its trace, and the SLAM pose's error when a frame came.
 struct Period {
-    outcome: Option<Outcome>,
-    collided: bool,
-    d_gt: f64,
+    trace: PeriodTrace,
     ate_m: Option<f64>,
 }
 

@@ -16,8 +16,8 @@
 //! - The episode's own goal ended the decision early and the new goal would not have: the
 //!   environment would have gone on, so the decision is not relabelled.
 
-use crate::mdp::env::{DecisionTrace, Outcome, goal_distance, outcome_of};
-use crate::mdp::reward::{RewardCase, RewardConfig, RewardKind, StepFacts, pay};
+use crate::mdp::env::{DecisionTrace, Outcome, period_outcome};
+use crate::mdp::reward::{RewardCase, RewardConfig, RewardKind, pay};
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 use slamnav_runtime::encode::{ObservationSpec, TARGET_DIMS};
@@ -58,13 +58,10 @@ pub fn relabel(
     config: &RewardConfig,
 ) -> Option<Relabelled> {
     let last = trace.periods.len().checked_sub(1)?;
-    let arrives = |slam_xy: [f64; 2], true_xy: [f64; 2]| {
-        goal_distance(goal, slam_xy) < config.arrive_slam_m && goal_distance(goal, true_xy) < config.arrive_gt_m
-    };
     let mut outcome = None;
     let mut end = last;
     for (k, p) in trace.periods.iter().enumerate() {
-        outcome = outcome_of(arrives(p.slam_xy, p.true_xy), p, trace.slam_rules);
+        outcome = period_outcome(p, goal, config, trace.slam_rules);
         if outcome.is_some() {
             // Only an arrival can come before the last period: every other end ended the
             // decision where it happened.
@@ -80,17 +77,7 @@ pub fn relabel(
     if outcome.is_none() && trace.periods.len() < trace.repeat as usize {
         return None;
     }
-    let at = trace.periods[end];
-    let facts = StepFacts {
-        d_slam_prev: goal_distance(goal, trace.start_slam_xy),
-        d_slam: goal_distance(goal, at.slam_xy),
-        d_gt: goal_distance(goal, at.true_xy),
-        collision: trace.periods[..=end].iter().any(|p| p.collided),
-        slam_lost: matches!(outcome, Some(Outcome::SlamLost | Outcome::PoseDiverged)),
-        rpe_m: trace.rpe_m,
-        ate_prev_m: trace.ate_prev_m,
-        ate_m: trace.ate_m,
-    };
+    let facts = trace.facts(goal, end, outcome);
     let (reward, case) = pay(kind, config, &facts, trace.pose_bad);
     let goal3 = Point3::new(goal[0], goal[1], 0.0);
     Some(Relabelled {
@@ -180,6 +167,8 @@ mod tests {
             lost: false,
             diverged: false,
             timeout: false,
+            sensed: true,
+            command: slamnav_runtime::io::DriveCommand::ZERO,
         }
     }
 

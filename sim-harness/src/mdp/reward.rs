@@ -66,6 +66,15 @@ impl Default for RewardConfig {
     }
 }
 
+impl RewardConfig {
+    /// The arrival rule (eq. 7's first case, and the episode's success): within δ_s of the
+    /// goal by SLAM's pose and within δ_t by the truth. The one definition the environment,
+    /// the reward and hindsight relabelling read.
+    pub fn arrived(&self, d_slam_m: f64, d_gt_m: f64) -> bool {
+        d_slam_m < self.arrive_slam_m && d_gt_m < self.arrive_gt_m
+    }
+}
+
 /// Which reward a method trains with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "kind")]
@@ -203,7 +212,7 @@ impl Reward {
 /// Eq. 7's cases in order, for a step whose pose has been judged (`Reward::judge_pose`): pure,
 /// so that a goal relabelled in hindsight is paid exactly as the environment would have paid it.
 pub fn pay(kind: RewardKind, c: &RewardConfig, f: &StepFacts, pose_bad: bool) -> (f64, RewardCase) {
-    let arrived = f.d_slam < c.arrive_slam_m && f.d_gt < c.arrive_gt_m;
+    let arrived = c.arrived(f.d_slam, f.d_gt);
     let approach = c.approach_scale * (f.d_slam_prev - f.d_slam);
     if arrived {
         (c.arrive, RewardCase::Arrive)

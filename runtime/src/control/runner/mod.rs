@@ -6,20 +6,21 @@
 //! error) a final zero with its reason.
 
 use crate::config::StampClock;
+use crate::control::decision::DecisionStep;
 use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
 use crate::control::governor::{Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
 use crate::io::DriveCommand;
 use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError};
 use crate::pipeline::Pipeline;
-use crate::policy::{ActionSpec, FrozenActor};
+use crate::policy::FrozenActor;
 use crate::slam::TrackingState;
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use summary::max_opt;
 pub use summary::{Percentiles, RunOutcome, RunSummary, percentiles, rss_mb};
-use timing::{DecisionHold, LoopClock, PeriodTimings};
+use timing::{LoopClock, PeriodTimings};
 
 mod summary;
 mod timing;
@@ -58,10 +59,15 @@ pub struct Status {
     pub period_ms: f64,
 }
 
+/// Sees every decision the policy makes: the observation and the action (None: refused).
+pub type DecisionObserver<'a> = &'a mut dyn FnMut(&[f32], Option<[f32; 2]>);
+
 pub struct Runner<'a> {
     pub pipeline: &'a mut Pipeline,
     pub actor: &'a mut FrozenActor,
-    pub action: ActionSpec,
+    /// The policy's action mapping and decision period, and the robot's speed limits: what the
+    /// robot receives each period (the same type training steps through).
+    pub decision: DecisionStep,
     pub governor: Governor,
     pub camera: &'a mut dyn CameraSource,
     pub drive: &'a mut dyn DriveSink,
@@ -70,6 +76,8 @@ pub struct Runner<'a> {
     pub mission: &'a mut Mission,
     /// Goals that arrive while running (a ROS 2 goal topic).
     pub goals: Option<&'a mut dyn GoalInbox>,
+    /// Called at each decision (tests and decision logs).
+    pub on_decision: Option<DecisionObserver<'a>>,
 }
 
 /// A digest of a frame's pixels, to tell a frozen camera (one image re-sent under new stamps)
@@ -160,7 +168,7 @@ impl Runner<'_> {
         // Frames are aged from their capture stamps in real time; in lock-step the sim's clock
         // is not ours.
         let stamps = if opts.realtime { self.camera.stamp_clock() } else { StampClock::Unsynchronised };
-        let mut state = LoopState::new(self.action.action_repeat, stamps);
+        let mut state = LoopState::new(stamps);
         if let Some(g) = self.mission.current() {
             self.pipeline.set_goal(Point3::new(g.x, g.y, 0.0));
         }
@@ -183,16 +191,17 @@ impl Runner<'_> {
             let work_start = if opts.realtime { t0 } else { t_frame };
             if self.take_new_goal(state.periods, state.last_pose) {
                 // The new goal is decided on at once, not after the held action.
-                state.hold.release();
+                self.decision.release();
             }
             let goal = self.mission.current();
             let sensed = if got { self.sense_and_decide(&frame, goal, &clock, &mut state) } else { Sensed::default() };
             let tracking = self.pipeline.tracker().state();
             let goal_distance = state.last_pose.zip(goal).map(|(p, g)| (g.coords - p.translation.vector.xy()).norm());
             let goal_reached = sensed.pose.is_some() && goal_distance.is_some_and(|d| d < opts.goal_tolerance_m);
-            // A period without a new frame holds the last command until the frame timeout
-            // stops it, as a base holds its last velocity: a lone dropped frame is no fault.
-            let command = if got { sensed.command } else { Some(self.governor.last()) };
+            // A period without a new frame keeps the standing decision until the frame timeout
+            // stops it, as a base holds its set-point: a lone dropped frame is no fault.
+            // (Lost or without a goal, the governor stops the robot before it reads the command.)
+            let command = self.decision.target();
             let timeout = self.governor.config().frame_timeout_s;
             // With capture stamps a frame is as old as its capture, not its arrival: a camera
             // whose frames come regularly but late is stale. A stamp from the future by more
@@ -212,7 +221,8 @@ impl Runner<'_> {
                 no_goal: goal.is_none(),
                 shutdown: interrupted,
             };
-            let (out, stop) = self.governor.step(&input, opts.period_s);
+            let stop = self.governor.check(&input);
+            let out = if stop.is_some() { self.decision.stop() } else { self.decision.drive() };
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             state.max_map_points = state.max_map_points.max(self.pipeline.tracker().map().points().len());
@@ -232,7 +242,6 @@ impl Runner<'_> {
             };
             // A status that cannot go out is a fault like any other (`run` sends the zero).
             self.drive.heartbeat(&beat)?;
-            state.last_command = (out.linear_mps, out.angular_radps);
             state.count_stop(stop, time_s);
             if got {
                 state.timings.period(state.periods, (t_sent - t_frame).as_secs_f64(), sensed.slam_s, sensed.decided);
@@ -297,8 +306,7 @@ impl Runner<'_> {
         let pose = self.pipeline.sense(&frame.gray, &frame.depth_m, frame.timestamp_s);
         let mut sensed = Sensed { pose, slam_s: t_frame.elapsed().as_secs_f64(), ..Sensed::default() };
         let Some(p) = pose else {
-            // Lost: the next tracked frame decides afresh.
-            state.hold.release();
+            // Lost: the governor stops the robot, and the next tracked frame decides afresh.
             return sensed;
         };
         if let Some(q) = state.last_pose {
@@ -307,20 +315,21 @@ impl Runner<'_> {
         state.last_pose = Some(p);
         if goal.is_none() {
             // Waiting for a goal: nothing to decide.
-        } else if let Some(standing) = state.hold.standing() {
-            // Between decisions the policy's last command stands, as in training.
-            sensed.command = Some(standing);
-        } else {
+            return sensed;
+        }
+        if self.decision.due() {
+            // Otherwise the last decision stands for the rest of its period, as in training.
             let (w, h) = (frame.width(), frame.height());
             let t_encode = Instant::now();
-            let observation = self.pipeline.encode(p, &frame.depth_m, w, h, state.last_command).ok();
+            let last_command = self.decision.last_command();
+            let observation = self.pipeline.encode(p, &frame.depth_m, w, h, last_command).ok();
             let t_actor = Instant::now();
-            sensed.command = observation.and_then(|obs| self.actor.act(obs)).map(|a| {
-                let (v, om) = self.action.command(a);
-                DriveCommand { linear_mps: v, angular_radps: om }
-            });
+            let action = observation.and_then(|obs| self.actor.act(obs));
             state.timings.decision(state.periods, (t_actor - t_encode).as_secs_f64(), t_actor.elapsed().as_secs_f64());
-            state.hold.decided(sensed.command);
+            self.decision.decide(action);
+            if let (Some(observe), Some(obs)) = (self.on_decision.as_mut(), observation) {
+                observe(obs, action);
+            }
             sensed.decided = true;
         }
         sensed
@@ -332,7 +341,7 @@ impl Runner<'_> {
             Some(next) => {
                 tracing::info!(period = state.periods, x_m = next.x, y_m = next.y, "next goal");
                 self.pipeline.set_goal(Point3::new(next.x, next.y, 0.0));
-                state.hold.release();
+                self.decision.release();
                 None
             }
             None if self.mission.finished() => Some(RunOutcome::GoalReached),
@@ -426,8 +435,6 @@ impl Runner<'_> {
 struct Sensed {
     /// SLAM's pose, when it tracked.
     pose: Option<Isometry3<f64>>,
-    /// The policy's command (None: waiting for a goal, lost, or no action).
-    command: Option<DriveCommand>,
     slam_s: f64,
     /// Whether the policy decided this period (rather than holding its last decision).
     decided: bool,
@@ -443,10 +450,7 @@ struct LoopState {
     content: Option<(u64, f64)>,
     ages: FrameAge,
     last_pose: Option<Isometry3<f64>>,
-    /// The command sent last period (the encoder's last-action input).
-    last_command: (f64, f64),
     last_stop: Option<StopReason>,
-    hold: DecisionHold,
     lost_since: Option<f64>,
     // For the summary.
     path_m: f64,
@@ -460,7 +464,7 @@ struct LoopState {
 }
 
 impl LoopState {
-    fn new(action_repeat: u32, stamps: StampClock) -> Self {
+    fn new(stamps: StampClock) -> Self {
         Self {
             periods: 0,
             last_frame_at: None,
@@ -468,9 +472,7 @@ impl LoopState {
             content: None,
             ages: FrameAge::new(stamps),
             last_pose: None,
-            last_command: (0.0, 0.0),
             last_stop: None,
-            hold: DecisionHold::new(action_repeat),
             lost_since: None,
             path_m: 0.0,
             stops: BTreeMap::new(),

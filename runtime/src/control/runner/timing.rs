@@ -1,8 +1,7 @@
-//! The loop's named pieces of state: its clock, the decision hold, and the per-period timings
-//! the summary reports.
+//! The loop's named pieces of state: its clock and the per-period timings the summary reports
+//! (the decision hold is `control::decision`, shared with training).
 
 use super::summary::{Percentiles, percentiles, record};
-use crate::io::DriveCommand;
 use std::time::Instant;
 
 /// Sample buffers start this large (they grow to `summary::MAX_SAMPLES` and then wrap).
@@ -20,43 +19,6 @@ impl LoopClock {
     /// The time after `periods` periods, seconds since the start.
     pub(super) fn at(&self, periods: u64) -> f64 {
         if self.realtime { self.start.elapsed().as_secs_f64() } else { periods as f64 * self.period_s }
-    }
-}
-
-/// The policy decides every `action_repeat` tracked periods and its command is held in between
-/// (the governor still runs every period), as in training.
-pub(super) struct DecisionHold {
-    repeat: u32,
-    held: Option<DriveCommand>,
-    left: u32,
-}
-
-impl DecisionHold {
-    pub(super) fn new(action_repeat: u32) -> Self {
-        Self { repeat: action_repeat, held: None, left: 0 }
-    }
-
-    /// The last decision's command while it still stands (this period is one of its held
-    /// periods); `None` when the policy must decide.
-    pub(super) fn standing(&mut self) -> Option<DriveCommand> {
-        if self.left > 0
-            && let Some(command) = self.held
-        {
-            self.left -= 1;
-            return Some(command);
-        }
-        None
-    }
-
-    /// Holds a new decision's command for the rest of its decision period.
-    pub(super) fn decided(&mut self, command: Option<DriveCommand>) {
-        self.held = command;
-        self.left = self.repeat.saturating_sub(1);
-    }
-
-    /// The next tracked period decides afresh (a new goal, or tracking lost).
-    pub(super) fn release(&mut self) {
-        self.left = 0;
     }
 }
 
@@ -129,27 +91,6 @@ impl PeriodTimings {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const FORWARD: DriveCommand = DriveCommand { linear_mps: 0.05, angular_radps: 0.0 };
-
-    #[test]
-    fn a_decision_is_held_for_its_period_and_released_early_on_demand() {
-        let mut hold = DecisionHold::new(3);
-        assert_eq!(hold.standing(), None, "nothing decided yet");
-        hold.decided(Some(FORWARD));
-        assert_eq!(hold.standing(), Some(FORWARD));
-        assert_eq!(hold.standing(), Some(FORWARD));
-        assert_eq!(hold.standing(), None, "three periods: the decision's own and two held");
-        hold.decided(Some(FORWARD));
-        hold.release();
-        assert_eq!(hold.standing(), None);
-        // A decision that produced no command holds nothing.
-        hold.decided(None);
-        assert_eq!(hold.standing(), None);
-        let mut every_period = DecisionHold::new(1);
-        every_period.decided(Some(FORWARD));
-        assert_eq!(every_period.standing(), None);
-    }
 
     #[test]
     fn the_lockstep_clock_counts_periods() {
