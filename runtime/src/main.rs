@@ -4,7 +4,9 @@ use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 use nalgebra::Isometry3;
 use serde::Serialize;
-use slamnav_runtime::dataset::metrics::{ate_rmse, ate_rmse_aligned, rpe_trans_rmse};
+use slamnav_runtime::dataset::metrics::{
+    AccuracyCheck, AccuracyReport, FrameVerdict, ate_rmse, ate_rmse_aligned, rpe_trans_rmse,
+};
 use slamnav_runtime::dataset::tum::{DatasetCamera, TumSequence, write_trajectory};
 use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use std::path::PathBuf;
@@ -87,6 +89,9 @@ struct SlamReport {
     ate_rmse_aligned_m: Option<f64>,
     rpe_trans_rmse_m: Option<f64>,
     alignment: &'static str,
+    /// Every Ok pose against the ground truth (None without one): worst error while Ok, the
+    /// share of Ok frames more than 10 / 15 cm off, wrong relocalisations.
+    accuracy: Option<AccuracyReport>,
     median_ms: f64,
     p99_ms: f64,
     stage_median_ms: StageMedians,
@@ -129,6 +134,7 @@ fn run_slam(
     let mut stages: [Vec<f64>; 4] = Default::default();
     let mut trajectory: Vec<(f64, Isometry3<f64>)> = Vec::new();
     let mut pairs = Vec::new();
+    let mut check = AccuracyCheck::new();
     for i in 0..n {
         let (gray, depth) = seq.load(i, camera.width, camera.height)?;
         let t_frame = seq.frames[i].timestamp;
@@ -145,6 +151,12 @@ fn run_slam(
             v.push(x);
         }
         relocs += r.relocalised as usize;
+        check.push(&FrameVerdict {
+            estimate: r.world_from_camera.filter(|_| r.state == TrackingState::Ok),
+            truth: seq.groundtruth_at(t_frame),
+            lost: r.state == TrackingState::Lost,
+            relocalised: r.relocalised,
+        });
         if verbose {
             let err = match (r.world_from_camera, seq.groundtruth_at(t_frame)) {
                 (Some(p), Some(g)) => (p.translation.vector - g.translation.vector).norm(),
@@ -182,6 +194,7 @@ fn run_slam(
         ate_rmse_m: has_gt.then(|| ate_rmse(&pairs)),
         ate_rmse_aligned_m: if has_gt { ate_rmse_aligned(&pairs) } else { None },
         rpe_trans_rmse_m: has_gt.then(|| rpe_trans_rmse(&pairs)),
+        accuracy: has_gt.then(|| check.report()),
         alignment: if has_gt {
             "map anchored at the first tracked frame's ground-truth pose"
         } else {
@@ -229,6 +242,18 @@ fn main() -> Result<()> {
                         r.alignment,
                         r.ate_rmse_aligned_m.unwrap_or(f64::NAN),
                         p
+                    );
+                }
+                if let Some(a) = &r.accuracy {
+                    println!(
+                        "while Ok: median error {:.3} m, worst {:.3} m; {:.1} % of Ok frames > 10 cm off, {:.1} % > 15 cm; \
+                         {} of {} relocalisations wrong (> 15 cm)",
+                        a.median_ok_error_m.unwrap_or(f64::NAN),
+                        a.worst_ok_error_m.unwrap_or(f64::NAN),
+                        100.0 * a.ok_over_10cm,
+                        100.0 * a.ok_over_15cm,
+                        a.wrong_relocalisations,
+                        a.relocalisations
                     );
                 }
                 println!("tracking {:.2} ms median, {:.2} ms p99", r.median_ms, r.p99_ms);

@@ -39,6 +39,9 @@ enum Command {
     LearnerCheck(cli::learner_check::Args),
     /// Median time of one TD3 update at the paper's network sizes.
     BenchTd3(cli::bench_td3::Args),
+    /// SLAM on a world's tour (in memory, several noise seeds): every Ok pose against the truth
+    /// — worst error while Ok, share of Ok frames over 10 / 15 cm, wrong relocalisations.
+    SlamCheck(cli::slam_check::Args),
     /// Draw the success rate of several runs on one plot.
     Curves(cli::curves::Args),
     /// Which reward case (eq. 7) pays each decision, for a controller in a method's
@@ -68,6 +71,7 @@ fn main() -> Result<()> {
         Command::Train(args) => cli::train::run(args),
         Command::LearnerCheck(args) => cli::learner_check::run(args),
         Command::BenchTd3(args) => cli::bench_td3::run(args),
+        Command::SlamCheck(args) => cli::slam_check::run(args),
         Command::Curves(args) => cli::curves::run(args),
         Command::RewardAudit(args) => cli::reward_audit::run(args),
         Command::Report(args) => cli::report::run(args),

@@ -128,5 +128,6 @@ pub mod render;
 pub mod report;
 pub mod reward_audit;
 pub mod serve;
+pub mod slam_check;
 pub mod train;
 pub mod worlds;

@@ -10,6 +10,7 @@ pub mod render;
 pub mod report;
 pub mod reward_audit;
 pub mod rollout;
+pub mod slam_check;
 pub mod worlds;
 
 use crate::SimError;

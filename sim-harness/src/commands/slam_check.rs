@@ -1,0 +1,106 @@
+//! `slamnav-sim slam-check`: SLAM on a world's tour, every Ok pose against the truth.
+//!
+//! The tour is driven as `record` drives it (30 Hz, the world's `[tour]` or a waypoint file)
+//! and tracked in memory by the runtime's own tracker, so a world, a resolution and a noise
+//! seed are checked in seconds, without writing a dataset. What it reports is what the method
+//! needs of SLAM: not how often it says Ok, but how often Ok is wrong.
+
+use crate::SimError;
+use crate::commands::record::{CAMERA_RATE_HZ, PathSource};
+use crate::tour::{TourDrive, TourFollower, read_waypoints};
+use serde::Serialize;
+use slamnav_runtime::dataset::metrics::{AccuracyCheck, AccuracyReport, FrameVerdict};
+use slamnav_runtime::slam::image::GrayImage;
+use slamnav_runtime::slam::{Tracker, TrackerConfig, TrackingState};
+use slamnav_util::stats::quantile;
+use slamnav_world::{CameraConfig, Renderer, RobotConfig, World};
+use std::time::Instant;
+
+/// One tour's settings.
+pub struct SlamCheckOptions {
+    pub frames: usize,
+    pub path: PathSource,
+    /// Seed of the depth noise.
+    pub seed: u64,
+    pub camera: CameraConfig,
+    pub robot: RobotConfig,
+    pub drive: TourDrive,
+}
+
+/// One tour's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct SlamCheckReport {
+    pub world: String,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
+    #[serde(flatten)]
+    pub accuracy: AccuracyReport,
+    pub keyframes: usize,
+    pub map_points: usize,
+    /// Tracking time per frame, milliseconds (this machine, one thread).
+    pub median_ms: f64,
+    pub p99_ms: f64,
+}
+
+pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, SimError> {
+    let (points, closed) = match &opts.path {
+        PathSource::Loop => world
+            .tour
+            .clone()
+            .ok_or_else(|| SimError::Invalid(format!("world '{}' has no [tour]; pass --path FILE", world.name)))?,
+        PathSource::File(p) => (read_waypoints(p)?, false),
+    };
+    let mut camera = opts.camera;
+    camera.noise_seed = opts.seed;
+    let mut renderer = Renderer::new(camera);
+    let mut img = renderer.new_image();
+    let pinhole = slamnav_runtime::io::sim::pinhole_of(&camera);
+    let mut tracker = Tracker::new(pinhole, TrackerConfig::for_image(pinhole.width));
+    let mut follower = TourFollower::new(points, closed, opts.robot, opts.drive);
+    let (w, h) = (img.width as usize, img.height as usize);
+    let mut gray = GrayImage::new(w, h);
+    let mut depth = vec![0.0f32; w * h];
+    let dt = 1.0 / CAMERA_RATE_HZ;
+    let mut check = AccuracyCheck::new();
+    let mut times = Vec::with_capacity(opts.frames);
+    for i in 0..opts.frames {
+        if i > 0 {
+            follower.step(world, dt)?;
+            if follower.finished() {
+                break;
+            }
+        }
+        let truth = follower.robot.world_from_camera(world);
+        renderer.render(world, &truth, i as u64, &mut img);
+        gray.data.copy_from_slice(&img.gray);
+        for (d, mm) in depth.iter_mut().zip(&img.depth_mm) {
+            *d = f32::from(*mm) / 1000.0;
+        }
+        if tracker.state() == TrackingState::NotInitialised {
+            tracker.set_initial_pose(truth);
+        }
+        let t = Instant::now();
+        let r = tracker
+            .track(&gray, &depth, i as f64 * dt)
+            .map_err(|e| SimError::Invalid(format!("tracking frame {i}: {e}")))?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        check.push(&FrameVerdict {
+            estimate: r.world_from_camera.filter(|_| r.state == TrackingState::Ok),
+            truth: Some(truth),
+            lost: r.state == TrackingState::Lost,
+            relocalised: r.relocalised,
+        });
+    }
+    Ok(SlamCheckReport {
+        world: world.name.clone(),
+        width: camera.intrinsics.width,
+        height: camera.intrinsics.height,
+        seed: opts.seed,
+        accuracy: check.report(),
+        keyframes: tracker.map().keyframes.len(),
+        map_points: tracker.map().points().len(),
+        median_ms: quantile(&mut times.clone(), 0.5),
+        p99_ms: quantile(&mut times, 0.99),
+    })
+}
