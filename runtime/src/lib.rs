@@ -1,7 +1,7 @@
 //! The slamnav runtime library: what runs on the robot.
 //!
-//! Everything here is shared with the simulation harness, so the SLAM and state encoding that a
-//! policy is trained on are the very code that runs on the TurtleBot.
+//! Everything here is shared with the simulation harness, so the SLAM (`slamnav-slam`) and state
+//! encoding that a policy is trained on are the very code that runs on the TurtleBot.
 
 pub mod config;
 pub mod control;
@@ -10,7 +10,6 @@ pub mod encode;
 pub mod io;
 pub mod pipeline;
 pub mod policy;
-pub mod slam;
 
 /// Errors of the runtime library.
 #[derive(Debug, thiserror::Error)]
@@ -32,12 +31,7 @@ pub enum Error {
     #[error(transparent)]
     Device(#[from] io::IoError),
     #[error("SLAM: {0}")]
-    Slam(String),
-    /// A call into OpenCV failed (the optional `opencv` extractor backend). The operation is the
-    /// OpenCV call we made; the message is OpenCV's. Plain strings rather than `opencv::Error`,
-    /// so that this enum is the same with and without the `opencv` feature.
-    #[error("OpenCV {operation}: {message}")]
-    OpenCv { operation: &'static str, message: String },
+    Slam(#[from] slamnav_slam::SlamError),
 }
 
 impl Error {

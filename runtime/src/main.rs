@@ -4,11 +4,9 @@ use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
 use nalgebra::Isometry3;
 use serde::Serialize;
-use slamnav_runtime::dataset::metrics::{
-    AccuracyCheck, AccuracyReport, FrameVerdict, ate_rmse, ate_rmse_aligned, rpe_trans_rmse,
-};
 use slamnav_runtime::dataset::tum::{DatasetCamera, TumSequence, write_trajectory};
-use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
+use slamnav_slam::metrics::{AccuracyCheck, AccuracyReport, FrameVerdict, ate_rmse, ate_rmse_aligned, rpe_trans_rmse};
+use slamnav_slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -279,7 +277,7 @@ fn main() -> Result<()> {
                 step: 8,
                 data: &pixels[..16],
             };
-            let camera = slamnav_runtime::slam::PinholeCamera {
+            let camera = slamnav_slam::PinholeCamera {
                 width: 640,
                 height: 480,
                 fx: 577.3,

@@ -3,9 +3,9 @@
 //! was trained on.
 
 use crate::encode::{EncodeError, Encoder, EncoderInput, ObservationSpec};
-use crate::slam::image::GrayImage;
-use crate::slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use nalgebra::{Isometry3, Point3};
+use slamnav_slam::image::GrayImage;
+use slamnav_slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 
 pub struct Pipeline {
     camera: PinholeCamera,

@@ -13,7 +13,7 @@ use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::{CameraSource, DriveSink, GoalInbox, GroundTruth, Tee};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
-use slamnav_runtime::slam::PinholeCamera;
+use slamnav_slam::PinholeCamera;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;

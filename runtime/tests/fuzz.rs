@@ -115,7 +115,7 @@ proptest! {
 
     #[test]
     fn small_ros2_messages_never_panic(raw in proptest::collection::vec(any::<u8>(), 0..256), e in edits(), keep in 0.0f64..1.0) {
-        let camera = slamnav_runtime::slam::PinholeCamera {
+        let camera = slamnav_slam::PinholeCamera {
             width: 640, height: 480, fx: 577.3, fy: 577.3, cx: 319.5, cy: 239.5, distortion: [0.0; 5], bf: 0.0,
         };
         let info = wire::to_cdr(&ros2::camera_info_of(wire::Time::default(), &camera)).unwrap();

@@ -94,8 +94,8 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// The camera as SLAM uses it (no distortion; the depth sensor's baseline as the virtual
     /// stereo baseline).
-    pub fn pinhole(&self) -> crate::slam::PinholeCamera {
-        crate::slam::PinholeCamera {
+    pub fn pinhole(&self) -> slamnav_slam::PinholeCamera {
+        slamnav_slam::PinholeCamera {
             width: self.width,
             height: self.height,
             fx: self.fx,

@@ -1,5 +1,4 @@
 //! RGB-D datasets on disk: the TUM RGB-D benchmark layout.
 
-pub mod metrics;
 pub mod png_io;
 pub mod tum;

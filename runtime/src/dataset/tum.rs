@@ -148,7 +148,7 @@ impl DatasetCamera {
         Ok(camera)
     }
 
-    /// A camera SLAM can use ([`crate::slam::PinholeCamera::intrinsics_problem`]) and depth
+    /// A camera SLAM can use ([`slamnav_slam::PinholeCamera::intrinsics_problem`]) and depth
     /// settings that are numbers, refused naming the field.
     fn validate(&self, path: &Path) -> Result<(), Error> {
         let k = &self.intrinsics;
@@ -176,10 +176,10 @@ impl DatasetCamera {
     }
 
     /// The camera as SLAM uses it: intrinsics, distortion and the virtual stereo `bf`.
-    pub fn pinhole(&self) -> crate::slam::PinholeCamera {
+    pub fn pinhole(&self) -> slamnav_slam::PinholeCamera {
         let k = &self.intrinsics;
         let baseline = self.depth.as_ref().and_then(|d| d.baseline_m).unwrap_or(DEFAULT_BASELINE_M);
-        crate::slam::PinholeCamera {
+        slamnav_slam::PinholeCamera {
             width: k.width,
             height: k.height,
             fx: k.fx,
@@ -361,7 +361,7 @@ impl TumSequence {
     }
 
     /// Loads frame `i`: grey image (BT.601 luma of RGB) and depth in metres (0 = invalid).
-    pub fn load(&self, i: usize, width: u32, height: u32) -> Result<(crate::slam::image::GrayImage, Vec<f32>), Error> {
+    pub fn load(&self, i: usize, width: u32, height: u32) -> Result<(slamnav_slam::image::GrayImage, Vec<f32>), Error> {
         let f = &self.frames[i];
         let rgb = png_io::read_sized(&f.rgb, width, height)?;
         // 16-bit colour keeps its high byte (its low byte alone would be noise).
@@ -389,7 +389,7 @@ impl TumSequence {
             ));
         }
         let metres = depth.samples.iter().map(|&d| (d as f64 / self.depth_factor) as f32).collect();
-        let gray = crate::slam::image::GrayImage::from_vec(width as usize, height as usize, gray)
+        let gray = slamnav_slam::image::GrayImage::from_vec(width as usize, height as usize, gray)
             .ok_or_else(|| dataset_err(&f.rgb, "pixel count does not match"))?;
         Ok((gray, metres))
     }

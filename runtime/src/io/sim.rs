@@ -11,8 +11,8 @@
 use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
 use crate::control::governor::StopReason;
 use crate::io::DriveCommand;
-use crate::slam::PinholeCamera;
 use nalgebra::{Isometry2, Isometry3, Vector2};
+use slamnav_slam::PinholeCamera;
 use slamnav_world::{CameraConfig, RobotConfig, SimRobot, World};
 use std::cell::RefCell;
 use std::rc::Rc;

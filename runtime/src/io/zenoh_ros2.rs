@@ -179,7 +179,7 @@ pub struct Ros2Camera {
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     shared: Arc<Shared>,
     topics: Ros2CameraTopics,
-    camera: Option<crate::slam::PinholeCamera>,
+    camera: Option<slamnav_slam::PinholeCamera>,
 }
 
 impl Ros2Camera {
@@ -255,7 +255,7 @@ impl Ros2Camera {
         timeout: Duration,
         tick: Duration,
         mut keep_safe: impl FnMut() -> Result<(), IoError>,
-    ) -> Result<crate::slam::PinholeCamera, IoError> {
+    ) -> Result<slamnav_slam::PinholeCamera, IoError> {
         let what = format!("camera info on '{}'", self.topics.info);
         let deadline = Instant::now() + timeout;
         loop {

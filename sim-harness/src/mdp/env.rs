@@ -11,7 +11,7 @@ use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::ActionSpec;
-use slamnav_runtime::slam::image::GrayImage;
+use slamnav_slam::image::GrayImage;
 use slamnav_world::robot::{se2_to_se3, se3_to_se2};
 use slamnav_world::{CameraConfig, DiffDrive, EpisodeSpec, RobotConfig, SimRobot, World};
 
@@ -358,7 +358,7 @@ impl NavEnv {
 
     /// Whether SLAM initialised on the episode's first frame.
     pub fn slam_initialised(&self) -> bool {
-        self.pipeline.tracker().state() == slamnav_runtime::slam::TrackingState::Ok
+        self.pipeline.tracker().state() == slamnav_slam::TrackingState::Ok
     }
 
     /// Starts the next episode whose first frame initialises SLAM: draws `seed_of(k)` for

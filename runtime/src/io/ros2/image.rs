@@ -166,7 +166,7 @@ pub fn encode_image(image: &ImageView) -> Vec<u8> {
 pub const IMAGE_FRAME_ID: &str = "camera_color_optical_frame";
 
 /// CameraInfo for an undistorted pinhole camera of `width × height`.
-pub fn camera_info_of(stamp: Time, camera: &crate::slam::PinholeCamera) -> CameraInfo {
+pub fn camera_info_of(stamp: Time, camera: &slamnav_slam::PinholeCamera) -> CameraInfo {
     let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
     CameraInfo {
         header: Header { stamp, frame_id: IMAGE_FRAME_ID.into() },
@@ -325,7 +325,7 @@ pub struct CameraInfo {
 impl CameraInfo {
     /// The camera as SLAM uses it, or what in the message makes it unusable. `baseline_m` is
     /// the depth sensor's projector–camera baseline (CameraInfo has no field for it).
-    pub fn pinhole(&self, baseline_m: f64) -> Result<crate::slam::PinholeCamera, String> {
+    pub fn pinhole(&self, baseline_m: f64) -> Result<slamnav_slam::PinholeCamera, String> {
         if self.binning_x > 1 || self.binning_y > 1 || self.roi.width != 0 || self.roi.height != 0 {
             return Err("binning or a region of interest is set: publish the full-resolution calibration".into());
         }
@@ -345,7 +345,7 @@ impl CameraInfo {
             }
             other => return Err(format!("distortion model \"{other}\" is not supported (plumb_bob is)")),
         }
-        let camera = crate::slam::PinholeCamera {
+        let camera = slamnav_slam::PinholeCamera {
             width: self.width,
             height: self.height,
             fx: self.k[0],

@@ -107,11 +107,11 @@ pub fn decode_drive(d: &[u8; 8]) -> Result<DecodedDrive, CanCodecError> {
 }
 
 /// Tracking state codes of SLAMNAV_STATUS.
-pub fn tracking_code(state: crate::slam::TrackingState) -> u8 {
+pub fn tracking_code(state: slamnav_slam::TrackingState) -> u8 {
     match state {
-        crate::slam::TrackingState::NotInitialised => 0,
-        crate::slam::TrackingState::Ok => 1,
-        crate::slam::TrackingState::Lost => 2,
+        slamnav_slam::TrackingState::NotInitialised => 0,
+        slamnav_slam::TrackingState::Ok => 1,
+        slamnav_slam::TrackingState::Lost => 2,
     }
 }
 

@@ -61,7 +61,7 @@ pub struct Heartbeat {
     pub period: u64,
     /// On the wire: `not-initialised`, `ok` or `lost`.
     #[serde(serialize_with = "tracking_to_wire", deserialize_with = "tracking_from_wire")]
-    pub tracking: crate::slam::TrackingState,
+    pub tracking: slamnav_slam::TrackingState,
     pub tracked_points: usize,
     /// SLAM's robot pose in the map (start-pose) frame [x m, y m, yaw rad], when known.
     pub pose: Option<[f64; 3]>,
@@ -93,12 +93,12 @@ impl Heartbeat {
 }
 
 /// SLAM's state on the wire: its one spelling, `TrackingState::name`.
-fn tracking_to_wire<S: serde::Serializer>(state: &crate::slam::TrackingState, s: S) -> Result<S::Ok, S::Error> {
+fn tracking_to_wire<S: serde::Serializer>(state: &slamnav_slam::TrackingState, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_str(state.name())
 }
 
-fn tracking_from_wire<'de, D: serde::Deserializer<'de>>(d: D) -> Result<crate::slam::TrackingState, D::Error> {
-    use crate::slam::TrackingState;
+fn tracking_from_wire<'de, D: serde::Deserializer<'de>>(d: D) -> Result<slamnav_slam::TrackingState, D::Error> {
+    use slamnav_slam::TrackingState;
     let text = <String as serde::Deserialize>::deserialize(d)?;
     [TrackingState::NotInitialised, TrackingState::Ok, TrackingState::Lost]
         .into_iter()
@@ -115,7 +115,7 @@ mod status_tests {
     fn the_status_message_has_the_documented_layout_and_round_trips() {
         let beat = Heartbeat {
             period: 3,
-            tracking: crate::slam::TrackingState::NotInitialised,
+            tracking: slamnav_slam::TrackingState::NotInitialised,
             tracked_points: 0,
             pose: None,
             frame_timestamp_s: Some(0.2),

@@ -7,7 +7,7 @@ pub mod zenoh;
 
 use super::IoError;
 pub use crate::config::StampClock;
-use crate::slam::image::GrayImage;
+use slamnav_slam::image::GrayImage;
 
 /// One RGB-D frame in the form the pipeline takes (reused between periods).
 #[derive(Debug, Clone)]

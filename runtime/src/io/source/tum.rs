@@ -3,7 +3,7 @@
 
 use super::{CameraSource, Frame, IoError};
 use crate::dataset::tum::TumSequence;
-use crate::slam::PinholeCamera;
+use slamnav_slam::PinholeCamera;
 use std::path::Path;
 
 pub struct TumSource {

@@ -65,7 +65,7 @@ impl Robot {
         timestamp_ns: u64,
         width: u32,
         height: u32,
-        ros2: Option<&slamnav_runtime::slam::PinholeCamera>,
+        ros2: Option<&slamnav_slam::PinholeCamera>,
         frozen: bool,
     ) -> Result<Outgoing, SimError> {
         // A frozen camera sends the image it last took (its noise included) again.
@@ -233,7 +233,7 @@ struct Episode<'a> {
     statuses: &'a Receiver<Heartbeat>,
     started: Instant,
     /// The camera's calibration, when it goes out as ROS 2 messages.
-    ros2_camera: Option<slamnav_runtime::slam::PinholeCamera>,
+    ros2_camera: Option<slamnav_slam::PinholeCamera>,
 }
 
 /// Where the loop's checks end the episode.

@@ -12,16 +12,16 @@ mod tracking;
 
 pub use local_mapping::triangulate;
 
-use super::align::rigid_align;
-use super::camera::PinholeCamera;
-use super::frame::Frame;
-use super::image::GrayImage;
-use super::map::{KeyFrame, KeyFrameId, Map, MapLimits, PointId};
-use super::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
-use super::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
-use super::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
-use super::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
-use crate::Error;
+use crate::SlamError;
+use crate::align::rigid_align;
+use crate::camera::PinholeCamera;
+use crate::frame::Frame;
+use crate::image::GrayImage;
+use crate::map::{KeyFrame, KeyFrameId, Map, MapLimits, PointId};
+use crate::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
+use crate::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
+use crate::orb::{Descriptor, KeyPoint, OrbConfig, OrbExtractor, hamming};
+use crate::pnp::{PnpMatch, PnpRansacConfig, ransac_pnp};
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::{Deserialize, Serialize};
 use slamnav_util::rng::SplitMix64;
@@ -290,13 +290,13 @@ impl Tracker {
 
     /// Tracks one frame: grey image and depth in metres (≤ 0, NaN: invalid), both of the
     /// camera's size.
-    pub fn track(&mut self, gray: &GrayImage, depth_m: &[f32], timestamp: f64) -> Result<TrackingResult, Error> {
+    pub fn track(&mut self, gray: &GrayImage, depth_m: &[f32], timestamp: f64) -> Result<TrackingResult, SlamError> {
         let (w, h) = (self.camera.width as usize, self.camera.height as usize);
         if gray.width != w || gray.height != h || gray.data.len() != w * h {
-            return Err(Error::Slam(format!("image is {}x{}, the camera is {w}x{h}", gray.width, gray.height)));
+            return Err(SlamError::ImageSize { got_width: gray.width, got_height: gray.height, width: w, height: h });
         }
         if depth_m.len() != w * h {
-            return Err(Error::Slam(format!("depth has {} values, the camera needs {}", depth_m.len(), w * h)));
+            return Err(SlamError::DepthSize { got: depth_m.len(), need: w * h });
         }
         let t0 = Instant::now();
         self.extractor.extract(gray, &mut self.kps, &mut self.descs);

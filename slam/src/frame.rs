@@ -1,8 +1,8 @@
 //! A frame: ORB features with their depth, ready to be matched and localised.
 
-use super::camera::PinholeCamera;
-use super::map::PointId;
-use super::orb::{Descriptor, KeyPoint};
+use crate::camera::PinholeCamera;
+use crate::map::PointId;
+use crate::orb::{Descriptor, KeyPoint};
 use nalgebra::{Isometry3, Point3};
 
 /// Grid cells across and down the image, for radius searches (ORB-SLAM2's 64 × 48).

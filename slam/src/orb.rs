@@ -8,8 +8,8 @@
 //! that any rotation stays inside the patch. Descriptors are therefore not bit-compatible with
 //! OpenCV's ORB; matching only ever compares our own descriptors.
 
-use super::fast::{self, Corner};
-use super::image::GrayImage;
+use crate::fast::{self, Corner};
+use crate::image::GrayImage;
 use serde::{Deserialize, Serialize};
 use std::collections::BinaryHeap;
 

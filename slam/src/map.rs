@@ -1,7 +1,7 @@
 //! The map: keyframes and map points, bounded in size so that memory stays flat on a robot
 //! that runs for hours.
 
-use super::orb::{Descriptor, KeyPoint, hamming};
+use crate::orb::{Descriptor, KeyPoint, hamming};
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::collections::BTreeMap;
 

@@ -6,7 +6,7 @@
 //! sees one wall. Unlike a rigid 3-D–3-D alignment it needs no depth at the keypoint, so matches
 //! beyond the sensor's range count too.
 
-use super::camera::PinholeCamera;
+use crate::camera::PinholeCamera;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use slamnav_util::rng::SplitMix64;
 

@@ -1,4 +1,4 @@
-//! ORB extraction on rendered camera frames: `cargo bench -p slamnav-runtime --bench orb`.
+//! ORB extraction on rendered camera frames: `cargo bench -p slamnav-slam --bench orb`.
 //! One thread. Frames come from the gallery and env1 tours (textured and plain views).
 //!
 //! With `--features opencv` the same frames also go through OpenCV's `cv::ORB` (ids
@@ -8,8 +8,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Vector2};
-use slamnav_runtime::slam::image::GrayImage;
-use slamnav_runtime::slam::orb::{OrbConfig, OrbExtractor};
+use slamnav_slam::image::GrayImage;
+use slamnav_slam::orb::{OrbConfig, OrbExtractor};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, load_world};
 use std::hint::black_box;
 
@@ -30,7 +30,7 @@ fn frames(world: &str, w: u32, h: u32) -> Vec<GrayImage> {
 
 fn bench_orb(c: &mut Criterion) {
     #[cfg(feature = "opencv")]
-    slamnav_runtime::slam::orb_opencv::set_single_threaded().expect("cv::setNumThreads(1)");
+    slamnav_slam::orb_opencv::set_single_threaded().expect("cv::setNumThreads(1)");
     #[cfg(feature = "bench-kornia")]
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one-thread rayon pool");
     let mut group = c.benchmark_group("orb");
@@ -50,7 +50,7 @@ fn bench_orb(c: &mut Criterion) {
             });
             #[cfg(feature = "opencv")]
             {
-                let mut cv = slamnav_runtime::slam::orb_opencv::OpenCvOrb::new(&config).expect("cv::ORB::create");
+                let mut cv = slamnav_slam::orb_opencv::OpenCvOrb::new(&config).expect("cv::ORB::create");
                 group.bench_function(format!("opencv/{world}/{w}x{h}/{n}"), |b| {
                     b.iter(|| {
                         k = (k + 1) % imgs.len();

@@ -1,11 +1,14 @@
 //! Full RGB-D tracking per frame (extract, match, optimise, map) on a gallery tour:
-//! `cargo bench -p slamnav-runtime --bench tracking`. One thread. Frames are rendered before
+//! `cargo bench -p slamnav-slam --bench tracking`. One thread. Frames are rendered before
 //! timing starts; the tracker runs the sequence in order, restarting at its end.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Isometry3, Vector2};
-use slamnav_runtime::slam::image::GrayImage;
-use slamnav_runtime::slam::{PinholeCamera, Tracker, TrackerConfig};
+use slamnav_slam::image::GrayImage;
+use slamnav_slam::{PinholeCamera, Tracker, TrackerConfig};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, load_world};
 use std::hint::black_box;
 
@@ -20,7 +23,7 @@ struct Sequence {
 fn sequence(w: u32, h: u32) -> Sequence {
     let world = load_world("gallery").expect("shipped world");
     let cfg = CameraConfig::xtion(w, h);
-    let camera = slamnav_runtime::io::sim::pinhole_of(&cfg);
+    let camera = common::pinhole_of(&cfg);
     let mut r = Renderer::new(cfg);
     let mut img = r.new_image();
     let mut robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(1.2, 1.0), 0.0));

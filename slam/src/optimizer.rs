@@ -5,7 +5,7 @@
 //! `T ← exp(δ) · T`, with δ = (υ, ω). A 6 × 6 system per iteration is too small for a general
 //! solver crate to pay off; a Cholesky factorisation does it.
 
-use super::camera::PinholeCamera;
+use crate::camera::PinholeCamera;
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 

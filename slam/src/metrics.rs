@@ -1,7 +1,7 @@
 //! Trajectory error metrics (Sturm et al. 2012): absolute trajectory error and relative pose
 //! error, on timestamp-associated pose pairs.
 
-use crate::slam::align::rigid_align;
+use crate::align::rigid_align;
 use nalgebra::{Isometry3, Point3};
 
 /// RMSE of the position differences between estimated and true poses (already in one frame).

@@ -1,7 +1,7 @@
 //! FAST-9 corner detection (Rosten & Drummond): a pixel is a corner when 9 contiguous pixels of
 //! the 16 on a radius-3 circle are all brighter than it by more than a threshold, or all darker.
 
-use super::image::GrayImage;
+use crate::image::GrayImage;
 use wide::u8x16;
 
 /// The radius-3 Bresenham circle, clockwise from the top.

@@ -12,9 +12,9 @@
 //! The default build does not need OpenCV; this module exists only with `--features opencv`
 //! (which needs `libopencv-dev`, `clang` and `libclang-dev` to generate and link the bindings).
 
-use super::image::GrayImage;
-use super::orb::{Descriptor, KeyPoint, OrbConfig};
-use crate::Error;
+use crate::SlamError;
+use crate::image::GrayImage;
+use crate::orb::{Descriptor, KeyPoint, OrbConfig};
 use opencv::core::{self as cv, Mat, Ptr, Vector};
 use opencv::features2d::{ORB, ORB_ScoreType};
 use opencv::prelude::*;
@@ -28,8 +28,8 @@ const DESCRIPTOR_BYTES: usize = 32;
 
 /// Maps an OpenCV error to ours, naming the OpenCV operation that failed: OpenCV's own
 /// messages name the C++ function deep inside, rarely the call we made.
-fn cv_error(operation: &'static str) -> impl FnOnce(opencv::Error) -> Error {
-    move |e| Error::OpenCv { operation, message: e.to_string() }
+fn cv_error(operation: &'static str) -> impl FnOnce(opencv::Error) -> SlamError {
+    move |e| SlamError::OpenCv { operation, message: e.to_string() }
 }
 
 /// Makes OpenCV run its parallel loops on the calling thread only.
@@ -38,7 +38,7 @@ fn cv_error(operation: &'static str) -> impl FnOnce(opencv::Error) -> Error {
 /// OpenCV's own thread pool; the robot budget (and our extractor) is one core, so benchmarks and
 /// comparisons must pin OpenCV to one thread too. This is process-global OpenCV state, which is why [`OpenCvOrb::new`] does
 /// not do it behind the caller's back.
-pub fn set_single_threaded() -> Result<(), Error> {
+pub fn set_single_threaded() -> Result<(), SlamError> {
     cv::set_num_threads(1).map_err(cv_error("cv::setNumThreads(1)"))
 }
 
@@ -56,10 +56,10 @@ impl OpenCvOrb {
     /// Creates `cv::ORB` with the config's feature count, levels, scale factor and FAST
     /// threshold, and ORB-SLAM2's edge threshold and patch size. `fast_min_threshold` has no
     /// OpenCV counterpart and is ignored.
-    pub fn new(config: &OrbConfig) -> Result<Self, Error> {
+    pub fn new(config: &OrbConfig) -> Result<Self, SlamError> {
         const CREATE: &str = "cv::ORB::create";
         let to_i32 = |value: usize, what: &str| {
-            i32::try_from(value).map_err(|_| Error::OpenCv {
+            i32::try_from(value).map_err(|_| SlamError::OpenCv {
                 operation: CREATE,
                 message: format!("{what} {value} does not fit an int"),
             })
@@ -90,15 +90,17 @@ impl OpenCvOrb {
         image: &GrayImage,
         keypoints: &mut Vec<KeyPoint>,
         descriptors: &mut Vec<Descriptor>,
-    ) -> Result<(), Error> {
+    ) -> Result<(), SlamError> {
         keypoints.clear();
         descriptors.clear();
         if image.width == 0 || image.height == 0 {
             return Ok(());
         }
         const WRAP: &str = "cv::Mat(rows, cols, CV_8UC1, data)";
-        let size_error =
-            |_| Error::OpenCv { operation: WRAP, message: format!("{}x{} image too large", image.width, image.height) };
+        let size_error = |_| SlamError::OpenCv {
+            operation: WRAP,
+            message: format!("{}x{} image too large", image.width, image.height),
+        };
         let rows = i32::try_from(image.height).map_err(size_error)?;
         let cols = i32::try_from(image.width).map_err(size_error)?;
         // A header over our pixels: no copy.
@@ -112,7 +114,7 @@ impl OpenCvOrb {
         }
         let d = &self.cv_descriptors;
         if d.rows() as usize != n || d.cols() as usize != DESCRIPTOR_BYTES || d.typ() != cv::CV_8UC1 {
-            return Err(Error::OpenCv {
+            return Err(SlamError::OpenCv {
                 operation: "cv::ORB::detectAndCompute",
                 message: format!(
                     "{n} keypoints but a {}x{} descriptor matrix of type {} (expected {n}x{DESCRIPTOR_BYTES} CV_8UC1)",
@@ -150,7 +152,7 @@ fn descriptor_from_row(row: &[u8; DESCRIPTOR_BYTES]) -> Descriptor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::slam::orb::{OrbExtractor, hamming};
+    use crate::orb::{OrbExtractor, hamming};
     use slamnav_util::rng::SplitMix64;
 
     /// Random grey rectangles on mid grey: corners at every scale, like the orb tests' image.

@@ -1,7 +1,7 @@
 //! Descriptor matching: by projection (motion model, local map) and by brute force with a ratio
 //! test (reference keyframe, relocalisation), with ORB-SLAM2's rotation-consistency check.
 
-use super::orb::{Descriptor, KeyPoint, hamming};
+use crate::orb::{Descriptor, KeyPoint, hamming};
 
 /// Accept a match at or below this Hamming distance.
 pub const TH_HIGH: u32 = 100;

@@ -1,11 +1,12 @@
 //! The tracker on rendered worlds: accuracy, loss on textureless walls, relocalisation,
 //! determinism, bounded maps and bad input.
-#![cfg(feature = "sim")]
+
+mod common;
 
 use nalgebra::{Isometry2, Isometry3, Vector2};
-use slamnav_runtime::slam::image::GrayImage;
-use slamnav_runtime::slam::map::MapLimits;
-use slamnav_runtime::slam::{PinholeCamera, RelocSolver, Tracker, TrackerConfig, TrackingResult, TrackingState};
+use slamnav_slam::image::GrayImage;
+use slamnav_slam::map::MapLimits;
+use slamnav_slam::{PinholeCamera, RelocSolver, Tracker, TrackerConfig, TrackingResult, TrackingState};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, World, load_world};
 
 const DT: f64 = 1.0 / 30.0;
@@ -30,7 +31,7 @@ impl Rig {
     fn with_seed(world: &str, x: f64, y: f64, yaw: f64, width: u32, noise_seed: u64) -> Self {
         let world = load_world(world).expect("shipped world");
         let cfg = CameraConfig { noise_seed, ..CameraConfig::xtion(width, width * 3 / 4) };
-        let camera = slamnav_runtime::io::sim::pinhole_of(&cfg);
+        let camera = common::pinhole_of(&cfg);
         let robot = DiffDrive::new(RobotConfig::default(), Isometry2::new(Vector2::new(x, y), yaw));
         Self { world, renderer: Renderer::new(cfg), robot, camera, frame: 0 }
     }
