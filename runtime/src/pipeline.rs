@@ -25,7 +25,10 @@ impl Pipeline {
         spec: ObservationSpec,
         robot_from_camera: Isometry3<f64>,
     ) -> Result<Self, EncodeError> {
-        let tracker_config = TrackerConfig::for_image(camera.width);
+        // A relocalisation farther than the robot can have driven since tracking was lost is an
+        // alias: the robot's top speed is the one its policy commands at most.
+        let tracker_config =
+            TrackerConfig { max_speed_mps: spec.max_linear_mps, ..TrackerConfig::for_image(camera.width) };
         let encoder = Encoder::new(spec)?;
         let dims = encoder.dims();
         Ok(Self {

@@ -1,5 +1,7 @@
 //! The runtime binary's checks before it drives: what `--check-config` refuses.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -105,9 +107,16 @@ fn a_restart_after_an_unclean_exit_waits_instead_of_driving_the_old_goal() {
         assert_eq!(st["running"], false, "a clean end is recorded: {st}");
         (s, String::from_utf8_lossy(&out.stderr).into_owned())
     };
+    // Driving the goal: the policy commands some periods and none waits for a goal. (Not the
+    // path length: it grows in 2 cm steps, without the tracker's jitter, which a policy that
+    // turns first, or SLAM that loses tracking, does not reach in 3 s.)
+    let drives = |s: &serde_json::Value| {
+        let stops = s["stops"].as_object().cloned().unwrap_or_default();
+        let stopped: u64 = stops.values().filter_map(|v| v.as_u64()).sum();
+        s["periods"].as_u64().is_some_and(|p| p > stopped) && !stops.contains_key("no-goal")
+    };
     let (first, _) = run("first.json");
-    assert!(first["path_length_m"].as_f64().unwrap() > 0.01, "the first run drives: {first}");
-    assert!(first["stops"].get("no-goal").is_none(), "{first}");
+    assert!(drives(&first), "the first run drives: {first}");
     // As a crash or a kill leaves it.
     std::fs::write(&state, r#"{"running": true, "pid": 4242, "started_unix_s": 1.0}"#).unwrap();
     let (second, log) = run("second.json");
@@ -117,5 +126,5 @@ fn a_restart_after_an_unclean_exit_waits_instead_of_driving_the_old_goal() {
     assert_eq!(second["goals_reached"], 0);
     // It ended cleanly, so the next run drives the goal again.
     let (third, _) = run("third.json");
-    assert!(third["path_length_m"].as_f64().unwrap() > 0.01, "{third}");
+    assert!(drives(&third), "{third}");
 }

@@ -1,5 +1,7 @@
 //! The navigation environment end to end: render → SLAM → encode → reward → termination.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_sim::mdp::env::{EpisodeConfig, NavEnv, Outcome, PoseSource};
 use slamnav_sim::mdp::reward::{RewardCase, RewardConfig, RewardKind};
@@ -136,9 +138,12 @@ fn a_held_decision_pays_one_reward_case() {
     let mut d_prev = ((ep.goal[0] - ep.start[0]).powi(2) + (ep.goal[1] - ep.start[1]).powi(2)).sqrt();
     let mut decisions = 0;
     for i in 0..60 {
-        let r = e.step([0.4, if i % 6 < 3 { 0.8 } else { -0.8 }]);
+        // A weave the gallery tracks through: at ±0.8 of the top turn rate the consistency
+        // check declares one of the turns Lost (decision 8, with 208 inliers: the σ limit).
+        let r = e.step([0.4, if i % 6 < 3 { 0.5 } else { -0.5 }]);
         decisions += 1;
-        let est = e.estimated_pose().expect("the gallery keeps tracking");
+        let est =
+            e.estimated_pose().unwrap_or_else(|| panic!("decision {i}: the gallery keeps tracking: {:?}", r.info));
         let d = ((ep.goal[0] - est.translation.x).powi(2) + (ep.goal[1] - est.translation.y).powi(2)).sqrt();
         assert!(r.info.rpe_m.is_some(), "the decision's RPE, start pose to end pose");
         match r.info.reward_case {

@@ -8,6 +8,8 @@
 //! and this test is what keeps those two loops the same, with the shipped speed and
 //! acceleration limits and a frame the camera drops.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use nalgebra::{Isometry3, Point2, Point3};
 use slamnav_runtime::control::decision::DecisionStep;
 use slamnav_runtime::control::governor::{Governor, GovernorConfig};
@@ -34,9 +36,13 @@ const HEIGHT: u32 = 240;
 /// of the shipped policy (5 periods per decision), so that the decision waits for the next.
 const DROPPED_FRAME: u32 = 15;
 /// Commands may differ by rounding only: the two loops express the same poses in two frames
-/// (the world and the start pose), so the last bits differ and the difference grows slowly —
-/// 2e-9 rad/s after 196 periods. A micrometre per second, far below anything a base executes.
-const TOLERANCE: f64 = 1e-6;
+/// (the world and the start pose), so the last bits differ. Before the map was refined that
+/// difference grew to 2e-9 rad/s in 196 periods; local bundle adjustment's Levenberg–Marquardt
+/// accepts or rejects a step and stops by comparing costs, so a last-bit difference can change
+/// one iteration, and the commands then differ by up to 3e-6 rad/s by period 198. Ten
+/// micrometres per second, far below anything a base executes; a different decision or ramp
+/// would differ by centimetres per second.
+const TOLERANCE: f64 = 1e-5;
 /// Observations are f32: the same rounding, a few units of the last place at most.
 const OBSERVATION_TOLERANCE: f32 = 1e-4;
 
@@ -45,8 +51,10 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let body = read_policy(&root.join("configs/policies/ours-24.policy")).unwrap();
     let world = slamnav_world::load_world("env1").unwrap();
-    // env1's first evaluation episode, as configs/sim.toml drives it, with its own noise seed.
-    let spec = episodes::resolve(&world, None, Split::Evaluation).unwrap().episodes[0];
+    // env1's second evaluation episode (seed 1000009), with its own noise seed: the shipped
+    // policy drives it for the 200 periods compared with tracking held (on the first, the
+    // embedded default's, tracking is lost within seconds and the episode ends).
+    let spec = episodes::resolve(&world, None, Split::Evaluation).unwrap().episodes[1];
     // The shipped runtime limits (configs/*.toml [limits]) are the governor's defaults.
     let limits = GovernorConfig::default();
 

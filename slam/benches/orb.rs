@@ -6,6 +6,8 @@
 //! with `--features bench-kornia` through kornia-imgproc's `OrbDetector` (ids `orb/kornia/…`,
 //! run inside a one-thread rayon pool), so that all contenders are measured in the same run.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Vector2};
 use slamnav_slam::image::GrayImage;

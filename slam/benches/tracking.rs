@@ -2,6 +2,8 @@
 //! `cargo bench -p slamnav-slam --bench tracking`. One thread. Frames are rendered before
 //! timing starts; the tracker runs the sequence in order, restarting at its end.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 #[path = "../tests/common/mod.rs"]
 mod common;
 

@@ -1,9 +1,12 @@
 //! A frame: ORB features with their depth, ready to be matched and localised.
 
 use crate::camera::PinholeCamera;
-use crate::map::PointId;
 use crate::orb::{Descriptor, KeyPoint};
 use nalgebra::{Isometry3, Point3};
+
+/// A map point's id: what a frame's matched keypoints refer to (defined here, below the map,
+/// so that frames need not know the map).
+pub type PointId = u64;
 
 /// Grid cells across and down the image, for radius searches (ORB-SLAM2's 64 × 48).
 pub const GRID_COLS: usize = 64;

@@ -41,6 +41,7 @@ pub mod orb;
 #[cfg(feature = "opencv")]
 pub mod orb_opencv;
 pub mod pnp;
+pub mod smoothing;
 pub mod tracker;
 
 pub use camera::PinholeCamera;

@@ -61,11 +61,15 @@ pub struct LocalBaConfig {
     /// χ² (95 %) for 3-DoF (u, v, u_R) and 2-DoF (u, v) observations.
     pub chi2_stereo: f64,
     pub chi2_mono: f64,
+    /// Converged when an accepted step lowers the cost by less than this share of it: a
+    /// keyframe's neighbourhood starts close to its optimum, and the last digits of the cost
+    /// are not worth an iteration each.
+    pub relative_gain: f64,
 }
 
 impl Default for LocalBaConfig {
     fn default() -> Self {
-        Self { robust_iterations: 5, refine_iterations: 10, chi2_stereo: 7.815, chi2_mono: 5.991 }
+        Self { robust_iterations: 5, refine_iterations: 10, chi2_stereo: 7.815, chi2_mono: 5.991, relative_gain: 1e-3 }
     }
 }
 
@@ -109,7 +113,14 @@ fn project_residual(
     Some((e, chi2, stereo))
 }
 
-fn linearise(camera: &PinholeCamera, pose: &Isometry3<f64>, x: &Point3<f64>, o: &BaObservation) -> Option<Linearised> {
+/// `rotation` is `pose`'s, as a matrix (computed once per pose, not per observation).
+fn linearise(
+    camera: &PinholeCamera,
+    pose: &Isometry3<f64>,
+    rotation: &Matrix3<f64>,
+    x: &Point3<f64>,
+    o: &BaObservation,
+) -> Option<Linearised> {
     let (e, chi2, stereo) = project_residual(camera, pose, x, o)?;
     let pc = pose * x;
     let (px, py, pz) = (pc.x, pc.y, pc.z);
@@ -121,8 +132,7 @@ fn linearise(camera: &PinholeCamera, pose: &Isometry3<f64>, x: &Point3<f64>, o: 
         [0.0, camera.fy * iz, -camera.fy * py * iz2],
         [0.0, 0.0, -camera.bf * iz2],
     ];
-    let r = pose.rotation.to_rotation_matrix();
-    let r = r.matrix();
+    let r = rotation;
     let rows = if stereo { 3 } else { 2 };
     let mut j_pose = [[0.0; 6]; 3];
     let mut j_point = [[0.0; 3]; 3];
@@ -158,14 +168,23 @@ pub fn local_bundle_adjust(camera: &PinholeCamera, problem: &mut BaProblem, conf
         }
     }
     let deltas = (config.chi2_stereo.sqrt(), config.chi2_mono.sqrt());
-    let initial_cost = total_cost(camera, problem, &outlier, Some(deltas));
+    let initial_cost =
+        total_cost(camera, &problem.poses, &problem.points, &problem.observations, &outlier, Some(deltas));
     let mut iterations = 0;
     if n_free == 0 && problem.points.is_empty() {
         return BaSummary { outlier, initial_cost, final_cost: initial_cost, iterations };
     }
     for (robust, max_iterations) in [(true, config.robust_iterations), (false, config.refine_iterations)] {
         let kernel = robust.then_some(deltas);
-        iterations += levenberg_marquardt(camera, problem, &outlier, &free_index, n_free, kernel, max_iterations);
+        iterations += levenberg_marquardt(
+            camera,
+            problem,
+            &outlier,
+            &free_index,
+            n_free,
+            kernel,
+            Stopping { max_iterations, relative_gain: config.relative_gain },
+        );
         // Re-label every observation against χ² at the current estimate.
         for (o, out) in problem.observations.iter().zip(outlier.iter_mut()) {
             let pose = &problem.poses[o.pose].camera_from_world;
@@ -175,19 +194,25 @@ pub fn local_bundle_adjust(camera: &PinholeCamera, problem: &mut BaProblem, conf
             };
         }
     }
-    let final_cost = total_cost(camera, problem, &outlier, None);
+    let final_cost = total_cost(camera, &problem.poses, &problem.points, &problem.observations, &outlier, None);
     BaSummary { outlier, initial_cost, final_cost, iterations }
 }
 
-fn total_cost(camera: &PinholeCamera, problem: &BaProblem, outlier: &[bool], kernel: Option<(f64, f64)>) -> f64 {
-    problem
-        .observations
+fn total_cost(
+    camera: &PinholeCamera,
+    poses: &[BaPose],
+    points: &[Point3<f64>],
+    observations: &[BaObservation],
+    outlier: &[bool],
+    kernel: Option<(f64, f64)>,
+) -> f64 {
+    observations
         .iter()
         .zip(outlier)
         .filter(|(_, out)| !**out)
         .map(|(o, _)| {
-            let pose = &problem.poses[o.pose].camera_from_world;
-            match project_residual(camera, pose, &problem.points[o.point], o) {
+            let pose = &poses[o.pose].camera_from_world;
+            match project_residual(camera, pose, &points[o.point], o) {
                 Some((_, chi2, stereo)) => match kernel {
                     Some((ds, dm)) => huber(chi2, if stereo { ds } else { dm }).0,
                     None => chi2,
@@ -199,6 +224,14 @@ fn total_cost(camera: &PinholeCamera, problem: &BaProblem, outlier: &[bool], ker
         .sum()
 }
 
+/// When Levenberg–Marquardt stops: after this many iterations, or when an accepted step gains
+/// less than `relative_gain` of the cost.
+#[derive(Debug, Clone, Copy)]
+struct Stopping {
+    max_iterations: usize,
+    relative_gain: f64,
+}
+
 /// Damped Gauss–Newton steps with the Schur complement; returns the iterations taken.
 fn levenberg_marquardt(
     camera: &PinholeCamera,
@@ -207,11 +240,12 @@ fn levenberg_marquardt(
     free_index: &[Option<usize>],
     n_free: usize,
     kernel: Option<(f64, f64)>,
-    max_iterations: usize,
+    stop: Stopping,
 ) -> usize {
+    let Stopping { max_iterations, relative_gain } = stop;
     let n_points = problem.points.len();
     let mut lambda = 1e-4;
-    let mut cost = total_cost(camera, problem, outlier, kernel);
+    let mut cost = total_cost(camera, &problem.poses, &problem.points, &problem.observations, outlier, kernel);
     // Observations per point (indices), built once.
     let mut by_point: Vec<Vec<usize>> = vec![Vec::new(); n_points];
     for (k, o) in problem.observations.iter().enumerate() {
@@ -229,12 +263,14 @@ fn levenberg_marquardt(
         let mut bx = vec![Vector3::<f64>::zeros(); n_points];
         // W_ij per observation with a free pose (pose-point coupling).
         let mut w: Vec<Option<Matrix6x3<f64>>> = vec![None; problem.observations.len()];
+        let rotations: Vec<Matrix3<f64>> =
+            problem.poses.iter().map(|p| p.camera_from_world.rotation.to_rotation_matrix().into_inner()).collect();
         for (k, o) in problem.observations.iter().enumerate() {
             if outlier[k] {
                 continue;
             }
             let pose = &problem.poses[o.pose].camera_from_world;
-            let Some(l) = linearise(camera, pose, &problem.points[o.point], o) else { continue };
+            let Some(l) = linearise(camera, pose, &rotations[o.pose], &problem.points[o.point], o) else { continue };
             let robust_w = match kernel {
                 Some((ds, dm)) => huber(l.chi2, if l.rows == 3 { ds } else { dm }).1,
                 None => 1.0,
@@ -262,7 +298,7 @@ fn levenberg_marquardt(
             match solve_damped(&u, &bp, &v, &bx, &w, &by_point, problem, free_index, n_free, lambda) {
                 Some((dp, dx)) => {
                     let candidate = apply(problem, free_index, &dp, &dx);
-                    let c = total_cost(camera, &candidate, outlier, kernel);
+                    let c = total_cost(camera, &candidate.0, &candidate.1, &problem.observations, outlier, kernel);
                     if c < cost {
                         let norm = dp.norm() + dx.iter().map(|d| d.norm_squared()).sum::<f64>().sqrt();
                         step = Some((candidate, c, norm));
@@ -275,11 +311,12 @@ fn levenberg_marquardt(
             }
         }
         match step {
-            Some((candidate, c, norm)) => {
+            Some(((poses, points), c, norm)) => {
                 let gain = cost - c;
-                *problem = candidate;
+                problem.poses = poses;
+                problem.points = points;
                 cost = c;
-                if norm < 1e-10 || gain < 1e-6 * cost {
+                if norm < 1e-10 || gain < relative_gain * cost {
                     break;
                 }
             }
@@ -358,18 +395,22 @@ fn solve_damped(
     Some((dp, dx))
 }
 
-fn apply(problem: &BaProblem, free_index: &[Option<usize>], dp: &DVector<f64>, dx: &[Vector3<f64>]) -> BaProblem {
-    let mut out = problem.clone();
-    for (pose, fi) in out.poses.iter_mut().zip(free_index) {
+/// The poses and points after a step (the observations do not change).
+fn apply(
+    problem: &BaProblem,
+    free_index: &[Option<usize>],
+    dp: &DVector<f64>,
+    dx: &[Vector3<f64>],
+) -> (Vec<BaPose>, Vec<Point3<f64>>) {
+    let mut poses = problem.poses.clone();
+    for (pose, fi) in poses.iter_mut().zip(free_index) {
         if let Some(f) = fi {
             let d = Vector6::from_iterator(dp.fixed_rows::<6>(6 * f).iter().copied());
             pose.camera_from_world = exp_se3(&d) * pose.camera_from_world;
         }
     }
-    for (x, d) in out.points.iter_mut().zip(dx) {
-        *x += d;
-    }
-    out
+    let points = problem.points.iter().zip(dx).map(|(x, d)| x + d).collect();
+    (poses, points)
 }
 
 #[cfg(test)]

@@ -1,11 +1,12 @@
 //! The map: keyframes and map points, bounded in size so that memory stays flat on a robot
 //! that runs for hours.
 
+use crate::frame::FeatureGrid;
+pub use crate::frame::PointId;
 use crate::orb::{Descriptor, KeyPoint, hamming};
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::collections::BTreeMap;
 
-pub type PointId = u64;
 pub type KeyFrameId = u64;
 
 /// A 3-D landmark.
@@ -66,6 +67,8 @@ pub struct KeyFrame {
     pub points: Vec<Option<PointId>>,
     /// Covisible keyframe → number of shared map points.
     pub covisibility: BTreeMap<KeyFrameId, usize>,
+    /// Radius search over the keypoints (fusion projects points into keyframes).
+    pub grid: FeatureGrid,
 }
 
 impl KeyFrame {
@@ -209,16 +212,11 @@ impl Map {
     /// Recomputes a point's representative descriptor and viewing statistics.
     pub fn update_point(&mut self, pid: PointId, scale_factors: &[f32]) {
         let Some(p) = self.points.get(&pid) else { return };
-        let mut descs = Vec::new();
-        let mut normal = Vector3::zeros();
-        let mut newest: Option<(KeyFrameId, usize)> = None;
-        for (&kf, &idx) in &p.observations {
-            if let Some(k) = self.keyframes.get(&kf) {
-                descs.push(k.descriptors[idx]);
-                normal += (p.position - k.centre()).normalize();
-                newest = Some((kf, idx));
-            }
-        }
+        let descs: Vec<Descriptor> = p
+            .observations
+            .iter()
+            .filter_map(|(kf, &idx)| self.keyframes.get(kf).and_then(|k| k.descriptors.get(idx)).copied())
+            .collect();
         if descs.is_empty() {
             return;
         }
@@ -230,7 +228,26 @@ impl Map {
                 d[(d.len() - 1) / 2]
             })
             .unwrap_or(0);
-        let (kf, idx) = newest.unwrap_or((p.first_keyframe, 0));
+        let desc = descs[best];
+        if let Some(p) = self.points.get_mut(&pid) {
+            p.descriptor = desc;
+        }
+        self.update_normal_and_depth(pid, scale_factors);
+    }
+
+    /// Recomputes a point's mean viewing direction and scale-invariance range (after it or the
+    /// keyframes that see it moved; its descriptor does not change with that).
+    pub fn update_normal_and_depth(&mut self, pid: PointId, scale_factors: &[f32]) {
+        let Some(p) = self.points.get(&pid) else { return };
+        let mut normal = Vector3::zeros();
+        let mut newest: Option<(KeyFrameId, usize)> = None;
+        for (&kf, &idx) in &p.observations {
+            if let Some(k) = self.keyframes.get(&kf) {
+                normal += (p.position - k.centre()).normalize();
+                newest = Some((kf, idx));
+            }
+        }
+        let Some((kf, idx)) = newest else { return };
         let reference = self.keyframes.get(&p.first_keyframe).or_else(|| self.keyframes.get(&kf));
         let (min_d, max_d) = match reference {
             Some(k) => {
@@ -242,10 +259,8 @@ impl Map {
             }
             None => (p.min_distance, p.max_distance),
         };
-        let desc = descs[best];
         let n = normal.norm();
         if let Some(p) = self.points.get_mut(&pid) {
-            p.descriptor = desc;
             if n > 0.0 {
                 p.normal = normal / n;
             }
@@ -284,6 +299,60 @@ impl Map {
         if let Some(k) = self.keyframes.get_mut(&kf) {
             k.covisibility = links;
         }
+    }
+
+    /// Moves a point (bundle adjustment): the position and its dense copy together.
+    pub fn set_position(&mut self, pid: PointId, position: Point3<f64>) {
+        if let Some(p) = self.points.get_mut(&pid) {
+            p.position = position;
+            self.positions[p.slot] = position;
+        }
+    }
+
+    /// Forgets that keyframe `kf` observes `pid` (an outlier observation); a point left with
+    /// no observation goes.
+    pub fn erase_observation(&mut self, pid: PointId, kf: KeyFrameId) {
+        let Some(p) = self.points.get_mut(&pid) else { return };
+        let Some(idx) = p.observations.remove(&kf) else { return };
+        let orphan = p.observations.is_empty();
+        if let Some(k) = self.keyframes.get_mut(&kf)
+            && k.points.get(idx).copied().flatten() == Some(pid)
+        {
+            k.points[idx] = None;
+        }
+        if orphan {
+            self.remove_point(pid);
+        }
+    }
+
+    /// Merges point `old` into `new` (two points found to be one landmark): every keyframe that
+    /// observed `old` observes `new` instead, unless it already does; `old` goes. ORB-SLAM2's
+    /// `MapPoint::Replace`.
+    pub fn replace_point(&mut self, old: PointId, new: PointId, scale_factors: &[f32]) {
+        if old == new || !self.points.contains_key(&new) {
+            return;
+        }
+        let Some(p) = self.remove_point(old) else { return };
+        for (kf, idx) in p.observations {
+            let already = self.points.get(&new).is_some_and(|q| q.observations.contains_key(&kf));
+            let Some(k) = self.keyframes.get_mut(&kf) else { continue };
+            if k.points.get(idx).copied().flatten() != Some(old) {
+                continue;
+            }
+            if already {
+                k.points[idx] = None;
+            } else {
+                k.points[idx] = Some(new);
+                if let Some(q) = self.points.get_mut(&new) {
+                    q.observations.insert(kf, idx);
+                }
+            }
+        }
+        if let Some(q) = self.points.get_mut(&new) {
+            q.visible += p.visible;
+            q.found += p.found;
+        }
+        self.update_point(new, scale_factors);
     }
 
     /// Removes a point and every reference to it.

@@ -1,6 +1,8 @@
 //! The tracker on rendered worlds: accuracy, loss on textureless walls, relocalisation,
 //! determinism, bounded maps and bad input.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 mod common;
 
 use nalgebra::{Isometry2, Isometry3, Vector2};

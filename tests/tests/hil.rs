@@ -2,14 +2,16 @@
 //! loopback zenoh, exactly as the runtime runs on the robot. Every wait is bounded and every
 //! process is killed when its test ends.
 //!
-//! Episode 76 of env2's committed set (a 1.07 m goal) is one the shipped ours-24 policy
-//! solves; episode 0 is a long one used where only the fault handling matters.
+//! `Hil::solved` serves an env2 episode the shipped ours-24 policy solves (a 1.07 m goal, from
+//! tests/fixtures/env2-solved.json); episode 0 of env2's committed set is a long one, used
+//! where only the fault handling matters.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 
 use slamnav_tests::{Hil, Pacing};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-const SOLVED_EPISODE: u64 = 76;
 const LONG_EPISODE: u64 = 0;
 /// Control period of configs/hil.toml, seconds.
 const PERIOD_S: f64 = 0.1;
@@ -25,7 +27,7 @@ fn lockstep_episode_reaches_the_goal_and_reproduces_bit_for_bit() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let digests: Vec<String> = (0..2)
         .map(|_| {
-            let hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+            let hil = Hil::solved(Pacing::Lockstep);
             let (sim, rt) = hil.run_to_end(Duration::from_secs(120));
             assert_eq!(sim["outcome"], "success", "sim report: {sim}");
             assert_eq!(rt["outcome"], "goal-reached", "runtime summary: {rt}");
@@ -49,7 +51,7 @@ fn as_a_ros2_robot_the_sim_gives_the_same_episode_as_over_rgbd_frames() {
     let _one_at_a_time = slamnav_tests::exclusive();
     let mut digests = Vec::new();
     for ros in [false, true] {
-        let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+        let mut hil = Hil::solved(Pacing::Lockstep);
         if ros {
             hil.speak_ros2("rmw-zenoh");
         }
@@ -64,7 +66,7 @@ fn as_a_ros2_robot_the_sim_gives_the_same_episode_as_over_rgbd_frames() {
 #[test]
 fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
     let _one_at_a_time = slamnav_tests::exclusive();
-    let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+    let mut hil = Hil::solved(Pacing::Lockstep);
     // A dropped frame costs the runtime one wait: keep it short.
     slamnav_tests::set(&mut hil.runtime_config, "loop.frame_wait_s", toml::Value::Float(0.3));
     hil.sim_flag("--drop-rate", 0.2);
@@ -149,8 +151,8 @@ fn a_frozen_camera_stops_the_robot_within_three_periods_and_it_resumes() {
 #[test]
 fn an_unauthorised_publisher_cannot_move_the_robot() {
     let _one_at_a_time = slamnav_tests::exclusive();
-    let (reference, _) = Hil::new(SOLVED_EPISODE, Pacing::Lockstep).run_to_end(Duration::from_secs(120));
-    let mut hil = Hil::new(SOLVED_EPISODE, Pacing::Lockstep);
+    let (reference, _) = Hil::solved(Pacing::Lockstep).run_to_end(Duration::from_secs(120));
+    let mut hil = Hil::solved(Pacing::Lockstep);
     let certs = hil.path("tls");
     slamnav_tests::make_certs(&certs, &["slamnav-runtime", "operator"]);
     hil.secure(&certs);

@@ -3,10 +3,11 @@
 //! zenoh-bridge-ros2dds ([`ros2::KeyStyle`]); no ROS installation is needed.
 
 use super::ros2::{self, KeyStyle, PoseFrames, RosType};
-use super::sink::zenoh::rmw_zenoh_attachment;
+use super::zenoh::rmw_zenoh_attachment;
 use super::{CameraSource, DriveSink, Frame, GoalInbox, Heartbeat, IoError, RejectCounts, wire};
-use crate::control::governor::StopReason;
-use crate::io::DriveCommand;
+use crate::messages::DriveCommand;
+use crate::messages::StopReason;
+use slamnav_slam::smoothing::VelocityEstimate;
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex};
@@ -396,8 +397,11 @@ pub struct Ros2Telemetry {
     pose: Option<RosPublisher>,
     status: Option<RosPublisher>,
     tf: Option<RosPublisher>,
-    /// The last pose published and its stamp, for the odometry's velocity.
-    last: Option<(f64, [f64; 3])>,
+    /// The odometry's velocity: a least-squares slope over the last half second of poses, not
+    /// one frame's difference, which turns the tracker's millimetre jitter into cm/s.
+    velocity: VelocityEstimate,
+    /// The stamp of the last pose published.
+    last_stamp: Option<f64>,
 }
 
 impl Ros2Telemetry {
@@ -411,17 +415,10 @@ impl Ros2Telemetry {
             status: make(&out.status, ros2::STRING)?,
             tf: make(&out.tf.then(|| "tf".to_string()), ros2::TF_MESSAGE)?,
             frames,
-            last: None,
+            velocity: VelocityEstimate::new(),
+            last_stamp: None,
         })
     }
-}
-
-/// Body-frame velocity (forward m/s, turn rad/s) between two poses `dt_s` apart.
-fn body_velocity(from: [f64; 3], to: [f64; 3], dt_s: f64) -> (f64, f64) {
-    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
-    let forward = dx * from[2].cos() + dy * from[2].sin();
-    let turn = (to[2] - from[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    (forward / dt_s, turn / dt_s)
 }
 
 impl DriveSink for Ros2Telemetry {
@@ -433,16 +430,18 @@ impl DriveSink for Ros2Telemetry {
         if let Some(p) = &mut self.status {
             p.put(wire::to_cdr(&ros2::RosString { data: beat.to_json() }).map_err(|e| unavailable("status", e))?)?;
         }
-        let (Some(pose), Some(stamp)) = (beat.pose, beat.frame_timestamp_s) else { return Ok(()) };
+        let (Some(pose), Some(stamp)) = (beat.pose, beat.frame_timestamp_s) else {
+            // No pose (lost): the next one may be far from these, so the fit starts afresh.
+            self.velocity.clear();
+            return Ok(());
+        };
         // Once per new frame: periods without one would repeat the same stamp.
-        if self.last.is_some_and(|(t, _)| t >= stamp) {
+        if self.last_stamp.is_some_and(|t| t >= stamp) {
             return Ok(());
         }
-        let twist = match self.last {
-            Some((t, from)) if stamp > t => body_velocity(from, pose, stamp - t),
-            _ => (0.0, 0.0),
-        };
-        self.last = Some((stamp, pose));
+        self.velocity.push(stamp, pose);
+        let twist = self.velocity.velocity();
+        self.last_stamp = Some(stamp);
         let cdr_error = |e| unavailable("pose messages", e);
         if let Some(p) = &mut self.odom {
             p.put(wire::to_cdr(&ros2::odometry(&self.frames, stamp, pose, twist)).map_err(cdr_error)?)?;
@@ -503,12 +502,5 @@ mod tests {
         }
         assert_eq!(inbox.colour.len(), PAIR_QUEUE);
         assert_eq!(inbox.counts.unpaired, 2);
-    }
-
-    #[test]
-    fn velocity_is_in_the_body_frame() {
-        let (v, w) =
-            body_velocity([1.0, 1.0, std::f64::consts::FRAC_PI_2], [1.0, 1.5, std::f64::consts::FRAC_PI_2 + 0.1], 0.5);
-        assert!((v - 1.0).abs() < 1e-12 && (w - 0.2).abs() < 1e-12, "{v} {w}");
     }
 }

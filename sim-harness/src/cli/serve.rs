@@ -113,7 +113,7 @@ pub fn run(args: Args) -> Result<()> {
     let cfg = args.resolve()?;
     if args.print_goal {
         let world = load_world(&cfg.world)?;
-        let (start, goal) = slamnav_sim::hil::serve::episode_of(&world, cfg.episode)?;
+        let (start, goal) = slamnav_sim::hil::serve::episode_of(&world, cfg.set.as_deref(), cfg.episode)?;
         print_json(&serde_json::json!({ "start": start, "goal_x_m": goal[0], "goal_y_m": goal[1] }))?;
         return Ok(());
     }

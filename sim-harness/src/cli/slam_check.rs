@@ -20,6 +20,13 @@ pub struct Args {
     /// Forward speed, m/s.
     #[arg(long, default_value_t = 0.3)]
     pub speed: f64,
+    /// Tracker settings over the image size's defaults: a TOML file (any subset of the
+    /// tracker's keys, e.g. `min_tracked_inliers = 30` or `[orb] features = 1000`).
+    #[arg(long)]
+    pub tracker: Option<PathBuf>,
+    /// Write each tour's frames as CSV into this folder (`<world>-<width>-<seed>.csv`).
+    #[arg(long)]
+    pub frames_out: Option<PathBuf>,
     #[command(flatten)]
     pub camera: CameraArgs,
     #[arg(long)]
@@ -36,7 +43,10 @@ struct Output {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let Args { world, frames, path, seeds, speed, camera, json } = args;
+    let Args { world, frames, path, seeds, speed, tracker, frames_out, camera, json } = args;
+    if let Some(dir) = &frames_out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
     let robot = RobotConfig::default();
     anyhow::ensure!(frames > 0, "--frames must be at least 1");
     anyhow::ensure!(!world.is_empty(), "--world: name at least one world");
@@ -47,6 +57,18 @@ pub fn run(args: Args) -> Result<()> {
         robot.max_linear_mps
     );
     let camera = camera.camera()?;
+    let tracker = match &tracker {
+        Some(file) => {
+            let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+            let mut config =
+                commands::slam_check::tracker_config(camera.intrinsics.width, &text, &file.display().to_string())?;
+            if !text.contains("max_speed_mps") {
+                config.max_speed_mps = speed;
+            }
+            Some(config)
+        }
+        None => None,
+    };
     let drive = slamnav_sim::tour::TourDrive { linear_mps: speed, ..Default::default() };
     let mut tours = Vec::new();
     for name in &world {
@@ -57,7 +79,18 @@ pub fn run(args: Args) -> Result<()> {
             } else {
                 commands::record::PathSource::File(path.clone().into())
             };
-            let opts = commands::slam_check::SlamCheckOptions { frames, path, seed, camera, robot, drive };
+            let frames_out =
+                frames_out.as_ref().map(|d| d.join(format!("{}-{}-{seed}.csv", w.name, camera.intrinsics.width)));
+            let opts = commands::slam_check::SlamCheckOptions {
+                frames,
+                path,
+                seed,
+                camera,
+                robot,
+                drive,
+                tracker,
+                frames_out,
+            };
             let r = commands::slam_check::run(&w, &opts).with_context(|| format!("slam-check on {name}"))?;
             if !json {
                 let a = &r.accuracy;

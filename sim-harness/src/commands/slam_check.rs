@@ -25,6 +25,12 @@ pub struct SlamCheckOptions {
     pub camera: CameraConfig,
     pub robot: RobotConfig,
     pub drive: TourDrive,
+    /// The tracker's settings (default: `TrackerConfig::for_image` of the camera's width, with the
+    /// tour's speed as the robot's top speed).
+    pub tracker: Option<TrackerConfig>,
+    /// Write one line per frame here (CSV: frame, state, keypoints, tracked, position σ, error
+    /// against the truth, relocalised, keyframe).
+    pub frames_out: Option<std::path::PathBuf>,
 }
 
 /// One tour's figures.
@@ -43,6 +49,33 @@ pub struct SlamCheckReport {
     pub p99_ms: f64,
 }
 
+/// `TrackerConfig::for_image(width)` with the keys of a TOML text over it (any subset of the
+/// tracker's settings, tables as in `TrackerConfig`), so that one setting can be tried at a
+/// time against the defaults of that image size.
+pub fn tracker_config(width: u32, overrides: &str, origin: &str) -> Result<TrackerConfig, SimError> {
+    let base = toml::Value::try_from(TrackerConfig::for_image(width))
+        .map_err(|e| SimError::Invalid(format!("tracker defaults: {e}")))?;
+    let over: toml::Value = toml::from_str(overrides).map_err(|e| SimError::Invalid(format!("{origin}: {e}")))?;
+    fn merge(base: &mut toml::Value, over: toml::Value) {
+        match (base, over) {
+            (toml::Value::Table(b), toml::Value::Table(o)) => {
+                for (k, v) in o {
+                    match b.get_mut(&k) {
+                        Some(slot) => merge(slot, v),
+                        None => {
+                            b.insert(k, v);
+                        }
+                    }
+                }
+            }
+            (slot, v) => *slot = v,
+        }
+    }
+    let mut merged = base;
+    merge(&mut merged, over);
+    merged.try_into().map_err(|e| SimError::Invalid(format!("{origin}: {e}")))
+}
+
 pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, SimError> {
     let (points, closed) = match &opts.path {
         PathSource::Loop => world
@@ -56,7 +89,12 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let mut renderer = Renderer::new(camera);
     let mut img = renderer.new_image();
     let pinhole = slamnav_runtime::io::sim::pinhole_of(&camera);
-    let mut tracker = Tracker::new(pinhole, TrackerConfig::for_image(pinhole.width));
+    // The tour's speed is the robot's top speed (the relocalisation's reach).
+    let config = opts.tracker.unwrap_or_else(|| TrackerConfig {
+        max_speed_mps: opts.drive.linear_mps,
+        ..TrackerConfig::for_image(pinhole.width)
+    });
+    let mut tracker = Tracker::new(pinhole, config);
     let mut follower = TourFollower::new(points, closed, opts.robot, opts.drive);
     let (w, h) = (img.width as usize, img.height as usize);
     let mut gray = GrayImage::new(w, h);
@@ -64,6 +102,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let dt = 1.0 / CAMERA_RATE_HZ;
     let mut check = AccuracyCheck::new();
     let mut times = Vec::with_capacity(opts.frames);
+    let mut lines = String::from("frame,state,keypoints,tracked,sigma_m,error_m,relocalised,keyframe\n");
     for i in 0..opts.frames {
         if i > 0 {
             follower.step(world, dt)?;
@@ -85,12 +124,28 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
             .track(&gray, &depth, i as f64 * dt)
             .map_err(|e| SimError::Invalid(format!("tracking frame {i}: {e}")))?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
+        if opts.frames_out.is_some() {
+            let error =
+                r.world_from_camera.map_or(f64::NAN, |p| (p.translation.vector - truth.translation.vector).norm());
+            lines.push_str(&format!(
+                "{i},{},{},{},{:.5},{error:.4},{},{}\n",
+                r.state.name(),
+                r.keypoints,
+                r.tracked,
+                r.position_sigma_m,
+                u8::from(r.relocalised),
+                u8::from(r.keyframe_inserted)
+            ));
+        }
         check.push(&FrameVerdict {
             estimate: r.world_from_camera.filter(|_| r.state == TrackingState::Ok),
             truth: Some(truth),
             lost: r.state == TrackingState::Lost,
             relocalised: r.relocalised,
         });
+    }
+    if let Some(path) = &opts.frames_out {
+        std::fs::write(path, lines).map_err(|source| SimError::Io { path: path.display().to_string(), source })?;
     }
     Ok(SlamCheckReport {
         world: world.name.clone(),

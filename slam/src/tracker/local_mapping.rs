@@ -1,6 +1,7 @@
 //! Growing the map (ORB-SLAM2's `LocalMapping`, run inline): when a frame becomes a keyframe,
 //! the points it adds (from depth, or triangulated with covisible keyframes beyond the
-//! sensor's range), and the culling of recent points that later frames do not confirm.
+//! sensor's range) and the culling of recent points that later frames do not confirm; then
+//! `map_refinement`'s fusion, local bundle adjustment and keyframe culling.
 
 use super::*;
 
@@ -23,12 +24,17 @@ impl Tracker {
                 }
             }
         }
-        let need_close = tracked_close < 100 && untracked_close > 70;
+        let need_close = tracked_close < self.config.keyframe_close_tracked
+            && untracked_close > self.config.keyframe_close_untracked;
         let ratio = if self.map.keyframes.len() < 2 { 0.4 } else { 0.75 };
-        let max_frames = self.config.fps as u64;
-        let c1a = frame.id >= self.last_keyframe_frame + max_frames;
-        // Mapping runs synchronously here, so it is always idle (ORB-SLAM2's c1b).
-        let c1b = true;
+        // In seconds rather than frames, so that the rule means the same at the camera's 30 Hz
+        // and at training's 10 Hz control rate.
+        let since = frame.timestamp - self.last_keyframe_time;
+        let c1a = since >= self.config.keyframe_max_interval_s;
+        // ORB-SLAM2's c1b: the local mapper is free. Mapping runs inline here, so it always
+        // is; its minimum spacing (ORB-SLAM2's mMinFrames) stands for the time its mapper
+        // takes per keyframe.
+        let c1b = since >= self.config.keyframe_min_interval_s;
         let c1c = (inliers as f64) < ref_matches as f64 * 0.25 || need_close;
         let c2 = ((inliers as f64) < ref_matches as f64 * ratio || need_close) && inliers > 15;
         (c1a || c1b || c1c) && c2
@@ -51,6 +57,7 @@ impl Tracker {
             u_right: frame.u_right.clone(),
             points: vec![None; frame.len()],
             covisibility: BTreeMap::new(),
+            grid: frame.grid.clone(),
         };
         let existing: Vec<(usize, PointId)> =
             frame.points.iter().enumerate().filter_map(|(i, p)| p.map(|id| (i, id))).collect();
@@ -93,8 +100,14 @@ impl Tracker {
         }
         self.cull_recent_points(id);
         self.recent_points.extend(new_points.iter().map(|(_, p)| *p));
+        if !initial {
+            let merged = self.search_in_neighbours(id);
+            self.redirect(&merged);
+            self.local_bundle_adjustment(id);
+            self.cull_keyframes(id);
+        }
         self.reference = Some(id);
-        self.last_keyframe_frame = self.current.as_ref().map(|f| f.id).unwrap_or(0);
+        self.last_keyframe_time = self.current.as_ref().map_or(0.0, |f| f.timestamp);
         // Only the new keyframe is protected: far local keyframes may go when the cap bites.
         let keep = [id];
         let centre = pose.inverse() * Point3::origin();

@@ -7,6 +7,7 @@
 //! keyframe insertion and point creation and culling, `relocalisation` the recovery when lost.
 
 mod local_mapping;
+mod map_refinement;
 mod relocalisation;
 mod tracking;
 
@@ -17,6 +18,7 @@ use crate::align::rigid_align;
 use crate::camera::PinholeCamera;
 use crate::frame::Frame;
 use crate::image::GrayImage;
+use crate::local_ba::LocalBaConfig;
 use crate::map::{KeyFrame, KeyFrameId, Map, MapLimits, PointId};
 use crate::matcher::{TH_HIGH, TH_LOW, match_brute_force, rotation_consistent};
 use crate::optimizer::{PoseObservation, PoseOptConfig, optimize_pose};
@@ -48,7 +50,13 @@ pub struct TrackerConfig {
     pub orb: OrbConfig,
     /// Keypoints a frame needs to initialise the map (ORB-SLAM2: 500 of 1000).
     pub min_init_features: usize,
-    /// Tracking is lost below this many inlier map points after local-map tracking.
+    /// Keypoints with depth the first frame needs: the map starts with them, and a map of
+    /// barely more points than the loss rule asks for is lost on the next frame (ORB-SLAM2
+    /// asks only for the keypoints; measured: env3's tour at 640 × 480 initialised on 37 points
+    /// and was lost from its second frame).
+    pub min_init_points: usize,
+    /// Tracking is lost below this many inlier map points after local-map tracking
+    /// (ORB-SLAM2: 30).
     pub min_tracked_inliers: usize,
     /// The stricter inlier requirement during the first second after a relocalisation.
     pub min_inliers_after_reloc: usize,
@@ -69,6 +77,22 @@ pub struct TrackerConfig {
     /// fusion, which this tracker does not run; counting all of them keeps keyframes frequent
     /// enough (gallery sequence, measured: ATE 8.2 cm with 3, 3.5 cm with 2, 2.0 cm with 1).
     pub keyframe_min_observations: usize,
+    /// The keyframe rule's close-point clause (RGB-D): a keyframe is wanted when fewer than
+    /// `keyframe_close_tracked` close points are tracked while more than
+    /// `keyframe_close_untracked` close keypoints are not. ORB-SLAM2's 100 and 70 are counts for
+    /// its 1000 features; `for_image` scales them with the feature budget, or a 500-feature
+    /// frame would ask for a keyframe nearly every frame (measured on env2's tour at 320 × 240:
+    /// 342 keyframes in 600 frames).
+    pub keyframe_close_tracked: usize,
+    pub keyframe_close_untracked: usize,
+    /// A keyframe is due after this long without one (ORB-SLAM2: one second of frames), and
+    /// allowed no sooner than this after the last unless tracking is weak (ORB-SLAM2's
+    /// mMinFrames, 0 there: its mapper's own time per keyframe spaces them). Inline mapping is
+    /// always free, so without a spacing every frame whose view has changed by a quarter
+    /// becomes a keyframe (measured: 40–50 % of a tour's frames), and each costs a local
+    /// bundle adjustment.
+    pub keyframe_max_interval_s: f64,
+    pub keyframe_min_interval_s: f64,
     /// Standard deviation of the disparity residual (observed u − u_R against bf/z), pixels of
     /// this camera. Structured-light depth has constant noise in disparity (Xtion/Kinect:
     /// ≈ 0.1 px at 640 px with quantisation, and a map point's own depth as much again), far
@@ -83,11 +107,44 @@ pub struct TrackerConfig {
     /// (a robot cannot teleport; repeated texture can fool descriptor matching).
     pub max_speed_mps: f64,
     pub reloc_slack_m: f64,
+    /// A relocalised pose is reported only after this many consecutive frames have tracked the
+    /// local map from it (until then the state stays Lost and nothing is mapped): a pose found
+    /// by descriptor matching alone may be an alias, which the next frames do not confirm.
+    pub reloc_confirm_frames: u32,
+    /// The consistency check: a pose whose position is this poorly determined (worst-axis σ
+    /// of the pose optimisation, metres) is not trusted — the frame is Lost however many
+    /// inliers it has. Few or badly spread points (one plane seen obliquely, texture only
+    /// far away) leave a direction unconstrained, and a pose estimated along it drifts while
+    /// every frame reports Ok. `for_image` scales it with the pixel's angle: 12 mm at 640 px
+    /// across, 24 mm at 320. Measured on the tours with the check off (one seed, 900 frames):
+    /// at 8 mm it fired on 8 frames of env3's tour at 640 px whose error was below 1 cm, and
+    /// with the check on that tour was lost from its second second for good; at 12 mm (24 mm)
+    /// no frame of the gallery, env2 or env3 tours fires at either size, and env1's corridor
+    /// does (91 frames at 640, 56 at 320).
+    pub max_position_sigma_m: f64,
+    /// The same check, stricter, for the second after a relocalisation (8 mm at 640 px, 16 at
+    /// 320): a relocalised pose jumps to where descriptor matching put it, and an alias of a
+    /// repeated texture is only ever poorly determined, never far off in a way σ shows less.
+    /// Measured: spinning in place in env1's living room at 320 px, a relocalisation 2.4 m off
+    /// passed three confirming frames at σ 16–24 mm.
+    pub max_position_sigma_reloc_m: f64,
     /// How relocalisation forms pose hypotheses from a candidate keyframe's matches.
     pub reloc_solver: RelocSolver,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
     /// range); 0 disables triangulation.
     pub triangulation_neighbours: usize,
+    /// Neighbour fusion after each keyframe: its best covisibles, and theirs (ORB-SLAM2: 10
+    /// and 5 for RGB-D); 0 disables fusion.
+    pub fusion_neighbours: usize,
+    pub fusion_second_neighbours: usize,
+    /// Local bundle adjustment after each keyframe over it and its best covisibles, this many
+    /// keyframes in all (ORB-SLAM2: every covisible one); 0 disables it.
+    pub local_ba_keyframes: usize,
+    pub local_ba: LocalBaConfig,
+    /// Keyframe culling: a covisible keyframe goes when more than this share of its close
+    /// points is seen by three other keyframes at the same or a finer scale (ORB-SLAM2: 0.9);
+    /// 0 disables culling.
+    pub culling_redundancy: f64,
     pub pose: PoseOptConfig,
     pub limits: MapLimits,
 }
@@ -97,6 +154,7 @@ impl Default for TrackerConfig {
         Self {
             orb: OrbConfig::default(),
             min_init_features: 500,
+            min_init_points: 100,
             min_tracked_inliers: 30,
             min_inliers_after_reloc: 50,
             close_depth_m: 3.1,
@@ -107,10 +165,22 @@ impl Default for TrackerConfig {
             local_keyframes: 30,
             reloc_candidates: 8,
             triangulation_neighbours: 4,
+            fusion_neighbours: 10,
+            fusion_second_neighbours: 5,
+            local_ba_keyframes: 20,
+            local_ba: LocalBaConfig::default(),
+            culling_redundancy: 0.9,
             keyframe_min_observations: 1,
+            keyframe_close_tracked: 100,
+            keyframe_close_untracked: 70,
+            keyframe_max_interval_s: 1.0,
+            keyframe_min_interval_s: 0.2,
             disparity_sigma_px: 0.5,
             max_speed_mps: 1.0,
             reloc_slack_m: 0.3,
+            reloc_confirm_frames: 3,
+            max_position_sigma_m: 0.012,
+            max_position_sigma_reloc_m: 0.008,
             reloc_solver: RelocSolver::Pnp,
             pose: PoseOptConfig::default(),
             limits: MapLimits::default(),
@@ -118,20 +188,32 @@ impl Default for TrackerConfig {
     }
 }
 
+/// FAST thresholds (cell, retry) for images narrower than 640 px. ORB-SLAM2's 20 and 7 are
+/// tuned at 640 × 480; at half the width a corner's contrast over the 16-pixel circle is
+/// spread over a quarter of the pixels and blurred alike, so fewer cells reach either
+/// threshold. Measured on env2's textured start at 320 × 240: 20/7 gives 271 of the 500
+/// keypoints asked for, 75 with depth, and tracking is lost from frame 3; 12/5 fills the
+/// budget and the tour is tracked to its end, while in textured rooms the error is as at 20/7.
+pub const SMALL_IMAGE_FAST_THRESHOLDS: (u8, u8) = (12, 5);
+
 impl TrackerConfig {
-    /// Defaults sized for an image: 1000 features at 640 × 480, 500 at 320 × 240 and below.
-    /// Below 640 pixels across, each inlier's pixel noise is a larger angle, so loss is declared
-    /// at 50 inliers instead of 30 (measured on env1: with 30, poses up to 12 cm off were
-    /// still reported Ok at 31–42 inliers while turning onto a plain corridor).
+    /// Defaults sized for an image: 1000 features at 640 × 480, 500 at 320 × 240 and below,
+    /// with the FAST thresholds of [`SMALL_IMAGE_FAST_THRESHOLDS`] below 640 px across.
     pub fn for_image(width: u32) -> Self {
         let features = if width >= 640 { 1000 } else { 500 };
-        let min_tracked_inliers = if width >= 640 { 30 } else { 50 };
+        let d = Self::default();
+        let per_budget = |n: usize| n * features / d.orb.features;
+        let (fast_threshold, fast_min_threshold) =
+            if width >= 640 { (d.orb.fast_threshold, d.orb.fast_min_threshold) } else { SMALL_IMAGE_FAST_THRESHOLDS };
         Self {
-            orb: OrbConfig { features, ..OrbConfig::default() },
+            orb: OrbConfig { features, fast_threshold, fast_min_threshold, ..OrbConfig::default() },
             min_init_features: features / 2,
-            min_tracked_inliers,
             disparity_sigma_px: 0.5 * width as f64 / 640.0,
-            ..Self::default()
+            max_position_sigma_m: d.max_position_sigma_m * 640.0 / f64::from(width.max(1)),
+            max_position_sigma_reloc_m: d.max_position_sigma_reloc_m * 640.0 / f64::from(width.max(1)),
+            keyframe_close_tracked: per_budget(d.keyframe_close_tracked),
+            keyframe_close_untracked: per_budget(d.keyframe_close_untracked),
+            ..d
         }
     }
 }
@@ -174,6 +256,8 @@ pub struct TrackingResult {
     /// Worst-axis position σ of the final pose optimisation, metres (see `max_position_sigma_m`).
     pub position_sigma_m: f64,
     pub keypoints: usize,
+    /// This frame's pose is a relocalisation's, now confirmed by the frames since (the first
+    /// trusted frame after the loss).
     pub relocalised: bool,
     pub keyframe_inserted: bool,
     pub times: StageTimes,
@@ -192,8 +276,10 @@ pub struct Tracker {
     last: Option<Frame>,
     velocity: Option<Isometry3<f64>>,
     reference: Option<KeyFrameId>,
-    last_keyframe_frame: u64,
+    last_keyframe_time: f64,
     last_reloc_frame: Option<u64>,
+    /// Frames a relocalisation still needs to track before it is trusted (0: none pending).
+    confirming: u32,
     frames: u64,
     initial_world_from_camera: Isometry3<f64>,
     local_keyframes: Vec<KeyFrameId>,
@@ -227,8 +313,9 @@ impl Tracker {
             last: None,
             velocity: None,
             reference: None,
-            last_keyframe_frame: 0,
+            last_keyframe_time: 0.0,
             last_reloc_frame: None,
+            confirming: 0,
             frames: 0,
             initial_world_from_camera: Isometry3::identity(),
             local_keyframes: Vec::new(),
@@ -354,11 +441,18 @@ impl Tracker {
         let relocalised = relocalised && ok;
         if relocalised {
             self.last_reloc_frame = Some(id);
+            self.confirming = self.config.reloc_confirm_frames;
+        } else if ok && self.confirming > 0 {
+            self.confirming -= 1;
+        } else if !ok {
+            self.confirming = 0;
         }
         if self.state != TrackingState::NotInitialised || ok {
             self.state = if ok { TrackingState::Ok } else { TrackingState::Lost };
         }
-        if ok && self.state == TrackingState::Ok && !keyframe_inserted {
+        // Tracked, and not a relocalisation still to be confirmed: the pose is trusted.
+        let trusted = ok && self.confirming == 0;
+        if trusted && !keyframe_inserted {
             let t = Instant::now();
             if self.need_keyframe() {
                 self.insert_keyframe(false);
@@ -374,7 +468,7 @@ impl Tracker {
             }
             _ => None,
         };
-        if ok && let Some(p) = pose {
+        if trusted && let Some(p) = pose {
             self.last_good_centre = Some(p.inverse() * Point3::origin());
             self.last_good_time = Some(timestamp);
         }
@@ -386,12 +480,15 @@ impl Tracker {
             f.camera_from_world = None;
         }
         TrackingResult {
-            state: self.state,
-            world_from_camera: if ok { pose.map(|p| p.inverse()) } else { None },
+            // A relocalisation being confirmed is reported as still lost.
+            state: if self.state == TrackingState::Ok && !trusted { TrackingState::Lost } else { self.state },
+            world_from_camera: if trusted { pose.map(|p| p.inverse()) } else { None },
             tracked,
             position_sigma_m: self.last_sigma,
             keypoints,
-            relocalised,
+            // Reported when the relocalisation is confirmed: the first trusted frame after it.
+            relocalised: trusted
+                && self.last_reloc_frame.is_some_and(|r| id == r + u64::from(self.config.reloc_confirm_frames)),
             keyframe_inserted,
             times,
         }
@@ -400,7 +497,7 @@ impl Tracker {
     fn initialise(&mut self) -> bool {
         let Some(frame) = self.current.as_mut() else { return false };
         let with_depth = frame.depth.iter().filter(|d| **d > 0.0).count();
-        if frame.len() < self.config.min_init_features || with_depth < self.config.min_tracked_inliers {
+        if frame.len() < self.config.min_init_features || with_depth < self.config.min_init_points {
             return false;
         }
         frame.camera_from_world = Some(self.initial_world_from_camera.inverse());

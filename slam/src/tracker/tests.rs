@@ -194,11 +194,19 @@ fn a_frame_without_features_loses_tracking_and_a_seen_view_relocalises() {
     assert_eq!(blind.state, TrackingState::Lost);
     assert!(blind.world_from_camera.is_none());
     assert!(t.velocity.is_none(), "a lost frame must not leave a motion model");
-    // Back at the first keyframe's view, a little off: relocalisation finds the pose.
+    // Back at the first keyframe's view, a little off: relocalisation finds the pose, and
+    // reports it once the next frames have tracked from it.
     let back = pose(0.01, 0.01, 1.0);
-    let r = track(&mut t, &scene, &back, 4);
+    let first = track(&mut t, &scene, &back, 4);
+    assert_eq!(first.state, TrackingState::Lost, "an unconfirmed relocalisation is not reported");
+    assert!(first.world_from_camera.is_none() && !first.relocalised);
+    let confirm = t.config.reloc_confirm_frames;
+    for k in 1..confirm {
+        assert_eq!(track(&mut t, &scene, &back, 4 + k).state, TrackingState::Lost, "confirming, frame {k}");
+    }
+    let r = track(&mut t, &scene, &back, 4 + confirm);
     assert_eq!(r.state, TrackingState::Ok);
-    assert!(r.relocalised);
+    assert!(r.relocalised, "the first trusted frame after the loss says so");
     let (dp, da) = error(r.world_from_camera, &back);
     assert!(dp < 2e-3 && da < 0.1, "{dp} m, {da}°");
 }
@@ -236,4 +244,119 @@ fn keyframes_are_inserted_as_the_view_changes_and_not_while_it_stays() {
     }
     assert!(inserted >= 1, "no keyframe over 1.8 m sideways");
     assert_eq!(t.map().keyframes.len(), 1 + inserted);
+}
+
+/// A tracker that has initialised at the identity and tracked (and made a keyframe of) a
+/// second frame 10 cm to the side.
+fn two_keyframes(scene: &Scene) -> (Tracker, KeyFrameId, KeyFrameId) {
+    let mut t = tracker();
+    assert_eq!(track(&mut t, scene, &Isometry3::identity(), 0).state, TrackingState::Ok);
+    let second = pose(0.1, 0.0, 0.0);
+    assert_eq!(track(&mut t, scene, &second, 1).state, TrackingState::Ok);
+    if t.map.keyframes.len() < 2 {
+        t.insert_keyframe(false);
+    }
+    let ids: Vec<KeyFrameId> = t.map.keyframes.keys().copied().collect();
+    (t, ids[0], ids[ids.len() - 1])
+}
+
+#[test]
+fn fusion_merges_points_created_twice_for_one_landmark() {
+    let scene = Scene::new(8);
+    let (mut t, first, second) = two_keyframes(&scene);
+    // Split 40 shared points in two: the second keyframe observes a copy of each instead (what
+    // a keyframe creating a point from depth for a landmark tracking missed leaves behind).
+    let shared: Vec<(PointId, usize)> = t.map.keyframes[&second]
+        .points
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            p.filter(|id| t.map.point(*id).is_some_and(|mp| mp.observations.contains_key(&first))).map(|id| (id, i))
+        })
+        .take(40)
+        .collect();
+    assert_eq!(shared.len(), 40);
+    let points_before = t.map.points().len();
+    for &(pid, i) in &shared {
+        let position = *t.map.point(pid).unwrap().position();
+        t.map.erase_observation(pid, second);
+        t.map.add_point(position, second, i, &t.scale_factors).unwrap();
+    }
+    assert_eq!(t.map.points().len(), points_before + 40, "40 duplicates made");
+    let merged = t.search_in_neighbours(second);
+    assert_eq!(merged.len(), 40, "every duplicate merged");
+    assert_eq!(t.map.points().len(), points_before, "one point per landmark again");
+    for &(_, i) in &shared {
+        let kept = t.map.keyframes[&second].points[i].unwrap();
+        let obs = &t.map.point(kept).unwrap().observations;
+        assert!(obs.contains_key(&first) && obs.contains_key(&second), "the kept point is seen by both");
+    }
+}
+
+#[test]
+fn culling_removes_keyframes_whose_points_others_see() {
+    let scene = Scene::new(9);
+    let mut t = tracker();
+    // Culling is what is tested: none while the keyframes are made.
+    t.config.culling_redundancy = 0.0;
+    // Five keyframes of the same view: each one's points are all seen by the four others.
+    for k in 0..5u32 {
+        track(&mut t, &scene, &pose(0.002 * f64::from(k), 0.0, 0.0), k);
+        if t.map.keyframes.len() < (k + 1) as usize {
+            t.insert_keyframe(false);
+        }
+    }
+    assert_eq!(t.map.keyframes.len(), 5);
+    t.config.culling_redundancy = TrackerConfig::default().culling_redundancy;
+    let newest = *t.map.keyframes.keys().next_back().unwrap();
+    t.cull_keyframes(newest);
+    // Culled one by one: once two have gone, each point is seen by three keyframes, and a
+    // keyframe needs three others to see its points to go.
+    let left: Vec<KeyFrameId> = t.map.keyframes.keys().copied().collect();
+    assert_eq!(left.len(), 3, "two of the five redundant keyframes go: {left:?}");
+    assert!(left.contains(&0) && left.contains(&newest), "never the anchor or the newest: {left:?}");
+    // A keyframe that sees what no other does stays.
+    let far = Scene::new(10);
+    let (mut u, _, newest) = two_keyframes(&far);
+    u.cull_keyframes(newest);
+    assert_eq!(u.map.keyframes.len(), 2, "two keyframes with their own points are not redundant");
+}
+
+#[test]
+fn the_consistency_check_loses_a_pose_that_the_points_do_not_determine() {
+    let scene = Scene::new(11);
+    // A well-spread, close scene determines the position to millimetres: Ok.
+    let mut t = tracker();
+    track(&mut t, &scene, &Isometry3::identity(), 0);
+    let r = track(&mut t, &scene, &pose(0.01, 0.0, 0.0), 1);
+    assert_eq!(r.state, TrackingState::Ok);
+    assert!(r.position_sigma_m < t.config.max_position_sigma_m, "σ {} m", r.position_sigma_m);
+    // The same frame judged by a stricter bound than its σ: Lost, however many inliers.
+    let mut strict = tracker();
+    strict.config.max_position_sigma_m = r.position_sigma_m / 2.0;
+    track(&mut strict, &scene, &Isometry3::identity(), 0);
+    let r = track(&mut strict, &scene, &pose(0.01, 0.0, 0.0), 1);
+    assert!(r.tracked >= strict.config.min_tracked_inliers, "{} inliers", r.tracked);
+    assert_eq!(r.state, TrackingState::Lost, "a poorly determined pose is not trusted");
+    assert!(r.world_from_camera.is_none());
+    // An ill-conditioned view: a thin band of points far away (20–21 m), without depth. Its
+    // σ is far beyond the bound.
+    let cam = camera();
+    let truth = Isometry3::identity();
+    let mut rng = SplitMix64::new(12);
+    let obs: Vec<PoseObservation> = (0..200)
+        .map(|_| {
+            let p = Point3::new(rng.uniform(-0.5, 0.5), rng.uniform(-0.05, 0.05), rng.uniform(20.0, 21.0));
+            let uv = cam.project(&p);
+            PoseObservation { point: p, u: uv.x, v: uv.y, u_right: -1.0, inv_sigma2: 1.0, inv_sigma2_disparity: 1.0 }
+        })
+        .collect();
+    let mut outlier = vec![false; obs.len()];
+    let est = optimize_pose(&cam, &truth, &obs, &mut outlier, &PoseOptConfig::default());
+    assert!(est.inliers >= 30);
+    assert!(
+        est.position_sigma_m > 10.0 * TrackerConfig::for_image(WIDTH).max_position_sigma_m,
+        "σ {} m for a view that cannot place the camera",
+        est.position_sigma_m
+    );
 }

@@ -182,8 +182,13 @@ impl Tracker {
             }
         }
         let recent = self.last_reloc_frame.map(|r| frame_id < r + self.config.fps as u64).unwrap_or(false);
-        let need = if recent { self.config.min_inliers_after_reloc } else { self.config.min_tracked_inliers };
-        inliers >= need
+        let (need, max_sigma) = if recent {
+            (self.config.min_inliers_after_reloc, self.config.max_position_sigma_reloc_m)
+        } else {
+            (self.config.min_tracked_inliers, self.config.max_position_sigma_m)
+        };
+        // The consistency check: enough inliers, and a position they determine.
+        inliers >= need && self.last_sigma <= max_sigma
     }
 }
 

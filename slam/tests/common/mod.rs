@@ -1,5 +1,7 @@
 //! What the tests and benchmarks share: the simulated camera as SLAM sees it.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_slam::PinholeCamera;
 use slamnav_world::CameraConfig;
 

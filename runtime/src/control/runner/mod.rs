@@ -5,18 +5,19 @@
 //! the governor's stops, and on the way out of the loop (goal, timeout, shutdown, a source
 //! error) a final zero with its reason.
 
-use crate::config::StampClock;
 use crate::control::decision::DecisionStep;
 use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
 use crate::control::governor::{Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
-use crate::io::DriveCommand;
 use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError};
+use crate::messages::DriveCommand;
+use crate::messages::StampClock;
 use crate::pipeline::Pipeline;
 use crate::policy::FrozenActor;
 use nalgebra::{Isometry3, Point2, Point3};
 use serde::Serialize;
 use slamnav_slam::TrackingState;
+use slamnav_slam::smoothing::PathLength;
 use std::collections::BTreeMap;
 use summary::max_opt;
 pub use summary::{Percentiles, RunOutcome, RunSummary, percentiles, rss_mb};
@@ -309,9 +310,7 @@ impl Runner<'_> {
             // Lost: the governor stops the robot, and the next tracked frame decides afresh.
             return sensed;
         };
-        if let Some(q) = state.last_pose {
-            state.path_m += (p.translation.vector - q.translation.vector).xy().norm();
-        }
+        state.path.push([p.translation.x, p.translation.y]);
         state.last_pose = Some(p);
         if goal.is_none() {
             // Waiting for a goal: nothing to decide.
@@ -406,7 +405,7 @@ impl Runner<'_> {
             periods: state.periods,
             duration_s: state.periods as f64 * opts.period_s,
             wall_s: clock.start.elapsed().as_secs_f64(),
-            path_length_m: state.path_m,
+            path_length_m: state.path.metres(),
             deadline_misses: state.deadline_misses,
             stops: state.stops,
             frames_dropped: rejected.total(),
@@ -453,7 +452,8 @@ struct LoopState {
     last_stop: Option<StopReason>,
     lost_since: Option<f64>,
     // For the summary.
-    path_m: f64,
+    /// The path driven, from SLAM's poses without their jitter.
+    path: PathLength,
     stops: BTreeMap<String, u64>,
     deadline_misses: u64,
     timings: PeriodTimings,
@@ -474,7 +474,7 @@ impl LoopState {
             last_pose: None,
             last_stop: None,
             lost_since: None,
-            path_m: 0.0,
+            path: PathLength::new(),
             stops: BTreeMap::new(),
             deadline_misses: 0,
             timings: PeriodTimings::new(),

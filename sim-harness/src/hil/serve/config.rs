@@ -2,6 +2,7 @@
 //! camera as a ROS 2 driver publishes it, and the episode it serves.
 
 use super::*;
+use std::path::PathBuf;
 
 /// How the sim advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -107,9 +108,13 @@ pub(super) fn default_info_topic() -> String {
 pub struct ServeConfig {
     /// A shipped world name or a world file.
     pub world: String,
-    /// Episode of the world's committed evaluation set (start and goal).
+    /// Episode of the world's committed evaluation set (start and goal), or of `set`.
     #[serde(default)]
     pub episode: usize,
+    /// An evaluation-set file (JSON, as `slamnav-sim episodes` writes it, of this world) to
+    /// take the episode from instead of the committed set; relative to this file.
+    #[serde(default)]
+    pub set: Option<PathBuf>,
     pub width: u32,
     pub height: u32,
     pub period_s: f64,
@@ -136,7 +141,13 @@ impl ServeConfig {
         let mut cfg: Self =
             slamnav_runtime::config::parse_toml(&text, &file).map_err(|e| SimError::Invalid(e.to_string()))?;
         // Certificates and the zenoh config file, relative to this file as in the runtime's.
-        cfg.zenoh.resolve_paths(path.parent().unwrap_or(Path::new(".")));
+        let base = path.parent().unwrap_or(Path::new("."));
+        cfg.zenoh.resolve_paths(base);
+        if let Some(set) = cfg.set.as_mut()
+            && set.is_relative()
+        {
+            *set = base.join(&*set);
+        }
         cfg.validate(&file)?;
         Ok(cfg)
     }
@@ -174,9 +185,10 @@ impl ServeConfig {
     }
 }
 
-/// The start pose (world) and goal (start-pose frame) of the configured episode.
-pub fn episode_of(world: &World, index: usize) -> Result<([f64; 3], [f64; 2]), SimError> {
-    let set = episodes::resolve(world, None, episodes::Split::Evaluation)?;
+/// The start pose (world) and goal (start-pose frame) of episode `index` of `set` (a set file,
+/// or the world's committed evaluation set).
+pub fn episode_of(world: &World, set: Option<&Path>, index: usize) -> Result<([f64; 3], [f64; 2]), SimError> {
+    let set = episodes::resolve(world, set, episodes::Split::Evaluation)?;
     let e = set.episodes.get(index).ok_or_else(|| {
         SimError::Invalid(format!("episode {index}: the set of '{}' has {} episodes", world.name, set.episodes.len()))
     })?;

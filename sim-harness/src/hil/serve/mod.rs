@@ -146,7 +146,7 @@ impl Tally {
 /// Runs one episode. `shutdown` ends it as `Interrupted`. Status lines go to stderr.
 pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, SimError> {
     let world = slamnav_world::load_world(&cfg.world)?;
-    let (start, goal) = episode_of(&world, cfg.episode)?;
+    let (start, goal) = episode_of(&world, cfg.set.as_deref(), cfg.episode)?;
     let world_from_start = Isometry2::new(Vector2::new(start[0], start[1]), start[2]);
     let goal_world = world_from_start * Point2::new(goal[0], goal[1]);
     eprintln!(
