@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use slamnav_runtime::policy::{PolicyBody, read_policy, write_policy};
-use slamnav_sim::learn::export::{load_checkpoint_actor, verify};
+use slamnav_sim::experiment::export::{load_checkpoint_actor, verify};
 use std::path::PathBuf;
 
 /// Largest |Δ| between checkpoint and policy that `verify` accepts.

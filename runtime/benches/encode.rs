@@ -2,6 +2,8 @@
 //! encode (map points binned every period, T points, depth scan), and the per-point region
 //! lookup against the textbook atan2 version, in the same run.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Point3, Vector3};
 use slamnav_runtime::encode::{Encoder, EncoderInput, ObservationSpec};

@@ -3,6 +3,8 @@
 //! once more with the core's caches overwritten before every call, as SLAM's frame overwrites
 //! them in the robot's loop.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector};
 use slamnav_runtime::encode::ObservationSpec;

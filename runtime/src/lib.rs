@@ -8,6 +8,7 @@ pub mod control;
 pub mod dataset;
 pub mod encode;
 pub mod io;
+pub mod messages;
 pub mod pipeline;
 pub mod policy;
 

@@ -1,5 +1,7 @@
 //! Runtime configs: the shipped ones load; bad ones fail with the file, the key and the reason.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::config::{ConfigError, RuntimeConfig};
 use std::path::{Path, PathBuf};
 

@@ -6,6 +6,8 @@
 //! aborts the process and fails the run. Case counts are bounded so that the suite runs in
 //! seconds in CI (docs/runtime.md, "Reliability").
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use proptest::prelude::*;
 use slamnav_runtime::config::{RuntimeConfig, parse_toml};
 use slamnav_runtime::encode::ObservationSpec;

@@ -1,5 +1,7 @@
 //! The frozen actor allocates nothing per call (a real-time loop must not touch the heap).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -2,6 +2,8 @@
 //! that stops delivering frames stops the robot within the frame timeout and it drives again
 //! when frames return, a frozen camera or frames captured long ago stop it too, a mission waits
 //! for its goal, and lock-step runs reproduce exactly.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 #![cfg(feature = "sim")]
 
 use nalgebra::{Isometry3, Point2, Point3};

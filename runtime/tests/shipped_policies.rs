@@ -1,6 +1,8 @@
 //! Every policy shipped in `configs/policies/` loads in the runtime, matches the encoder of its
 //! own observation spec, says which method it is, and acts within its limits.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::encode::Encoder;
 use slamnav_runtime::policy::load_actor;
 use std::path::PathBuf;

@@ -1,5 +1,7 @@
 //! The zenoh drive on loopback: a real zenoh subscriber (another session, as a ROS 2 bridge
 //! would be) receives the exact CDR bytes of the Twist the runtime meant.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 #![cfg(feature = "zenoh")]
 
 use slamnav_runtime::config::ZenohConfig;

@@ -3,6 +3,8 @@
 //! `cmd_vel` and it arrives; a session without a certificate, or with one from another CA, never
 //! connects, so nothing it publishes reaches the robot. Certificates are made by the deploy
 //! recipe, `deploy/tls/make-certs.sh` (the `openssl` command line).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 #![cfg(feature = "zenoh")]
 
 use slamnav_runtime::config::{ZenohConfig, ZenohTls};

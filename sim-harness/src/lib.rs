@@ -6,6 +6,7 @@ pub mod baseline;
 pub mod commands;
 pub mod episodes;
 pub mod eval;
+pub mod experiment;
 pub mod hil;
 pub mod learn;
 pub mod mapview;

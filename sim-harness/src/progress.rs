@@ -1,8 +1,8 @@
 //! Progress bars for the long commands (indicatif), hidden for `--json` and `--quiet`.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use slamnav_sim::learn::run::{EvalRow, Progress};
-use slamnav_sim::learn::train::Reporter;
+use slamnav_sim::experiment::run::{EvalRow, Progress};
+use slamnav_sim::experiment::train::Reporter;
 
 pub fn plain_bar(len: u64, hidden: bool) -> ProgressBar {
     let bar = ProgressBar::with_draw_target(
@@ -53,6 +53,10 @@ impl Reporter for Bar {
             100.0 * recent_success,
             self.last_eval
         ));
+    }
+
+    fn warn(&mut self, message: &str) {
+        self.bar.println(format!("warning: {message}"));
     }
 
     fn evaluated(&mut self, row: &EvalRow) {

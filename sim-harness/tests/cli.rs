@@ -1,5 +1,7 @@
 //! The `slamnav-sim` binary as a user runs it.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::dataset::png_io;
 use std::path::Path;
 use std::process::Command;

@@ -3,6 +3,8 @@
 //! `slamnav-sim episodes --world W --out configs/eval/W.json` — results are only comparable
 //! on identical sets.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use nalgebra::Point2;
 use slamnav_sim::episodes::{self, Split};
 use slamnav_world::{EpisodeSampler, RobotConfig, SamplerConfig, load_world};

@@ -3,6 +3,8 @@
 //! taken from the same start (same frames, SLAM and map-point state; another O_tgt, approach,
 //! arrival and end).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::encode::{ObservationSpec, TARGET_DIMS};
 use slamnav_sim::mdp::env::{DecisionTrace, EpisodeConfig, NavEnv, PoseSource, StepResult};
 use slamnav_sim::mdp::hindsight::{reached, relabel};

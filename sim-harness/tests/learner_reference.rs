@@ -3,6 +3,8 @@
 //! target-smoothing noise, every network of both is the same after several updates (critic
 //! steps, delayed actor steps and Polyak updates), with and without the critic's LayerNorm.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use burn::module::{Module, Param, ParamId};
 use burn::nn::Linear;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};

@@ -1,5 +1,7 @@
 //! The method presets under configs/train load, build environments and mean what they say.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::encode::{ObservationSpec, Variant};
 use slamnav_sim::learn::td3::Td3Config;
 use slamnav_sim::mdp::env::PoseSource;

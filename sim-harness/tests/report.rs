@@ -2,9 +2,11 @@
 //! PNGs exist, evaluations are cached by checkpoint step, and a held action (action_repeat)
 //! trains with budgets in control periods.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_sim::commands::report::{ReportOptions, run};
-use slamnav_sim::learn::run::Run;
-use slamnav_sim::learn::train::{Quiet, train};
+use slamnav_sim::experiment::run::Run;
+use slamnav_sim::experiment::train::{Quiet, train};
 use slamnav_sim::method::MethodConfig;
 use std::path::Path;
 

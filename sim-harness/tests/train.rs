@@ -2,10 +2,12 @@
 //! checkpoint, writes its CSVs and curve, and its actor exports to a `.policy` that verifies
 //! against the checkpoint and loads in the runtime.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_runtime::policy::{load_actor, write_policy};
-use slamnav_sim::learn::export::{load_checkpoint_actor, verify};
-use slamnav_sim::learn::run::Run;
-use slamnav_sim::learn::train::{Quiet, train};
+use slamnav_sim::experiment::export::{load_checkpoint_actor, verify};
+use slamnav_sim::experiment::run::Run;
+use slamnav_sim::experiment::train::{Quiet, train};
 use slamnav_sim::method::MethodConfig;
 
 const TINY: &str = r#"
@@ -89,7 +91,7 @@ fn a_run_resumes_exports_and_loads_in_the_runtime() {
 /// Asks to stop after a number of steps, as the binary does after SIGINT.
 struct StopAfter(u32);
 
-impl slamnav_sim::learn::train::Reporter for StopAfter {
+impl slamnav_sim::experiment::train::Reporter for StopAfter {
     fn should_stop(&mut self) -> bool {
         self.0 = self.0.saturating_sub(1);
         self.0 == 0
@@ -222,10 +224,11 @@ fn a_run_killed_inside_the_checkpoint_swap_resumes_without_loss_or_repeats() {
 
     let mut run = Run::open(&run_dir).unwrap();
     let lock = run.lock().unwrap();
-    let e = slamnav_sim::learn::train::train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap_err().to_string();
+    let e =
+        slamnav_sim::experiment::train::train(&Run::open(&run_dir).unwrap(), None, &mut Quiet).unwrap_err().to_string();
     assert!(e.contains("is being trained by process"), "a second trainer is refused: {e}");
     run.set_total_steps(320, &lock).unwrap();
-    let p2 = slamnav_sim::learn::train::train_locked(&run, &lock, Some(80), &mut Quiet).unwrap();
+    let p2 = slamnav_sim::experiment::train::train_locked(&run, &lock, Some(80), &mut Quiet).unwrap();
     assert_eq!((p2.steps, p2.sessions), (240, 2), "continued from the newer checkpoint, not from 0 or 80");
     assert!(!run_dir.join("checkpoint.tmp").exists() && !run_dir.join("checkpoint.old").exists());
     drop(lock);
@@ -322,8 +325,8 @@ fn a_warm_up_controller_acts_as_the_baseline_does() {
     use slamnav_runtime::encode::ObservationSpec;
     use slamnav_sim::baseline::{GreedyConfig, GreedyController};
     use slamnav_sim::eval::Controller;
+    use slamnav_sim::experiment::train::WarmupActor;
     use slamnav_sim::learn::config::WarmupController;
-    use slamnav_sim::learn::train::WarmupActor;
     use slamnav_util::rng::SplitMix64;
 
     let spec = ObservationSpec::paper(12);

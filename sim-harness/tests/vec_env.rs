@@ -1,5 +1,7 @@
 //! Parallel stepping gives exactly what stepping each environment alone gives.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_sim::learn::config::GoalCurriculum;
 use slamnav_sim::mdp::env::{NavEnv, PoseSource};
 use slamnav_sim::mdp::vec_env::{VecEnv, fixed_schedule};

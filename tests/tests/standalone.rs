@@ -1,6 +1,8 @@
 //! The project stands alone: nothing in the tree reads or cites material outside it (the paper's
 //! design notes or a sibling folder), so that a clone is the whole of what it documents.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_tests::workspace;
 use std::path::{Path, PathBuf};
 

@@ -3,6 +3,8 @@
 //! `cargo bench -p slamnav-world --bench render` — one thread, so "per core" by construction.
 //! Poses are spread over each world so that near walls, far walls, furniture and floor all count.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Vector2};
 use slamnav_world::{CameraConfig, DiffDrive, Renderer, RobotConfig, load_world};

@@ -1,5 +1,7 @@
 //! The renderer against analytic geometry.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 mod common;
 
 use nalgebra::{Isometry2, Point2, Point3, Vector2};

@@ -1,5 +1,7 @@
 //! Robot motion, collisions and episode sampling.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 mod common;
 
 use nalgebra::{Isometry2, Point2, Vector2};

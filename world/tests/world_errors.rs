@@ -1,5 +1,7 @@
 //! Bad world files fail with errors that name the file, the item and the field.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
+
 use slamnav_world::World;
 
 const BASE: &str = r#"

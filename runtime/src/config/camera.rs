@@ -48,23 +48,7 @@ pub enum CameraSourceConfig {
     Tum { dataset: PathBuf, mount: Mount },
 }
 
-/// What a camera's frame stamps are measured on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StampClock {
-    /// Capture times on a system clock synchronised with this computer's (one machine, or
-    /// chrony/NTP between camera host and runtime host): a frame is as old as its capture.
-    #[default]
-    System,
-    /// The camera's clock is not synchronised with ours, and its offset is estimated from the
-    /// frames within ±0.5 s (`control::frame_age`): a delay up to that present from the start
-    /// passes for offset, one that appears later stops the robot for a while, a larger one for
-    /// good. For network cameras whose clocks cannot be synchronised.
-    Estimated,
-    /// Stamps are not used: frames are aged from their arrival only, and a camera link that
-    /// delays every frame goes unnoticed. Use only where neither of the above can work.
-    Unsynchronised,
-}
+pub use crate::messages::StampClock;
 
 pub(super) fn default_pair_tolerance() -> f64 {
     0.02

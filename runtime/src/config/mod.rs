@@ -5,6 +5,7 @@
 //! config and the policy beside it move together.
 
 use crate::control::governor::GovernorConfig;
+use crate::io::session::{resolve, yes};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -68,10 +69,6 @@ pub struct LoopConfig {
 
 fn default_frame_wait() -> f64 {
     1.0
-}
-
-fn yes() -> bool {
-    true
 }
 
 /// ROS_DOMAIN_ID's range.
@@ -416,10 +413,6 @@ impl RuntimeConfig {
             (None, None) => (Vec::new(), 0.0, default_max_goal_distance()),
         }
     }
-}
-
-fn resolve(base: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
 }
 
 /// Deserialises TOML text, reporting the dotted key path and line/column of any error.

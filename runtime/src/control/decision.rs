@@ -14,51 +14,9 @@
 //! runtime's `Runner` both drive the robot through this type, so a policy meets on the robot
 //! the dynamics it was trained with.
 
-use crate::io::DriveCommand;
+use crate::messages::DriveCommand;
+pub use crate::messages::SpeedLimits;
 use crate::policy::ActionSpec;
-use serde::{Deserialize, Serialize};
-
-/// Speed and acceleration bounds on the command the robot receives.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct SpeedLimits {
-    pub max_linear_mps: f64,
-    /// Reversing is refused unless this is below zero.
-    pub min_linear_mps: f64,
-    pub max_angular_radps: f64,
-    /// Largest change of the command per second (`f64::INFINITY`: no ramp).
-    pub max_linear_accel_mps2: f64,
-    pub max_angular_accel_radps2: f64,
-}
-
-impl SpeedLimits {
-    /// The limits both `self` and `other` allow (the stricter of each bound).
-    pub fn stricter(&self, other: &Self) -> Self {
-        Self {
-            max_linear_mps: self.max_linear_mps.min(other.max_linear_mps),
-            min_linear_mps: self.min_linear_mps.max(other.min_linear_mps),
-            max_angular_radps: self.max_angular_radps.min(other.max_angular_radps),
-            max_linear_accel_mps2: self.max_linear_accel_mps2.min(other.max_linear_accel_mps2),
-            max_angular_accel_radps2: self.max_angular_accel_radps2.min(other.max_angular_accel_radps2),
-        }
-    }
-
-    /// `want` clamped to the speed bounds and moved from `from` by at most one period's
-    /// acceleration.
-    pub fn limit(&self, from: DriveCommand, want: DriveCommand, dt_s: f64) -> DriveCommand {
-        let v = want.linear_mps.clamp(self.min_linear_mps, self.max_linear_mps);
-        let w = want.angular_radps.clamp(-self.max_angular_radps, self.max_angular_radps);
-        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
-        let ramp = |from: f64, to: f64, rate: f64| {
-            let step = rate * dt;
-            // An unbounded rate (or a zero period) with an infinite step: go straight there.
-            if step.is_finite() { from + (to - from).clamp(-step, step) } else { to }
-        };
-        DriveCommand {
-            linear_mps: ramp(from.linear_mps, v, self.max_linear_accel_mps2),
-            angular_radps: ramp(from.angular_radps, w, self.max_angular_accel_radps2),
-        }
-    }
-}
 
 /// The decision hold, the action mapping and the speed limits of one robot.
 #[derive(Debug, Clone)]

@@ -13,7 +13,7 @@
 //!
 //! Synchronising the clocks (chrony) and `camera.clock = "system"` has neither limit.
 
-use crate::config::StampClock;
+use crate::messages::StampClock;
 use std::collections::VecDeque;
 
 /// The largest clock offset the estimate may absorb, seconds. Larger offsets are not taken

@@ -7,51 +7,9 @@
 //! blind. Commands that may go out are clamped and ramped by `control::decision`, the one
 //! place that defines what the robot receives (in training too).
 
-use crate::control::decision::SpeedLimits;
-use crate::io::DriveCommand;
+pub use crate::messages::StopReason;
+use crate::messages::{DriveCommand, SpeedLimits};
 use serde::{Deserialize, Serialize};
-
-/// Why the robot is being held at zero.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StopReason {
-    /// SLAM has not initialised yet.
-    NotInitialised,
-    /// SLAM lost tracking (no trusted pose).
-    TrackingLost,
-    /// No camera frame within the frame timeout, or the newest was captured longer ago than that.
-    FrameTimeout,
-    /// Frames keep arriving but their content has not changed for longer than the frame
-    /// timeout: one image re-sent under new stamps (a live depth sensor's noise changes every
-    /// frame), which would let the robot drive on a view it no longer has.
-    CameraFrozen,
-    /// No goal to drive to (a mission waiting for its next goal).
-    NoGoal,
-    /// The last control period overran its budget.
-    Overrun,
-    /// The policy produced no usable command (refused or non-finite observation/output).
-    InvalidCommand,
-    /// The goal is reached.
-    GoalReached,
-    /// SIGINT/SIGTERM or the end of the run.
-    Shutdown,
-}
-
-impl StopReason {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::NotInitialised => "not-initialised",
-            Self::TrackingLost => "tracking-lost",
-            Self::FrameTimeout => "frame-timeout",
-            Self::CameraFrozen => "camera-frozen",
-            Self::NoGoal => "no-goal",
-            Self::Overrun => "overrun",
-            Self::InvalidCommand => "invalid-command",
-            Self::GoalReached => "goal-reached",
-            Self::Shutdown => "shutdown",
-        }
-    }
-}
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -6,10 +6,12 @@
 //!   zenoh Twist) and the heartbeat; `sim.rs`: the embedded simulator, camera and drive of one
 //!   simulated robot; `zenoh_ros2.rs`: the ROS 2 graph over zenoh (camera topics, goals, pose
 //!   and status out).
-//! - `zenoh.rs`: the zenoh session both zenoh sources and sinks share.
+//! - `session.rs`: the zenoh session's settings (`[zenoh]`); `zenoh.rs`: opening the session
+//!   that every zenoh source and sink shares.
 //! - `ros2.rs`, `wire.rs`: the pure codecs (ROS 2 CDR messages, `RgbdFrame`), no I/O.
 
 pub mod ros2;
+pub mod session;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod sink;

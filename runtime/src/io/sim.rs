@@ -9,8 +9,8 @@
 //! query against the world per step) must not count as the loop's own work.
 
 use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
-use crate::control::governor::StopReason;
-use crate::io::DriveCommand;
+use crate::messages::DriveCommand;
+use crate::messages::StopReason;
 use nalgebra::{Isometry2, Isometry3, Vector2};
 use slamnav_slam::PinholeCamera;
 use slamnav_world::{CameraConfig, RobotConfig, SimRobot, World};

@@ -2,7 +2,7 @@
 //! (`sink::zenoh`) and the ROS 2 graph (`zenoh_ros2`) share.
 
 use super::IoError;
-use crate::config::ZenohConfig;
+use super::session::ZenohConfig;
 use zenoh::Wait;
 
 pub(crate) fn unavailable(what: &str, e: impl std::fmt::Display) -> IoError {
@@ -45,4 +45,17 @@ pub fn session_config(cfg: &ZenohConfig) -> Result<zenoh::Config, IoError> {
         set(&mut c, "transport/link/tls/verify_name_on_connect", tls.verify_name.to_string())?;
     }
     Ok(c)
+}
+
+/// rmw_zenoh's per-message attachment, in zenoh's own serialisation: "sequence_number", i64,
+/// "source_timestamp", i64 (ns since the Unix epoch), "source_gid", 16 bytes.
+pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, source_gid: &[u8; 16]) -> Vec<u8> {
+    let mut s = zenoh_ext::ZSerializer::new();
+    s.serialize("sequence_number");
+    s.serialize(sequence_number);
+    s.serialize("source_timestamp");
+    s.serialize(source_timestamp_ns);
+    s.serialize("source_gid");
+    s.serialize(source_gid);
+    s.finish().to_bytes().into_owned()
 }

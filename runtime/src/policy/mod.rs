@@ -175,8 +175,8 @@ impl ActionSpec {
 
     /// The bounds the policy's commands stayed within in training: its speeds (no reversing)
     /// and its ramp.
-    pub fn speed_limits(&self) -> crate::control::decision::SpeedLimits {
-        crate::control::decision::SpeedLimits {
+    pub fn speed_limits(&self) -> crate::messages::SpeedLimits {
+        crate::messages::SpeedLimits {
             max_linear_mps: self.max_linear_mps,
             min_linear_mps: 0.0,
             max_angular_radps: self.max_angular_radps,

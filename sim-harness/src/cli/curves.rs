@@ -24,9 +24,9 @@ pub fn run(args: Args) -> Result<()> {
     let Args { runs, out, title, bands, until } = args;
     let dirs: Vec<&std::path::Path> = runs.iter().map(|p| p.as_path()).collect();
     if bands {
-        slamnav_sim::learn::curves::draw_seed_bands(&dirs, until, &out, &title)?;
+        slamnav_sim::experiment::curves::draw_seed_bands(&dirs, until, &out, &title)?;
     } else {
-        slamnav_sim::learn::curves::draw_runs_until(&dirs, until, &out, &title)?;
+        slamnav_sim::experiment::curves::draw_runs_until(&dirs, until, &out, &title)?;
     }
     println!("{} runs -> {}", runs.len(), out.display());
     Ok(())

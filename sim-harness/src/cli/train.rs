@@ -32,7 +32,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let Args { config, out, resume, session_steps, total_steps, seed, quiet, json } = args;
-    use slamnav_sim::learn::{run::Run, train::train_locked};
+    use slamnav_sim::experiment::{run::Run, train::train_locked};
     let run = match (&resume, &config) {
         (Some(dir), _) => Run::open(dir)?,
         (None, Some(cfg)) => {

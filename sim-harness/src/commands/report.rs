@@ -10,8 +10,8 @@
 
 use crate::SimError;
 use crate::eval::{self, Summary};
-use crate::learn::export::load_checkpoint_actor;
-use crate::learn::run::Run;
+use crate::experiment::export::load_checkpoint_actor;
+use crate::experiment::run::Run;
 use crate::mdp::env::{Outcome, PoseSource};
 use crate::mdp::reward::RewardKind;
 use crate::method::MethodConfig;
@@ -151,7 +151,7 @@ fn snapshot_at(run: &Run, budget: u64) -> Result<(u64, PathBuf), SimError> {
 
 /// Wall time at `step`, from the last training-log row at or before it (None without a log).
 fn wall_at(dir: &Path, step: u64) -> Option<f64> {
-    let rows = crate::learn::curves::read_csv_columns(&dir.join("train.csv"), "step", &["wall_s"]).ok()?;
+    let rows = crate::experiment::curves::read_csv_columns(&dir.join("train.csv"), "step", &["wall_s"]).ok()?;
     rows.into_iter().next()?.into_iter().filter(|&(s, _)| s <= step as f64).map(|(_, w)| w).next_back()
 }
 
@@ -487,7 +487,7 @@ impl Page<'_> {
         let curve = images.join("results-training-success.png");
         let dirs: Vec<&Path> = runs.iter().map(|r| r.dir.as_path()).collect();
         let until = opts.at_steps.map(|_| runs.iter().map(|r| r.steps).max().unwrap_or(0));
-        crate::learn::curves::draw_runs_until(&dirs, until, &curve, &format!("success during training ({env1})"))?;
+        crate::experiment::curves::draw_runs_until(&dirs, until, &curve, &format!("success during training ({env1})"))?;
         let _ = writeln!(md, "## Figure 5 — success rate during training\n");
         let _ =
             writeln!(md, "Each run's periodic evaluation (its `eval.csv`).\n\n![training curves]({})\n", rel(&curve));

@@ -34,7 +34,15 @@ pub fn write_safetensors(
         .map(|(n, shape, bytes)| Ok((n.clone(), TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(bad)?)))
         .collect::<Result<Vec<_>, SimError>>()?;
     let bytes = safetensors::serialize(views, None).map_err(bad)?;
-    crate::learn::run_folder::write_atomically(path, bytes)
+    write_atomically(path, bytes)
+}
+
+/// Rewrites `path` atomically (a temporary file renamed over it), so that a kill leaves the
+/// old content or the new, never half of either.
+pub fn write_atomically(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), SimError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|source| SimError::Io { path: tmp.display().to_string(), source })?;
+    std::fs::rename(&tmp, path).map_err(|source| SimError::Io { path: path.display().to_string(), source })
 }
 
 /// Named f32 tensors: name → (shape, values).

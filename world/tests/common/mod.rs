@@ -1,4 +1,6 @@
 //! Shared fixtures: small worlds written inline so every test states its geometry.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 #![allow(dead_code)]
 
 use slamnav_world::World;

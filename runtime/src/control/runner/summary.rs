@@ -1,6 +1,6 @@
 //! What a run reports when it ends: how it ended, what it did, and its timing and memory.
 
-use crate::io::RejectCounts;
+use crate::messages::RejectCounts;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -4,8 +4,8 @@
 //! `scripts/check_can.py` (cantools). The SocketCAN I/O lives behind the `can` feature; on a
 //! kernel without CAN sockets opening the interface fails with an error that names it.
 
-use crate::control::governor::StopReason;
-use crate::io::DriveCommand;
+use crate::messages::DriveCommand;
+use crate::messages::StopReason;
 
 /// SLAMNAV_DRIVE_CMD.
 pub const DRIVE_COMMAND_ID: u16 = 0x101;

@@ -3,8 +3,8 @@
 //! command).
 
 use super::{DriveSink, IoError};
-use crate::control::governor::StopReason;
-use crate::io::DriveCommand;
+use crate::messages::DriveCommand;
+use crate::messages::StopReason;
 use std::io::Write;
 
 pub struct LogSink<W: Write> {

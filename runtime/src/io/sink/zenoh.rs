@@ -2,10 +2,10 @@
 //! to (or rmw_zenoh's), and the JSON status message.
 
 use super::{DriveCommand, DriveSink, Heartbeat};
-use crate::control::governor::StopReason;
 use crate::io::IoError;
 use crate::io::wire::{self, Header, Time, TwistStamped};
 use crate::io::zenoh::unavailable;
+use crate::messages::StopReason;
 use zenoh::Wait;
 
 /// Where drive commands go.
@@ -14,21 +14,8 @@ pub enum DriveKey {
     /// zenoh-bridge-ros2dds: the key is the topic (`cmd_vel`).
     Bridge(String),
     /// ROS 2 nodes on rmw_zenoh_cpp: the typed key of [`wire::rmw_zenoh_key`], and every
-    /// message carries the attachment rmw_zenoh reads (see [`rmw_zenoh_attachment`]).
+    /// message carries the attachment rmw_zenoh reads (see [`crate::io::zenoh::rmw_zenoh_attachment`]).
     RmwZenoh { domain_id: u32, topic: String },
-}
-
-/// rmw_zenoh's per-message attachment, in zenoh's own serialisation: "sequence_number", i64,
-/// "source_timestamp", i64 (ns since the Unix epoch), "source_gid", 16 bytes.
-pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, source_gid: &[u8; 16]) -> Vec<u8> {
-    let mut s = zenoh_ext::ZSerializer::new();
-    s.serialize("sequence_number");
-    s.serialize(sequence_number);
-    s.serialize("source_timestamp");
-    s.serialize(source_timestamp_ns);
-    s.serialize("source_gid");
-    s.serialize(source_gid);
-    s.finish().to_bytes().into_owned()
 }
 
 /// Publishes the governed command as `geometry_msgs/Twist` (or `TwistStamped`) in CDR.

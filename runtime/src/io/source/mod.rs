@@ -6,7 +6,7 @@ pub mod tum;
 pub mod zenoh;
 
 use super::IoError;
-pub use crate::config::StampClock;
+pub use crate::messages::{RejectCounts, StampClock};
 use slamnav_slam::image::GrayImage;
 
 /// One RGB-D frame in the form the pipeline takes (reused between periods).
@@ -30,28 +30,6 @@ impl Frame {
 
     pub fn height(&self) -> usize {
         self.gray.height
-    }
-}
-
-/// Counts of refused camera messages by reason (the run summary and the status carry it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RejectCounts {
-    pub malformed: u64,
-    pub encoding: u64,
-    pub step: u64,
-    pub size: u64,
-    pub endianness: u64,
-    /// Images with no partner (colour without depth, or depth without colour) within the
-    /// pairing tolerance, dropped when newer ones replaced them.
-    pub unpaired: u64,
-    /// Images stamped no later than the frame already used (out of order or repeated).
-    pub stale: u64,
-}
-
-impl RejectCounts {
-    pub fn total(&self) -> u64 {
-        self.malformed + self.encoding + self.step + self.size + self.endianness + self.unpaired + self.stale
     }
 }
 

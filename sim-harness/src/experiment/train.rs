@@ -1,7 +1,7 @@
 //! `slamnav-sim train`: TD3 on the navigation MDP with N parallel environments, as a run
 //! folder that survives being killed.
 //!
-//! The run folder it writes is described in [`crate::learn::run`].
+//! The run folder it writes is described in [`crate::experiment::run`].
 //!
 //! A resumed run continues from the last checkpoint: episodes that were running when the
 //! process died are restarted, everything else (replay, optimiser moments, counters, noise
@@ -13,12 +13,14 @@ use crate::SimError;
 use crate::baseline::{AwareConfig, AwareController, GreedyConfig, GreedyController};
 use crate::eval::Controller;
 use crate::eval::{self, Summary};
+use crate::experiment::export::policy_body;
+use crate::experiment::run::{
+    EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow, EvalRow, Progress, Run, append_csv, io_err,
+};
+use crate::experiment::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
 use crate::learn::config::{Stepping, WarmupController};
-use crate::learn::export::policy_body;
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
-use crate::learn::run::{EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow, EvalRow, Progress, Run, append_csv, io_err};
-use crate::learn::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
 use crate::learn::td3::Td3;
 use crate::mdp::env::Outcome;
 use crate::mdp::hindsight;
@@ -43,6 +45,9 @@ const LOG_EVERY_UPDATES: u64 = 200;
 pub trait Reporter {
     fn progress(&mut self, _p: &Progress, _recent_success: f64, _critic_loss: f32, _steps_per_s: f64) {}
     fn evaluated(&mut self, _row: &EvalRow) {}
+    /// Something went wrong that does not stop training (a learning-curve picture that could
+    /// not be drawn): said once, and the run goes on.
+    fn warn(&mut self, _message: &str) {}
     /// Asked after every step: true ends the session with a checkpoint (the binary answers
     /// true after SIGINT/SIGTERM, so an interrupted run loses nothing).
     fn should_stop(&mut self) -> bool {
@@ -406,7 +411,10 @@ pub fn train_locked(
             append_csv(&run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
             reporter.evaluated(&row);
             progress.last_eval = Some(row.summary);
-            let _ = crate::learn::curves::draw_run(&run.dir);
+            // The curves are a picture of eval.csv, which is written: training goes on without one.
+            if let Err(e) = crate::experiment::curves::draw_run(&run.dir) {
+                reporter.warn(&format!("learning curves not drawn: {e}"));
+            }
         }
         if progress.steps >= next_ckpt || done || progress.steps >= session_limit || interrupted {
             next_ckpt += tc.checkpoint_every_steps;
@@ -503,11 +511,20 @@ fn recent_rate(recent: &VecDeque<bool>) -> f64 {
     if recent.is_empty() { 0.0 } else { recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64 }
 }
 
+/// Removes a folder left by an earlier (possibly killed) checkpoint swap; its absence is fine,
+/// any other failure is an error (a folder that cannot be removed would break the next rename).
+fn remove_if_present(dir: &std::path::Path) -> Result<(), SimError> {
+    match std::fs::remove_dir_all(dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io_err(dir)(e)),
+        _ => Ok(()),
+    }
+}
+
 /// Writes the latest checkpoint atomically (a new folder renamed over the old one), then the
 /// per-step network snapshot and progress.json.
 fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Progress) -> Result<(), SimError> {
     let tmp = run.dir.join(CHECKPOINT_TMP_DIR);
-    let _ = std::fs::remove_dir_all(&tmp);
+    remove_if_present(&tmp)?;
     std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
     agent.save(&tmp)?;
     replay.save(&tmp.join("replay.bin"))?;
@@ -515,12 +532,12 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     std::fs::write(tmp.join("progress.json"), &text).map_err(io_err(&tmp))?;
     let ckpt = run.dir.join(CHECKPOINT_DIR);
     let old = run.dir.join(CHECKPOINT_OLD_DIR);
-    let _ = std::fs::remove_dir_all(&old);
+    remove_if_present(&old)?;
     if ckpt.exists() {
         std::fs::rename(&ckpt, &old).map_err(io_err(&ckpt))?;
     }
     std::fs::rename(&tmp, &ckpt).map_err(io_err(&ckpt))?;
-    let _ = std::fs::remove_dir_all(&old);
+    remove_if_present(&old)?;
     let snap = run.snapshot_dir(progress.steps);
     std::fs::create_dir_all(&snap).map_err(io_err(&snap))?;
     let net = crate::learn::checkpoint::NETWORKS_FILE;

@@ -92,13 +92,13 @@ pub fn load_checkpoint_actor(path: &std::path::Path) -> Result<CheckpointActor, 
     let normalizer = ObsNormalizer::from_tensors(&tensors, method.observation_spec().dims())
         .map_err(|e| SimError::Invalid(format!("{}: {e}", networks.display())))?;
     // Steps: the checkpoint's progress.json, else the snapshot folder's name.
-    let progress: Option<crate::learn::run::Progress> =
+    let progress: Option<crate::experiment::run::Progress> =
         std::fs::read_to_string(dir.join("progress.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
     let (steps, wall_s) = match progress {
         Some(p) => (p.steps, p.wall_s),
         None => {
             let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            (crate::learn::run::snapshot_steps(&name).unwrap_or(0), 0.0)
+            (crate::experiment::run::snapshot_steps(&name).unwrap_or(0), 0.0)
         }
     };
     let source = format!(

@@ -256,7 +256,7 @@ pub fn read_csv_columns(path: &Path, x: &str, ys: &[&str]) -> Result<Vec<Vec<(f6
 pub fn draw_run(dir: &Path) -> Result<(), SimError> {
     let cols = ["success_rate", "collision_rate", "slam_lost_rate", "pose_diverged_rate", "timeout_rate"];
     let data = read_csv_columns(&dir.join("eval.csv"), "step", &cols)?;
-    let method = crate::learn::run::Run::open(dir).map(|r| r.method.method).unwrap_or_else(|_| "run".into());
+    let method = crate::experiment::run::Run::open(dir).map(|r| r.method.method).unwrap_or_else(|_| "run".into());
     let series = cols
         .iter()
         .zip(data)
@@ -283,7 +283,7 @@ pub fn draw_runs_until(dirs: &[&Path], until: Option<u64>, out: &Path, title: &s
     let folder = |dir: &Path| dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     let methods: Vec<String> = dirs
         .iter()
-        .map(|d| crate::learn::run::Run::open(d).map(|r| r.method.method).unwrap_or_else(|_| folder(d)))
+        .map(|d| crate::experiment::run::Run::open(d).map(|r| r.method.method).unwrap_or_else(|_| folder(d)))
         .collect();
     let mut series = Vec::new();
     for (dir, method) in dirs.iter().zip(&methods) {

@@ -18,7 +18,7 @@
 
 use crate::SimError;
 use crate::eval::Summary;
-use crate::learn::run_folder::{self, RunLock};
+use crate::experiment::run_folder::{self, RunLock};
 use crate::mdp::env::Outcome;
 use crate::mdp::vec_env::EpisodeStart;
 use crate::method::MethodConfig;

@@ -2,12 +2,13 @@
 //! trainer per folder (an OS file lock), a checkpoint swap that can be completed or rolled back
 //! from any intermediate state, and logs trimmed back to the checkpoint a session resumes from.
 //!
-//! The checkpoint swap in [`crate::learn::train`] writes `checkpoint.tmp/` (its `progress.json`
+//! The checkpoint swap in [`crate::experiment::train`] writes `checkpoint.tmp/` (its `progress.json`
 //! last), renames `checkpoint/` to `checkpoint.old/`, renames `checkpoint.tmp/` to
 //! `checkpoint/` and removes `checkpoint.old/`. A kill between any two of these leaves one of the
 //! states [`recover_checkpoint`] repairs.
 
 use crate::SimError;
+pub use crate::learn::checkpoint::write_atomically;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -40,6 +41,7 @@ pub fn lock(dir: &Path) -> Result<RunLock, SimError> {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             let mut holder = String::new();
+            // Best effort, for the message only: the lock already answered.
             let _ = file.read_to_string(&mut holder);
             let holder = holder.trim();
             let who = if holder.is_empty() { "another process".to_string() } else { format!("process {holder}") };
@@ -123,14 +125,6 @@ pub fn trim_csv(path: &Path, keep: impl Fn(&str) -> bool) -> Result<(), SimError
         return Ok(());
     }
     write_atomically(path, out)
-}
-
-/// Rewrites `path` atomically (a temporary file renamed over it), so that a kill leaves the
-/// old content or the new, never half of either.
-pub fn write_atomically(path: &Path, bytes: impl AsRef<[u8]>) -> Result<(), SimError> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))
 }
 
 #[cfg(test)]
