@@ -1,8 +1,10 @@
 //! Cross-crate integration and hardware-in-the-loop tests for slamnav (in `tests/tests/`).
 //!
-//! This library is their harness: it builds the two real binaries (`slamnav-sim` and
-//! `slamnav-runtime`, release, with zenoh), starts them as separate processes on loopback
+//! This library is their harness: it finds the two real binaries (`slamnav-sim` and
+//! `slamnav-runtime`, with zenoh) as the test build made them, starts them as separate processes on loopback
 //! ports chosen per test, bounds every wait, and kills what it started when a test ends.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 
 use slamnav_runtime::config::ZenohConfig;
 use std::io::Read;
@@ -17,11 +19,27 @@ pub fn workspace() -> PathBuf {
 }
 
 /// Paths of the two binaries. `SLAMNAV_BIN_DIR` names a folder that has both; otherwise they
-/// are built here (`cargo build --release`, which is a no-op when they are up to date).
+/// are the ones `cargo test --workspace` builds for the integration tests (test profile:
+/// optimised, with debug assertions). Asking cargo for them again is a no-op when the outer
+/// command was `cargo test --workspace`, and builds them once otherwise, so a test never runs a
+/// stale binary and a machine compiles the workspace in one profile only.
 pub struct Binaries {
     pub sim: PathBuf,
     pub runtime: PathBuf,
 }
+
+/// Environment variables cargo sets for a test process, by prefix (not `CARGO`, `CARGO_HOME`
+/// or `CARGO_TARGET_DIR`, which the nested build needs).
+const CARGO_TEST_VARS: &[&str] = &[
+    "CARGO_MANIFEST_",
+    "CARGO_PKG_",
+    "CARGO_CRATE_",
+    "CARGO_PRIMARY_PACKAGE",
+    "CARGO_BIN_",
+    "CARGO_TARGET_TMPDIR",
+    "CARGO_RUSTC_CURRENT_DIR",
+    "OUT_DIR",
+];
 
 pub fn binaries() -> &'static Binaries {
     static BINS: OnceLock<Binaries> = OnceLock::new();
@@ -31,18 +49,28 @@ pub fn binaries() -> &'static Binaries {
             return Binaries { sim: dir.join("slamnav-sim"), runtime: dir.join("slamnav-runtime") };
         }
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let out = Command::new(cargo)
+        let mut command = Command::new(cargo);
+        // Without the variables cargo sets for this test (its package's): build scripts that
+        // watch them (ring's, for CARGO_MANIFEST_DIR) would see a change and rebuild half of
+        // zenoh, and the outer `cargo test --workspace` would rebuild it back next time.
+        for (key, _) in std::env::vars_os() {
+            let k = key.to_string_lossy();
+            if CARGO_TEST_VARS.iter().any(|p| k.starts_with(p)) {
+                command.env_remove(&key);
+            }
+        }
+        let out = command
             .current_dir(workspace())
-            .args(["build", "--release", "-p", "slamnav-sim", "-p", "slamnav-runtime"])
-            .args(["--bin", "slamnav-sim", "--bin", "slamnav-runtime", "--message-format=json"])
+            .args(["test", "--workspace", "--no-run", "--message-format=json"])
             .stderr(Stdio::inherit())
             .output()
-            .expect("running cargo build for the HIL binaries");
-        assert!(out.status.success(), "cargo build of slamnav-sim and slamnav-runtime failed");
+            .expect("running cargo test --no-run for the HIL binaries");
+        assert!(out.status.success(), "cargo test --no-run for slamnav-sim and slamnav-runtime failed");
         let mut found = (None, None);
         for line in String::from_utf8_lossy(&out.stdout).lines() {
             let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else { continue };
-            let Some(exe) = v.get("executable").and_then(|e| e.as_str()) else { continue };
+            let is_bin = v["target"]["kind"].as_array().is_some_and(|k| k.iter().any(|k| k == "bin"));
+            let Some(exe) = v.get("executable").and_then(|e| e.as_str()).filter(|_| is_bin) else { continue };
             let exe = PathBuf::from(exe);
             match exe.file_stem().and_then(|s| s.to_str()) {
                 Some("slamnav-sim") => found.0 = Some(exe),
@@ -52,7 +80,7 @@ pub fn binaries() -> &'static Binaries {
         }
         match found {
             (Some(sim), Some(runtime)) => Binaries { sim, runtime },
-            _ => panic!("cargo build did not report both executables"),
+            _ => panic!("cargo did not report both executables"),
         }
     })
 }
@@ -245,10 +273,24 @@ pub struct Hil {
 }
 
 impl Hil {
-    /// Episode `episode` of env2, both sides at `pacing`.
+    /// Episode `episode` of env2's committed evaluation set, both sides at `pacing`.
     pub fn new(episode: u64, pacing: Pacing) -> Self {
+        Self::of_set(None, episode, pacing)
+    }
+
+    /// The env2 episode the shipped ours-24 policy solves (`tests/fixtures/env2-solved.json`:
+    /// seed 1000157, a 1.07 m goal; episode 76 of the set drawn before the tracker's
+    /// initialisation rule changed), both sides at `pacing`.
+    pub fn solved(pacing: Pacing) -> Self {
+        Self::of_set(Some(&workspace().join("tests/fixtures/env2-solved.json")), 0, pacing)
+    }
+
+    fn of_set(set_file: Option<&Path>, episode: u64, pacing: Pacing) -> Self {
         let root = workspace();
         let mut sim = read_table(&root.join("configs/hil-sim.toml"));
+        if let Some(file) = set_file {
+            set(&mut sim, "set", file.display().to_string().into());
+        }
         let mut rt = read_table(&root.join("configs/hil.toml"));
         let (sim_port, runtime_port) = (free_port(), free_port());
         set(&mut sim, "episode", toml::Value::Integer(episode as i64));
