@@ -73,9 +73,9 @@ pub struct TrackerConfig {
     /// Keyframes tried per relocalisation attempt.
     pub reloc_candidates: usize,
     /// The keyframe rule compares inliers with the reference keyframe's points seen by at least
-    /// this many keyframes. ORB-SLAM2 uses 3, reached through its local mapper's neighbour
-    /// fusion, which this tracker does not run; counting all of them keeps keyframes frequent
-    /// enough (gallery sequence, measured: ATE 8.2 cm with 3, 3.5 cm with 2, 2.0 cm with 1).
+    /// this many keyframes. ORB-SLAM2 uses 3; counting all of them keeps keyframes frequent
+    /// enough. Before neighbour fusion ran (gallery: ATE 8.2 cm with 3, 2.0 cm with 1) and with
+    /// it (gallery at 320 px: 26 keyframes and ATE 5.1 cm with 3, 85 and 1.1 cm with 1).
     pub keyframe_min_observations: usize,
     /// The keyframe rule's close-point clause (RGB-D): a keyframe is wanted when fewer than
     /// `keyframe_close_tracked` close points are tracked while more than
