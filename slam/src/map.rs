@@ -301,6 +301,20 @@ impl Map {
         }
     }
 
+    /// The points keyframe `kf` holds, in keypoint order (none for an unknown keyframe).
+    pub fn keyframe_points(&self, kf: KeyFrameId) -> Vec<PointId> {
+        self.keyframes.get(&kf).map_or(Vec::new(), |k| k.points.iter().flatten().copied().collect())
+    }
+
+    /// Every point any of `kfs` holds, once each, in id order.
+    pub fn points_of_keyframes(&self, kfs: &[KeyFrameId]) -> Vec<PointId> {
+        let mut ids: Vec<PointId> =
+            kfs.iter().filter_map(|k| self.keyframes.get(k)).flat_map(|k| k.points.iter().flatten().copied()).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
     /// Moves a point (bundle adjustment): the position and its dense copy together.
     pub fn set_position(&mut self, pid: PointId, position: Point3<f64>) {
         if let Some(p) = self.points.get_mut(&pid) {

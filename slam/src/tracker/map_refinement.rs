@@ -5,6 +5,7 @@
 //! Inline rather than on a thread: training and the robot then refine the same map at the same
 //! frame, so a policy meets on the robot the SLAM it was trained with, bit for bit.
 
+use super::tracking::{PointView, view_of};
 use super::*;
 use crate::local_ba::{BaObservation, BaPose, BaProblem, local_bundle_adjust};
 
@@ -46,23 +47,14 @@ impl Tracker {
         }
         // The new keyframe's points into each neighbour.
         for &t in &targets {
-            let points: Vec<PointId> =
-                self.map.keyframes.get(&kf_id).map_or(Vec::new(), |k| k.points.iter().flatten().copied().collect());
+            let points = self.map.keyframe_points(kf_id);
             merged.extend(self.fuse(t, &points));
         }
         // The neighbours' points into the new keyframe.
-        let mut candidates: Vec<PointId> = targets
-            .iter()
-            .filter_map(|t| self.map.keyframes.get(t))
-            .flat_map(|k| k.points.iter().flatten().copied())
-            .collect();
-        candidates.sort_unstable();
-        candidates.dedup();
+        let candidates = self.map.points_of_keyframes(&targets);
         merged.extend(self.fuse(kf_id, &candidates));
         // Descriptors and viewing statistics of every point the new keyframe now holds.
-        let held: Vec<PointId> =
-            self.map.keyframes.get(&kf_id).map_or(Vec::new(), |k| k.points.iter().flatten().copied().collect());
-        for pid in held {
+        for pid in self.map.keyframe_points(kf_id) {
             self.map.update_point(pid, &self.scale_factors);
         }
         self.map.update_covisibility(kf_id);
@@ -89,20 +81,11 @@ impl Tracker {
             if p.observations.contains_key(&kf_id) {
                 continue;
             }
-            let pc = pose * p.position();
-            if pc.z <= 0.0 {
+            let Some(PointView { in_camera: pc, pixel: uv, level }) =
+                view_of(&cam, &pose, &centre, p, scale_factor, levels)
+            else {
                 continue;
-            }
-            let uv = cam.project(&pc);
-            if !cam.in_image(uv.x, uv.y) {
-                continue;
-            }
-            let offset = p.position() - centre;
-            let dist = offset.norm();
-            if dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance || offset.dot(&p.normal) < 0.5 * dist {
-                continue;
-            }
-            let level = p.predict_level(dist, scale_factor, levels);
+            };
             let radius = FUSE_WINDOW_PX * f64::from(self.scale_factors[level as usize]);
             kf.grid.in_area(&kf.keypoints, uv.x, uv.y, radius, level.saturating_sub(1), level, &mut scratch);
             let ur = uv.x - cam.bf / pc.z;
@@ -167,13 +150,7 @@ impl Tracker {
         let mut local: Vec<KeyFrameId> = vec![kf_id];
         local.extend(kf.best_covisibles(cap.saturating_sub(1)));
         let local_set: BTreeSet<KeyFrameId> = local.iter().copied().collect();
-        let mut point_ids: Vec<PointId> = local
-            .iter()
-            .filter_map(|k| self.map.keyframes.get(k))
-            .flat_map(|k| k.points.iter().flatten().copied())
-            .collect();
-        point_ids.sort_unstable();
-        point_ids.dedup();
+        let mut point_ids = self.map.points_of_keyframes(&local);
         point_ids.retain(|p| self.map.point(*p).is_some());
         if point_ids.is_empty() {
             return;

@@ -3,6 +3,7 @@
 //! local map (the keyframes that share points with this frame) to refine the pose.
 
 use super::*;
+use crate::map::MapPoint;
 
 impl Tracker {
     pub(super) fn track_motion_model(&mut self, times: &mut StageTimes) -> bool {
@@ -133,25 +134,12 @@ impl Tracker {
         // Visibility: in front, inside the image, within the scale-invariance range and seen
         // from less than 60° off its mean viewing direction.
         let mut visible: Vec<(PointId, u8)> = Vec::new();
+        let (scale_factor, levels) = (f64::from(self.config.orb.scale_factor), self.scale_factors.len());
         for pid in &candidates {
             let Some(p) = self.map.point(*pid) else { continue };
-            let pc = pose * p.position();
-            if pc.z <= 0.0 {
-                continue;
+            if let Some(view) = view_of(&self.camera, &pose, &centre, p, scale_factor, levels) {
+                visible.push((*pid, view.level));
             }
-            let uv = self.camera.project(&pc);
-            if !self.camera.in_image(uv.x, uv.y) {
-                continue;
-            }
-            let dist = (p.position() - centre).norm();
-            if dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance {
-                continue;
-            }
-            if (p.position() - centre).dot(&p.normal) < 0.5 * dist {
-                continue;
-            }
-            let level = p.predict_level(dist, self.config.orb.scale_factor as f64, self.scale_factors.len());
-            visible.push((*pid, level));
         }
         for (pid, _) in &visible {
             if let Some(p) = self.map.point_mut(*pid) {
@@ -190,6 +178,41 @@ impl Tracker {
         // The consistency check: enough inliers, and a position they determine.
         inliers >= need && self.last_sigma <= max_sigma
     }
+}
+
+/// Where a view sees a map point, when it can: the point in the camera frame, its pixel and the
+/// pyramid level it is predicted at.
+pub(super) struct PointView {
+    pub(super) in_camera: Point3<f64>,
+    pub(super) pixel: Point2<f64>,
+    pub(super) level: u8,
+}
+
+/// ORB-SLAM2's frustum test, shared by local-map tracking and neighbour fusion: the point is in
+/// front of the camera at `camera_from_world` (centre `centre`), projects inside the image, lies
+/// within its scale-invariance range and is seen less than 60° off its mean viewing direction.
+pub(super) fn view_of(
+    camera: &PinholeCamera,
+    camera_from_world: &Isometry3<f64>,
+    centre: &Point3<f64>,
+    p: &MapPoint,
+    scale_factor: f64,
+    levels: usize,
+) -> Option<PointView> {
+    let in_camera = camera_from_world * p.position();
+    if in_camera.z <= 0.0 {
+        return None;
+    }
+    let pixel = camera.project(&in_camera);
+    if !camera.in_image(pixel.x, pixel.y) {
+        return None;
+    }
+    let offset = p.position() - centre;
+    let dist = offset.norm();
+    if dist < 0.8 * p.min_distance || dist > 1.2 * p.max_distance || offset.dot(&p.normal) < 0.5 * dist {
+        return None;
+    }
+    Some(PointView { in_camera, pixel, level: p.predict_level(dist, scale_factor, levels) })
 }
 
 /// Projects map points into `frame` at `pose` and matches each to the closest unmatched
