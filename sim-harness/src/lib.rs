@@ -7,6 +7,7 @@ pub mod commands;
 pub mod episodes;
 pub mod eval;
 pub mod experiment;
+pub mod hazard;
 pub mod hil;
 pub mod learn;
 pub mod mapview;

@@ -31,6 +31,10 @@ enum Command {
     /// The world calibration protocol (docs/worlds.md): greedy-gt, greedy-slam and aware on the
     /// world's evaluation set, the four figures and whether each holds.
     Calibrate(cli::calibrate::Args),
+    /// The SLAM-hazard map of a world: per floor cell and heading, whether the view holds
+    /// enough keypoints with depth to track; and the share of greedy-slam's losses a heading
+    /// towards the goal would have avoided.
+    Hazards(cli::hazards::Args),
     /// Evaluate a .policy on a world's fixed evaluation set (success, collision, lost, diverged, timeout, eq. 10).
     Eval(cli::eval::Args),
     /// Train a method preset with TD3 into a run folder (resumable).
@@ -67,6 +71,7 @@ fn main() -> Result<()> {
         Command::BenchEnv(args) => cli::bench_env::run(args),
         Command::Baseline(args) => cli::baseline::run(args),
         Command::Calibrate(args) => cli::calibrate::run(args),
+        Command::Hazards(args) => cli::hazards::run(args),
         Command::Eval(args) => cli::eval::run(args),
         Command::Train(args) => cli::train::run(args),
         Command::LearnerCheck(args) => cli::learner_check::run(args),

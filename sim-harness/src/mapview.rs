@@ -100,6 +100,17 @@ impl MapView {
             let c = world.surfaces[f.side].texture.mean_colour();
             self.polygon(&f.footprint, [c[0], c[1], c[2], 255], Some(([40, 40, 40, 255], 1.0)));
         }
+        self.draw_walls(world);
+    }
+
+    /// A filled polygon without outline (an overlay under the walls).
+    pub fn fill(&mut self, pts: &[Point2<f64>], rgba: [u8; 4]) {
+        self.polygon(pts, rgba, None);
+    }
+
+    /// The walls, each side in its surface's colour (plain sides light grey): drawn again over
+    /// an overlay so that it does not hide them.
+    pub fn draw_walls(&mut self, world: &World) {
         for w in &world.walls {
             // Each side drawn in its own surface's colour; plain sides in light grey.
             let n = (w.end - w.start).normalize();

@@ -100,6 +100,24 @@ impl OccupancyGrid {
 
     /// Area of the free space connected to any free cell inside the given regions, m².
     pub fn reachable_area_m2(&self, regions: &[SpawnRegion]) -> f64 {
+        let labels = self.region_components(regions);
+        let cells = self.label.iter().filter(|l| labels.binary_search(l).is_ok()).count();
+        cells as f64 * self.resolution_m * self.resolution_m
+    }
+
+    /// A test of whether a point is free and connected to a free cell inside one of the
+    /// regions: somewhere an episode's robot can be. The components are found once.
+    pub fn reachable<'g>(&'g self, regions: &[SpawnRegion]) -> impl Fn(&Point2<f64>) -> bool + 'g {
+        let labels = self.region_components(regions);
+        move |p| {
+            self.cell_of(p)
+                .map(|(x, y)| self.label[y * self.width + x])
+                .is_some_and(|l| l != 0 && labels.binary_search(&l).is_ok())
+        }
+    }
+
+    /// Labels of the components that touch a free cell inside the regions, sorted.
+    fn region_components(&self, regions: &[SpawnRegion]) -> Vec<u32> {
         let mut labels = Vec::new();
         for r in regions {
             let (Some((x0, y0)), Some((x1, y1))) = (self.cell_of(&r.min), self.cell_of(&r.max)) else { continue };
@@ -114,8 +132,7 @@ impl OccupancyGrid {
         }
         labels.sort_unstable();
         labels.dedup();
-        let cells = self.label.iter().filter(|l| labels.binary_search(l).is_ok()).count();
-        cells as f64 * self.resolution_m * self.resolution_m
+        labels
     }
 
     /// 8-connected components; a diagonal move needs both orthogonal neighbours free, so paths

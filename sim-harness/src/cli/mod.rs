@@ -122,6 +122,7 @@ pub mod calibrate_threshold;
 pub mod curves;
 pub mod episodes;
 pub mod eval;
+pub mod hazards;
 pub mod learner_check;
 pub mod record;
 pub mod render;

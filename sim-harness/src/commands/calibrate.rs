@@ -1,20 +1,26 @@
 //! `slamnav-sim calibrate`: the world calibration protocol of docs/worlds.md on one world.
 //!
-//! The three hand-written controllers drive the world's fixed evaluation set and four figures
+//! The three hand-written controllers drive the world's fixed evaluation set and three figures
 //! say whether the world is as hard to localise in as the paper's scene it stands in for:
 //!
 //! 1. success(greedy-slam) / success(greedy-gt) within ±0.10 of the paper's NP-SLAM / NP-GT;
 //! 2. of the episodes greedy-slam fails and greedy-gt succeeds, at least 60 % end in a SLAM
 //!    loss or a diverged pose (the difficulty is localisation, not obstacles);
-//! 3. success(aware) − success(greedy-slam) ≥ 15 points (the failures are avoidable by path
-//!    choice with the map-point state);
 //! 4. success(greedy-gt) ≥ 50 % (goals are reachable often enough to learn from).
 //!
-//! The figures are a pure function of the three outcome lists ([`figures`]), tested on
-//! constructed outcomes.
+//! Two more are reported beside them and decide nothing: the aware controller's gain over
+//! greedy-slam (once condition 3: whether path choice wins the losses back is for the learned
+//! method to show), and avoidability — the share of greedy-slam's losses where, at the last
+//! tracked pose, the hazard map holds a safe heading towards the goal (target ≥ 50 %: room for a
+//! policy to win).
+//!
+//! The figures are a pure function of the three outcome lists and the avoidability
+//! ([`figures`]), tested on constructed outcomes.
 
 use crate::SimError;
 use crate::commands::baseline::{self, BaselineKind, BaselineReport};
+use crate::commands::hazards::{self, HazardFigures};
+use crate::hazard::HazardMap;
 use crate::mdp::env::Outcome;
 use serde::Serialize;
 use slamnav_util::stats::wilson_interval;
@@ -24,8 +30,11 @@ use slamnav_world::{CameraConfig, EpisodeSpec, World};
 pub const RATIO_TOLERANCE: f64 = 0.10;
 /// Smallest share of greedy-slam's extra failures that must be SLAM losses or divergences.
 pub const MIN_LOCALISATION_SHARE: f64 = 0.60;
-/// Smallest gain of the aware controller over greedy-slam, as a share of episodes.
+/// Gain of the aware controller over greedy-slam that once made condition 3, as a share of
+/// episodes (reported against it, deciding nothing).
 pub const MIN_AWARE_GAIN: f64 = 0.15;
+/// Share of greedy-slam's losses that should be avoidable (reported, deciding nothing).
+pub const MIN_AVOIDABILITY: f64 = 0.50;
 /// Smallest success of greedy-gt.
 pub const MIN_GREEDY_GT: f64 = 0.50;
 /// Slack of the comparisons against the limits: rates are multiples of 1/episodes, so a rate
@@ -50,6 +59,8 @@ pub struct Condition {
     pub value: Option<f64>,
     pub target: String,
     pub holds: bool,
+    /// Whether the world's calibration depends on it (else it is reported beside).
+    pub required: bool,
 }
 
 /// The four figures of the protocol.
@@ -65,6 +76,7 @@ pub struct Figures {
     /// Of those, the ones that end in a SLAM loss or a diverged pose.
     pub extra_localisation_failures: usize,
     pub conditions: Vec<Condition>,
+    /// Every required condition holds: the world is calibrated.
     pub all_hold: bool,
 }
 
@@ -72,8 +84,15 @@ fn is_localisation_failure(o: Outcome) -> bool {
     matches!(o, Outcome::SlamLost | Outcome::PoseDiverged)
 }
 
-/// The protocol's figures from the three controllers' outcomes on the same episodes (in order).
-pub fn figures(gt: &[Outcome], slam: &[Outcome], aware: &[Outcome], paper_ratio: f64) -> Result<Figures, SimError> {
+/// The protocol's figures from the three controllers' outcomes on the same episodes (in order)
+/// and the avoidability of greedy-slam's losses (None: no losses, or not measured).
+pub fn figures(
+    gt: &[Outcome],
+    slam: &[Outcome],
+    aware: &[Outcome],
+    avoidability: Option<f64>,
+    paper_ratio: f64,
+) -> Result<Figures, SimError> {
     let n = gt.len();
     if n == 0 || slam.len() != n || aware.len() != n {
         return Err(SimError::Invalid(format!(
@@ -104,27 +123,38 @@ pub fn figures(gt: &[Outcome], slam: &[Outcome], aware: &[Outcome], paper_ratio:
                 paper_ratio + RATIO_TOLERANCE
             ),
             holds: ratio.is_some_and(|r| (r - paper_ratio).abs() <= RATIO_TOLERANCE + ROUNDING_SLACK),
+            required: true,
         },
         Condition {
             name: "localisation share of greedy-slam's extra failures",
             value: share,
             target: format!("≥ {MIN_LOCALISATION_SHARE:.2}"),
             holds: share.is_some_and(|s| s >= MIN_LOCALISATION_SHARE - ROUNDING_SLACK),
-        },
-        Condition {
-            name: "aware − greedy-slam",
-            value: Some(gain),
-            target: format!("≥ {MIN_AWARE_GAIN:.2}"),
-            holds: gain >= MIN_AWARE_GAIN - ROUNDING_SLACK,
+            required: true,
         },
         Condition {
             name: "greedy-gt",
             value: Some(s_gt),
             target: format!("≥ {MIN_GREEDY_GT:.2}"),
             holds: s_gt >= MIN_GREEDY_GT - ROUNDING_SLACK,
+            required: true,
+        },
+        Condition {
+            name: "aware − greedy-slam (reported)",
+            value: Some(gain),
+            target: format!("≥ {MIN_AWARE_GAIN:.2}"),
+            holds: gain >= MIN_AWARE_GAIN - ROUNDING_SLACK,
+            required: false,
+        },
+        Condition {
+            name: "avoidable share of greedy-slam's losses (reported)",
+            value: avoidability,
+            target: format!("≥ {MIN_AVOIDABILITY:.2}"),
+            holds: avoidability.is_some_and(|a| a >= MIN_AVOIDABILITY - ROUNDING_SLACK),
+            required: false,
         },
     ];
-    let all_hold = conditions.iter().all(|c| c.holds);
+    let all_hold = conditions.iter().filter(|c| c.required).all(|c| c.holds);
     Ok(Figures {
         episodes: n,
         greedy_gt_success: s_gt,
@@ -158,6 +188,8 @@ pub struct CalibrationReport {
     pub world_version: u32,
     pub controllers: Vec<ControllerLine>,
     pub figures: Figures,
+    /// The hazard map's figures and where greedy-slam's losses happened.
+    pub hazards: HazardFigures,
     /// Every controller's episodes, in the order of [`Self::controllers`].
     #[serde(skip)]
     pub details: Vec<BaselineReport>,
@@ -179,10 +211,16 @@ pub fn run(
     })?;
     let mut details = Vec::new();
     for kind in BaselineKind::ALL {
-        details.push(baseline::run(world.clone(), camera, kind, set, threads, keep_trajectories)?);
+        // Greedy-slam's trajectories always: avoidability needs its last tracked poses.
+        let keep = keep_trajectories || kind == BaselineKind::GreedySlam;
+        details.push(baseline::run(world.clone(), camera, kind, set, threads, keep)?);
     }
+    let t0 = std::time::Instant::now();
+    let map = HazardMap::compute(&world, camera, slamnav_world::RobotConfig::default(), threads)?;
+    let hazards = hazards::figures(&world, camera, &map, set, Some(&details[1]), t0.elapsed().as_secs_f64())?;
     let outcomes = |r: &BaselineReport| r.episodes_detail.iter().map(|e| e.outcome).collect::<Vec<_>>();
-    let figures = figures(&outcomes(&details[0]), &outcomes(&details[1]), &outcomes(&details[2]), ratio)?;
+    let figures =
+        figures(&outcomes(&details[0]), &outcomes(&details[1]), &outcomes(&details[2]), hazards.avoidability, ratio)?;
     let controllers = BaselineKind::ALL
         .iter()
         .zip(&details)
@@ -201,7 +239,14 @@ pub fn run(
             }
         })
         .collect();
-    Ok(CalibrationReport { world: world.name.clone(), world_version: world.version, controllers, figures, details })
+    Ok(CalibrationReport {
+        world: world.name.clone(),
+        world_version: world.version,
+        controllers,
+        figures,
+        hazards,
+        details,
+    })
 }
 
 /// Episodes drawn by [`plot_rescued`] at most.
@@ -286,8 +331,26 @@ pub fn markdown(r: &CalibrationReport) -> String {
     s += "\n| condition | value | target | holds |\n|---|---|---|---|\n";
     for c in &r.figures.conditions {
         let v = c.value.map_or("n/a".to_string(), |v| format!("{v:.2}"));
-        s += &format!("| {} | {v} | {} | {} |\n", c.name, c.target, if c.holds { "yes" } else { "**no**" });
+        let holds = match (c.holds, c.required) {
+            (true, _) => "yes",
+            (false, true) => "**no**",
+            (false, false) => "no",
+        };
+        s += &format!("| {} | {v} | {} | {holds} |\n", c.name, c.target);
     }
+    let h = &r.hazards;
+    s += &format!(
+        "\n{}: hazard map at {} × {} (a heading is hazardous below {} keypoints with depth): every heading hazardous on {} of the reachable floor ({:.1} m²), {} of headings hazardous on average; {} greedy-slam losses, {} of them avoidable.\n",
+        if r.figures.all_hold { "Calibrated" } else { "Not calibrated" },
+        h.width,
+        h.height,
+        h.threshold,
+        pct(h.blind_floor_share),
+        h.reachable_floor_m2,
+        pct(h.hazardous_heading_share),
+        h.losses.len(),
+        h.avoidability.map_or("n/a".into(), pct),
+    );
     s
 }
 
@@ -307,47 +370,61 @@ mod tests {
         let gt = repeat(&[(S, 60), (C, 40)]);
         let slam = repeat(&[(S, 33), (L, 20), (D, 3), (C, 4), (C, 40)]);
         let aware = repeat(&[(S, 50), (T, 10), (C, 40)]);
-        let f = figures(&gt, &slam, &aware, 33.0 / 61.0).unwrap();
+        let f = figures(&gt, &slam, &aware, Some(0.6), 33.0 / 61.0).unwrap();
         assert_eq!((f.greedy_gt_success, f.greedy_slam_success, f.aware_success), (0.60, 0.33, 0.50));
         assert_eq!((f.extra_failures, f.extra_localisation_failures), (27, 23));
         let values: Vec<Option<f64>> = f.conditions.iter().map(|c| c.value).collect();
         assert!((values[0].unwrap() - 0.55).abs() < 1e-12);
         assert!((values[1].unwrap() - 23.0 / 27.0).abs() < 1e-12);
-        assert!((values[2].unwrap() - 0.17).abs() < 1e-12);
+        assert!((values[2].unwrap() - 0.60).abs() < 1e-12);
+        assert!((values[3].unwrap() - 0.17).abs() < 1e-12);
+        assert_eq!(values[4], Some(0.6));
         assert!(f.all_hold, "{:?}", f.conditions);
     }
 
     #[test]
     fn today_s_env1_fails_the_ratio_and_each_condition_can_fail_alone() {
+        let holds = |f: &Figures| f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>();
         // env1 before calibration: greedy-gt 54 %, greedy-slam 14 %.
         let gt = repeat(&[(S, 54), (C, 46)]);
         let slam = repeat(&[(S, 14), (L, 40), (C, 46)]);
         let aware = repeat(&[(S, 30), (L, 24), (C, 46)]);
-        let f = figures(&gt, &slam, &aware, 0.54).unwrap();
-        let holds: Vec<bool> = f.conditions.iter().map(|c| c.holds).collect();
-        assert_eq!(holds, [false, true, true, true], "{:?}", f.conditions);
+        let f = figures(&gt, &slam, &aware, Some(0.5), 0.54).unwrap();
+        assert_eq!(holds(&f), [false, true, true, true, true], "{:?}", f.conditions);
+        assert!(!f.all_hold);
         // Extra failures that are collisions, not losses.
         let slam_c = repeat(&[(S, 30), (C, 24), (C, 46)]);
-        let f = figures(&gt, &slam_c, &repeat(&[(S, 50), (C, 50)]), 0.54).unwrap();
-        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, false, true, true]);
-        // No room for path choice.
-        let f = figures(&gt, &repeat(&[(S, 30), (L, 24), (C, 46)]), &repeat(&[(S, 40), (C, 60)]), 0.54).unwrap();
-        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, true, false, true]);
+        let f = figures(&gt, &slam_c, &repeat(&[(S, 50), (C, 50)]), None, 0.54).unwrap();
+        assert_eq!(holds(&f), [true, false, true, true, false]);
+        assert!(!f.all_hold);
         // Goals too hard even on the true pose.
         let gt_low = repeat(&[(S, 40), (C, 60)]);
-        let f = figures(&gt_low, &repeat(&[(S, 22), (L, 18), (C, 60)]), &repeat(&[(S, 40), (C, 60)]), 0.54).unwrap();
-        assert_eq!(f.conditions.iter().map(|c| c.holds).collect::<Vec<_>>(), [true, true, true, false]);
+        let f = figures(&gt_low, &repeat(&[(S, 22), (L, 18), (C, 60)]), &repeat(&[(S, 40), (C, 60)]), Some(0.7), 0.54)
+            .unwrap();
+        assert_eq!(holds(&f), [true, true, false, true, true]);
+        assert!(!f.all_hold);
+    }
+
+    #[test]
+    fn the_reported_figures_decide_nothing() {
+        // No room for the aware controller and few avoidable losses: calibrated all the same.
+        let gt = repeat(&[(S, 54), (C, 46)]);
+        let slam = repeat(&[(S, 30), (L, 24), (C, 46)]);
+        let f = figures(&gt, &slam, &repeat(&[(S, 30), (L, 24), (C, 46)]), Some(0.2), 0.54).unwrap();
+        let reported: Vec<(bool, bool)> = f.conditions.iter().map(|c| (c.required, c.holds)).collect();
+        assert_eq!(reported, [(true, true), (true, true), (true, true), (false, false), (false, false)]);
+        assert!(f.all_hold);
     }
 
     #[test]
     fn undefined_figures_do_not_hold_and_mismatched_sets_are_refused() {
         let none = repeat(&[(C, 10)]);
-        let f = figures(&none, &none, &none, 0.54).unwrap();
+        let f = figures(&none, &none, &none, None, 0.54).unwrap();
         assert_eq!(f.conditions[0].value, None, "no greedy-gt success: no ratio");
         assert_eq!(f.conditions[1].value, None, "no extra failures: no share");
         assert!(!f.all_hold);
-        assert!(figures(&none, &none[..5], &none, 0.54).is_err());
-        assert!(figures(&[], &[], &[], 0.54).is_err());
+        assert!(figures(&none, &none[..5], &none, None, 0.54).is_err());
+        assert!(figures(&[], &[], &[], None, 0.54).is_err());
     }
 
     #[test]

@@ -5,6 +5,7 @@ pub mod bench_env;
 pub mod calibrate;
 pub mod calibrate_threshold;
 pub mod evaluate;
+pub mod hazards;
 pub mod record;
 pub mod render;
 pub mod report;

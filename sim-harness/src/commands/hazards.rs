@@ -1,0 +1,217 @@
+//! `slamnav-sim hazards`: a world's SLAM-hazard map ([`crate::hazard`]), drawn over its floor
+//! plan, and how many of greedy-slam's losses on the evaluation set a different heading would
+//! have avoided.
+
+use crate::SimError;
+use crate::commands::baseline::{self, BaselineKind, BaselineReport};
+use crate::hazard::{self, HazardMap, LossSite, ViewCounter};
+use crate::mapview::MapView;
+use crate::mdp::env::Outcome;
+use nalgebra::{Isometry2, Point2, Vector2};
+use serde::Serialize;
+use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, World};
+use std::path::Path;
+
+/// A world's hazard figures, and avoidability when greedy-slam was run.
+#[derive(Debug, Clone, Serialize)]
+pub struct HazardFigures {
+    pub world: String,
+    pub world_version: u32,
+    pub width: u32,
+    pub height: u32,
+    pub threshold: usize,
+    pub reachable_cells: usize,
+    pub reachable_floor_m2: f64,
+    /// Share of the reachable floor where every heading is hazardous.
+    pub blind_floor_share: f64,
+    /// Mean share of hazardous headings over the reachable floor.
+    pub hazardous_heading_share: f64,
+    /// Greedy-slam episodes run (0: the map alone).
+    pub episodes: usize,
+    pub greedy_slam_success: Option<f64>,
+    /// Greedy-slam's losses (SLAM lost) and where they happened.
+    pub losses: Vec<LossSite>,
+    /// Share of the losses with a safe heading within ±90° of the goal at the last tracked pose.
+    pub avoidability: Option<f64>,
+    /// Median keypoints with depth in the view from the last tracked pose of the losses.
+    pub loss_view_with_depth_median: Option<f64>,
+    pub map_wall_s: f64,
+}
+
+/// The hazard map, and with `set` non-empty greedy-slam's losses on it.
+pub struct HazardRun {
+    pub map: HazardMap,
+    pub figures: HazardFigures,
+    /// Greedy-slam's episodes (with trajectories), when run.
+    pub greedy_slam: Option<BaselineReport>,
+}
+
+pub fn run(world: &World, camera: CameraConfig, set: &[EpisodeSpec], threads: usize) -> Result<HazardRun, SimError> {
+    let robot = RobotConfig::default();
+    let t0 = std::time::Instant::now();
+    let map = HazardMap::compute(world, camera, robot, threads)?;
+    let map_wall_s = t0.elapsed().as_secs_f64();
+    let greedy_slam = if set.is_empty() {
+        None
+    } else {
+        Some(baseline::run(world.clone(), camera, BaselineKind::GreedySlam, set, threads, true)?)
+    };
+    let figures = figures(world, camera, &map, set, greedy_slam.as_ref(), map_wall_s)?;
+    Ok(HazardRun { map, figures, greedy_slam })
+}
+
+/// The figures of a map and, when given, greedy-slam's episodes on `set` (with trajectories).
+pub fn figures(
+    world: &World,
+    camera: CameraConfig,
+    map: &HazardMap,
+    set: &[EpisodeSpec],
+    greedy_slam: Option<&BaselineReport>,
+    map_wall_s: f64,
+) -> Result<HazardFigures, SimError> {
+    let losses = match greedy_slam {
+        Some(r) => loss_sites(world, camera, map, set, r)?,
+        None => Vec::new(),
+    };
+    let mut views: Vec<f64> = losses.iter().map(|s| f64::from(s.view.with_depth)).collect();
+    let cell_area = map.cell_m * map.cell_m;
+    Ok(HazardFigures {
+        world: world.name.clone(),
+        world_version: world.version,
+        width: map.width,
+        height: map.height,
+        threshold: map.threshold,
+        reachable_cells: map.cells.len(),
+        reachable_floor_m2: map.cells.len() as f64 * cell_area,
+        blind_floor_share: map.blind_floor_share(),
+        hazardous_heading_share: map.hazardous_heading_share(),
+        episodes: greedy_slam.map_or(0, |r| r.summary.episodes),
+        greedy_slam_success: greedy_slam.map(|r| r.summary.success_rate),
+        avoidability: hazard::avoidability(&losses),
+        loss_view_with_depth_median: (!views.is_empty()).then(|| crate::commands::median(&mut views)),
+        losses,
+        map_wall_s,
+    })
+}
+
+/// Where each of greedy-slam's SLAM losses happened, and whether a heading towards the goal was
+/// safe there.
+pub fn loss_sites(
+    world: &World,
+    camera: CameraConfig,
+    map: &HazardMap,
+    set: &[EpisodeSpec],
+    greedy_slam: &BaselineReport,
+) -> Result<Vec<LossSite>, SimError> {
+    let mut counter = ViewCounter::new(camera, RobotConfig::default());
+    let mut sites = Vec::new();
+    for e in greedy_slam.episodes_detail.iter().filter(|e| e.outcome == Outcome::SlamLost) {
+        let (Some(truth), Some(estimate)) = (&e.truth, &e.estimate) else {
+            return Err(SimError::Invalid("avoidability needs greedy-slam's trajectories".into()));
+        };
+        let spec =
+            set.get(e.index).ok_or_else(|| SimError::Invalid(format!("episode {} is not in the set", e.index)))?;
+        let Some(last) = hazard::last_tracked(truth, estimate) else { continue };
+        let p = Point2::new(last[0], last[1]);
+        let goal = Point2::new(spec.goal[0], spec.goal[1]);
+        let view = counter.count(world, Isometry2::new(p.coords, last[2]));
+        let avoidable = map.safe_heading_towards(&p, &goal).unwrap_or(false);
+        sites.push(LossSite { episode: e.index, last_tracked: last, goal: spec.goal, view, avoidable });
+    }
+    Ok(sites)
+}
+
+/// The map drawn over the floor plan: each reachable cell coloured by its share of hazardous
+/// headings (green: none, red: all).
+pub fn draw(world: &World, map: &HazardMap) -> Result<MapView, SimError> {
+    let mut view = MapView::new(world)?;
+    let h = map.cell_m / 2.0;
+    for c in &map.cells {
+        let (x, y) = (c.centre[0], c.centre[1]);
+        let corners = [
+            Point2::new(x - h, y - h),
+            Point2::new(x + h, y - h),
+            Point2::new(x + h, y + h),
+            Point2::new(x - h, y + h),
+        ];
+        view.fill(&corners, hazard::share_colour(c.hazardous_share(map.threshold)));
+    }
+    view.draw_walls(world);
+    Ok(view)
+}
+
+/// Most loss episodes drawn by [`draw_losses`].
+const MAX_LOSS_PLOTS: usize = 8;
+
+/// Draws up to eight avoidable losses into `dir` as `loss-NNN.png`: greedy-slam's true path
+/// (red) over the hazard map, its last tracked pose, the goal, and the safe headings there
+/// within ±90° of the goal (blue rays). Returns the number drawn.
+pub fn draw_losses(dir: &Path, world: &World, run: &HazardRun, set: &[EpisodeSpec]) -> Result<usize, SimError> {
+    const PATH_RGBA: [u8; 4] = [200, 40, 40, 255];
+    const SAFE_RGBA: [u8; 4] = [30, 90, 200, 255];
+    const GOAL_RGBA: [u8; 4] = [20, 160, 60, 255];
+    const GOAL_RADIUS_M: f64 = 0.5;
+    const RAY_M: f64 = 0.8;
+    let Some(report) = &run.greedy_slam else { return Ok(0) };
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
+    let robot = RobotConfig::default().radius_m;
+    let hfov = slamnav_world::camera::XTION_HFOV_DEG.to_radians();
+    let mut drawn = 0;
+    for site in run.figures.losses.iter().filter(|s| s.avoidable).take(MAX_LOSS_PLOTS) {
+        let Some(record) = report.episodes_detail.iter().find(|e| e.index == site.episode) else { continue };
+        let Some(spec) = set.get(site.episode) else { continue };
+        let mut view = draw(world, &run.map)?;
+        let goal = Point2::new(spec.goal[0], spec.goal[1]);
+        view.circle(goal, GOAL_RADIUS_M, [20, 160, 60, 50], Some(GOAL_RGBA));
+        if let Some(truth) = &record.truth {
+            let pts: Vec<Point2<f64>> = truth.iter().map(|p| Point2::new(p[0], p[1])).collect();
+            view.polyline(&pts, PATH_RGBA, 2.0);
+        }
+        let p = Point2::new(site.last_tracked[0], site.last_tracked[1]);
+        if let Some(cell) = run.map.nearest_cell(&p) {
+            let bearing = (goal.y - p.y).atan2(goal.x - p.x);
+            for k in 0..run.map.headings {
+                let d = (hazard::heading_yaw(k, run.map.headings) - bearing).rem_euclid(std::f64::consts::TAU);
+                let off = d.min(std::f64::consts::TAU - d);
+                if off <= hazard::AVOID_HALF_ANGLE_RAD + 1e-9 && !cell.hazardous(k, run.map.threshold) {
+                    view.polyline(&[p, p + hazard::heading_vector(k, run.map.headings) * RAY_M], SAFE_RGBA, 1.5);
+                }
+            }
+        }
+        let start = Isometry2::new(Vector2::new(spec.start[0], spec.start[1]), spec.start[2]);
+        view.robot(&start, robot, hfov, [90, 90, 90, 255]);
+        view.robot(&Isometry2::new(p.coords, site.last_tracked[2]), robot, hfov, PATH_RGBA);
+        view.save(&dir.join(format!("loss-{:03}.png", site.episode)))?;
+        drawn += 1;
+    }
+    Ok(drawn)
+}
+
+/// Markdown lines of the figures.
+pub fn markdown(f: &HazardFigures) -> String {
+    let pct = |x: f64| format!("{:.0} %", 100.0 * x);
+    let mut s = format!(
+        "**{}** (world version {}, {} × {}, a heading is hazardous below {} keypoints with depth)\n\n| figure | value |\n|---|---|\n",
+        f.world, f.world_version, f.width, f.height, f.threshold
+    );
+    s += &format!("| reachable floor | {:.1} m² ({} cells) |\n", f.reachable_floor_m2, f.reachable_cells);
+    s += &format!("| floor where every heading is hazardous | {} |\n", pct(f.blind_floor_share));
+    s += &format!("| hazardous headings, mean over the floor | {} |\n", pct(f.hazardous_heading_share));
+    if f.episodes > 0 {
+        s += &format!(
+            "| greedy-slam success ({} episodes) | {} |\n",
+            f.episodes,
+            f.greedy_slam_success.map_or("n/a".into(), pct)
+        );
+        s += &format!("| greedy-slam losses | {} |\n", f.losses.len());
+        s += &format!(
+            "| avoidable losses (a safe heading within ±90° of the goal) | {} |\n",
+            f.avoidability.map_or("n/a".into(), pct)
+        );
+        s += &format!(
+            "| keypoints with depth at the last tracked pose, median | {} |\n",
+            f.loss_view_with_depth_median.map_or("n/a".into(), |m| format!("{m:.0}"))
+        );
+    }
+    s
+}
