@@ -86,20 +86,10 @@ pub fn save(set: &EvaluationSet, path: &Path) -> Result<(), SimError> {
     std::fs::write(path, text + "\n").map_err(|source| SimError::Io { path: path.display().to_string(), source })
 }
 
-/// (world, split, set JSON) of the committed sets, embedded like the worlds so that
+/// (world, split, set JSON) of the committed sets — every `configs/eval/W.json` and
+/// `W.validation.json` (the build script lists the folder) — embedded like the worlds so that
 /// `--world env1` finds its sets without the source tree.
-pub const SHIPPED_EVAL_SETS: &[(&str, Split, &str)] = &[
-    ("gallery", Split::Evaluation, include_str!("../../configs/eval/gallery.json")),
-    ("env1", Split::Evaluation, include_str!("../../configs/eval/env1.json")),
-    ("env2", Split::Evaluation, include_str!("../../configs/eval/env2.json")),
-    ("env3", Split::Evaluation, include_str!("../../configs/eval/env3.json")),
-    ("env1-harsh", Split::Evaluation, include_str!("../../configs/eval/env1-harsh.json")),
-    ("gallery", Split::Validation, include_str!("../../configs/eval/gallery.validation.json")),
-    ("env1", Split::Validation, include_str!("../../configs/eval/env1.validation.json")),
-    ("env2", Split::Validation, include_str!("../../configs/eval/env2.validation.json")),
-    ("env3", Split::Validation, include_str!("../../configs/eval/env3.validation.json")),
-    ("env1-harsh", Split::Validation, include_str!("../../configs/eval/env1-harsh.validation.json")),
-];
+pub const SHIPPED_EVAL_SETS: &[(&str, Split, &str)] = include!(concat!(env!("OUT_DIR"), "/shipped_sets.rs"));
 
 /// Where a shipped world's set of a split is kept in the source tree.
 pub fn shipped_set_path(world: &str, split: Split) -> String {
@@ -135,7 +125,7 @@ pub fn resolve(world: &World, file: Option<&Path>, split: Split) -> Result<Evalu
     }
     if set.split != split {
         return Err(SimError::Invalid(format!(
-            "the set is a {} set, but a {} set was asked for",
+            "the set is a {0} set, but the {1} split was asked for (pass --split {0} to use it)",
             set.split.name(),
             split.name()
         )));

@@ -129,11 +129,11 @@ fn worlds_lists_every_shipped_world() {
 #[test]
 fn worlds_describes_a_world_file() {
     let file = format!("{}/../docs/runs/calibration/candidates/env1-v2a.toml", env!("CARGO_MANIFEST_DIR"));
-    let report = last_json(&sim(&["worlds", "--json", "--world", &file, "--world", "env1"]));
+    let report = last_json(&sim(&["worlds", "--json", "--world", &file, "--world", "env1-harsh"]));
     let worlds = report["worlds"].as_array().unwrap();
     assert_eq!(worlds.len(), 2);
     let (candidate, shipped) = (&worlds[0], &worlds[1]);
-    assert_eq!((candidate["name"].as_str(), shipped["name"].as_str()), (Some("env1"), Some("env1")));
+    assert_eq!((candidate["name"].as_str(), shipped["name"].as_str()), (Some("env1"), Some("env1-harsh")));
     assert!(
         candidate["plain_fraction"].as_f64().unwrap() < shipped["plain_fraction"].as_f64().unwrap(),
         "the candidate has texture on more walls: {candidate} vs {shipped}"

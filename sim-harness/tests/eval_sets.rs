@@ -12,10 +12,11 @@ use std::path::PathBuf;
 
 #[test]
 fn committed_sets_match_the_sampler_and_are_valid() {
-    for (name, split) in ["gallery", "env1", "env2", "env3", "env1-harsh"]
-        .into_iter()
-        .flat_map(|n| [(n, Split::Evaluation), (n, Split::Validation)])
-    {
+    let shipped: Vec<&str> = slamnav_world::SHIPPED_WORLDS.iter().map(|(n, _)| *n).collect();
+    for (world, _, _) in episodes::SHIPPED_EVAL_SETS {
+        assert!(shipped.contains(world), "configs/eval holds a set of '{world}', which is no shipped world");
+    }
+    for (name, split) in shipped.into_iter().flat_map(|n| [(n, Split::Evaluation), (n, Split::Validation)]) {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(episodes::shipped_set_path(name, split));
         let set = episodes::load(&path).unwrap();
         assert_eq!((set.world.as_str(), set.split), (name, split));
@@ -40,7 +41,8 @@ fn committed_sets_match_the_sampler_and_are_valid() {
 
 #[test]
 fn validation_and_evaluation_sets_never_overlap() {
-    for name in ["gallery", "env1", "env2", "env3", "env1-harsh"] {
+    for (name, _) in slamnav_world::SHIPPED_WORLDS {
+        let name = *name;
         let world = load_world(name).unwrap();
         let eval = episodes::resolve(&world, None, Split::Evaluation).unwrap();
         let val = episodes::resolve(&world, None, Split::Validation).unwrap();

@@ -5,14 +5,9 @@ use crate::WorldError;
 use crate::world::World;
 use std::path::Path;
 
-/// (name, file text) of every shipped world, in presentation order.
-pub const SHIPPED_WORLDS: &[(&str, &str)] = &[
-    ("gallery", include_str!("../../configs/worlds/gallery.toml")),
-    ("env1", include_str!("../../configs/worlds/env1.toml")),
-    ("env2", include_str!("../../configs/worlds/env2.toml")),
-    ("env3", include_str!("../../configs/worlds/env3.toml")),
-    ("env1-harsh", include_str!("../../configs/worlds/env1-harsh.toml")),
-];
+/// (name, file text) of every shipped world — each `configs/worlds/NAME.toml`, by name (the
+/// build script lists the folder).
+pub const SHIPPED_WORLDS: &[(&str, &str)] = include!(concat!(env!("OUT_DIR"), "/shipped_worlds.rs"));
 
 /// Loads a world by shipped name (`env1`) or by file path.
 pub fn load_world(name_or_path: &str) -> Result<World, WorldError> {
@@ -32,8 +27,20 @@ pub fn load_world(name_or_path: &str) -> Result<World, WorldError> {
 #[cfg(test)]
 mod tests {
     #[test]
+    fn every_world_file_ships_under_its_own_name() {
+        let names: Vec<&str> = super::SHIPPED_WORLDS.iter().map(|(n, _)| *n).collect();
+        for expected in ["env1", "env2", "env3", "env1-harsh", "gallery"] {
+            assert!(names.contains(&expected), "{expected} not in {names:?}");
+        }
+        for name in names {
+            let w = super::load_world(name).unwrap();
+            assert_eq!(w.name, name, "configs/worlds/{name}.toml names itself '{}'", w.name);
+        }
+    }
+
+    #[test]
     fn an_unknown_world_name_lists_the_shipped_ones() {
         let e = super::load_world("env9").unwrap_err().to_string();
-        assert!(e.contains("'env9'") && e.contains("gallery, env1, env2, env3, env1-harsh"), "{e}");
+        assert!(e.contains("'env9'") && e.contains("env1, env1-harsh, env2, env3, gallery"), "{e}");
     }
 }

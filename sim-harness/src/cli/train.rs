@@ -23,6 +23,10 @@ pub struct Args {
     /// are averaged, with their spread, by `report`).
     #[arg(long, conflicts_with = "resume")]
     pub seed: Option<u64>,
+    /// Validation set file for training's evaluations (overrides training.validation_set of a
+    /// new run; recorded in its config.toml). Needed for a world without a committed set.
+    #[arg(long, conflicts_with = "resume")]
+    pub set: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -31,7 +35,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let Args { config, out, resume, session_steps, total_steps, seed, quiet, json } = args;
+    let Args { config, out, resume, session_steps, total_steps, seed, set, quiet, json } = args;
     use slamnav_sim::experiment::{run::Run, train::train_locked};
     let run = match (&resume, &config) {
         (Some(dir), _) => Run::open(dir)?,
@@ -40,6 +44,16 @@ pub fn run(args: Args) -> Result<()> {
             if let Some(s) = seed {
                 method.training.seed = s;
             }
+            if let Some(file) = set {
+                method.training.validation_set = Some(file);
+            }
+            // The validation set must load for this world before any training is spent on it.
+            let world = slamnav_world::load_world(&method.world)?;
+            slamnav_sim::episodes::resolve(
+                &world,
+                method.training.validation_set.as_deref(),
+                slamnav_sim::episodes::Split::Validation,
+            )?;
             let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&method.method));
             Run::create(&dir, method)?
         }

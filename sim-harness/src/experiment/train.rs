@@ -69,7 +69,8 @@ pub fn evaluate_actor(
 ) -> Result<Summary, SimError> {
     let world = slamnav_world::load_world(&method.world)?;
     // Snapshots are chosen on these evaluations: the validation set, never the evaluation set.
-    let set = crate::episodes::resolve(&world, None, crate::episodes::Split::Validation)?;
+    let file = method.training.validation_set.as_deref();
+    let set = crate::episodes::resolve(&world, file, crate::episodes::Split::Validation)?;
     let n = episodes.min(set.episodes.len());
     let body =
         policy_body(method, agent.normalizer(), &agent.actor_weights(), steps, wall_s, 0, "training evaluation")?;

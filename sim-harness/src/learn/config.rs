@@ -37,6 +37,11 @@ pub struct TrainingConfig {
     /// Episodes of the world's fixed validation set used by evaluations during training (the
     /// snapshots are chosen on them; 100 by the evaluation protocol, docs/evaluation.md).
     pub eval_episodes: usize,
+    /// The validation set those evaluations use, as a file (made with `slamnav-sim episodes
+    /// --split validation`; a path relative to the working directory, like a world file's);
+    /// the world's committed validation set when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_set: Option<std::path::PathBuf>,
     /// Goal-distance curriculum for training episodes; off when absent. Evaluation always uses
     /// the fixed set (the full 1–5 m band).
     pub goal_curriculum: Option<GoalCurriculum>,
@@ -133,6 +138,7 @@ impl Default for TrainingConfig {
             checkpoint_every_steps: 10_000,
             eval_every_steps: 25_000,
             eval_episodes: 100,
+            validation_set: None,
             goal_curriculum: None,
             max_episode_steps: None,
             normalize_observations: false,
