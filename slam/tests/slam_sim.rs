@@ -99,8 +99,9 @@ fn gallery_lap_is_tracked_accurately() {
 fn plain_corridor_loses_tracking_instead_of_lying() {
     // Three depth-noise realisations: the property must not hinge on one.
     for seed in 0..3 {
-        // env1 living room, facing the poster wall to the south.
-        let mut rig = Rig::with_seed("env1", 1.8, 2.9, -std::f64::consts::FRAC_PI_2, 320, seed);
+        // The living room of env1-harsh (env1 before it became a home-scale flat), facing the
+        // poster wall to the south; the turn ends facing its plain corridor.
+        let mut rig = Rig::with_seed("env1-harsh", 1.8, 2.9, -std::f64::consts::FRAC_PI_2, 320, seed);
         let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
         let mut states = Vec::new();
         for i in 0..460 {

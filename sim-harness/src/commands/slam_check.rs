@@ -28,8 +28,8 @@ pub struct SlamCheckOptions {
     /// The tracker's settings (default: `TrackerConfig::for_image` of the camera's width, with the
     /// tour's speed as the robot's top speed).
     pub tracker: Option<TrackerConfig>,
-    /// Write one line per frame here (CSV: frame, state, keypoints, tracked, position σ, error
-    /// against the truth, relocalised, keyframe).
+    /// Write one line per frame here (CSV: frame, state, keypoints, keypoints with depth,
+    /// tracked, position σ, error against the truth, relocalised, keyframe).
     pub frames_out: Option<std::path::PathBuf>,
 }
 
@@ -128,9 +128,10 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
             let error =
                 r.world_from_camera.map_or(f64::NAN, |p| (p.translation.vector - truth.translation.vector).norm());
             lines.push_str(&format!(
-                "{i},{},{},{},{:.5},{error:.4},{},{}\n",
+                "{i},{},{},{},{},{:.5},{error:.4},{},{}\n",
                 r.state.name(),
                 r.keypoints,
+                r.keypoints_with_depth,
                 r.tracked,
                 r.position_sigma_m,
                 u8::from(r.relocalised),

@@ -112,15 +112,18 @@ pub struct TrackerConfig {
     /// by descriptor matching alone may be an alias, which the next frames do not confirm.
     pub reloc_confirm_frames: u32,
     /// The consistency check: a pose whose position is this poorly determined (worst-axis σ
-    /// of the pose optimisation, metres) is not trusted — the frame is Lost however many
-    /// inliers it has. Few or badly spread points (one plane seen obliquely, texture only
-    /// far away) leave a direction unconstrained, and a pose estimated along it drifts while
-    /// every frame reports Ok. `for_image` scales it with the pixel's angle: 12 mm at 640 px
-    /// across, 24 mm at 320. Measured on the tours with the check off (one seed, 900 frames):
-    /// at 8 mm it fired on 8 frames of env3's tour at 640 px whose error was below 1 cm, and
-    /// with the check on that tour was lost from its second second for good; at 12 mm (24 mm)
-    /// no frame of the gallery, env2 or env3 tours fires at either size, and env1's corridor
-    /// does (91 frames at 640, 56 at 320).
+    /// of the pose optimisation, metres) for `sigma_alarm_frames` frames in a row is not
+    /// trusted — the frame is Lost however many inliers it has. Few or badly spread points (one
+    /// plane seen obliquely, texture only far away) leave a direction unconstrained, and a pose
+    /// estimated along it drifts while every frame reports Ok. 12 mm at 640 px across;
+    /// `for_image` scales it with the square of the pixel's angle (48 mm at 320), a fit to the
+    /// two sizes measured on the tours (3 seeds × 900 frames, with the persistence rule): at
+    /// 640 px, 12 mm keeps every Ok pose within 10 cm (env1-harsh's plain corridor), while 24 mm
+    /// let it drift to 59 cm; at 320 px, 24 mm lost good poses — greedy go-to-goal episodes on
+    /// env1 ended lost at σ 28–45 mm with 70–100 inliers and a 2 cm error, frame after frame —
+    /// and 48 mm keeps every Ok pose within 9.5 cm while env1-harsh's corridor loses 43 % of
+    /// its tour instead of 71 %. Before the check and local mapping, the corridor's Ok poses
+    /// were up to 2.7 m off (docs/slam.md).
     pub max_position_sigma_m: f64,
     /// The same check, stricter, for the second after a relocalisation (8 mm at 640 px, 16 at
     /// 320): a relocalised pose jumps to where descriptor matching put it, and an alias of a
@@ -128,6 +131,14 @@ pub struct TrackerConfig {
     /// Measured: spinning in place in env1's living room at 320 px, a relocalisation 2.4 m off
     /// passed three confirming frames at σ 16–24 mm.
     pub max_position_sigma_reloc_m: f64,
+    /// Consecutive frames the position must stay poorly determined (σ above
+    /// `max_position_sigma_m`, with enough inliers) before tracking is declared lost. Drift
+    /// along an unconstrained direction builds up over many frames; a single frame over the
+    /// bound is more often a good pose whose points are momentarily far or one-sided (measured
+    /// on env1 at 320 px: greedy go-to-goal episodes ended lost with 190 inliers and a 7 mm
+    /// error). 1: every such frame is lost. The stricter check after a relocalisation always
+    /// acts at once.
+    pub sigma_alarm_frames: u32,
     /// How relocalisation forms pose hypotheses from a candidate keyframe's matches.
     pub reloc_solver: RelocSolver,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
@@ -181,6 +192,7 @@ impl Default for TrackerConfig {
             reloc_confirm_frames: 3,
             max_position_sigma_m: 0.012,
             max_position_sigma_reloc_m: 0.008,
+            sigma_alarm_frames: 3,
             reloc_solver: RelocSolver::Pnp,
             pose: PoseOptConfig::default(),
             limits: MapLimits::default(),
@@ -209,7 +221,7 @@ impl TrackerConfig {
             orb: OrbConfig { features, fast_threshold, fast_min_threshold, ..OrbConfig::default() },
             min_init_features: features / 2,
             disparity_sigma_px: 0.5 * width as f64 / 640.0,
-            max_position_sigma_m: d.max_position_sigma_m * 640.0 / f64::from(width.max(1)),
+            max_position_sigma_m: d.max_position_sigma_m * (640.0 / f64::from(width.max(1))).powi(2),
             max_position_sigma_reloc_m: d.max_position_sigma_reloc_m * 640.0 / f64::from(width.max(1)),
             keyframe_close_tracked: per_budget(d.keyframe_close_tracked),
             keyframe_close_untracked: per_budget(d.keyframe_close_untracked),
@@ -256,6 +268,8 @@ pub struct TrackingResult {
     /// Worst-axis position σ of the final pose optimisation, metres (see `max_position_sigma_m`).
     pub position_sigma_m: f64,
     pub keypoints: usize,
+    /// Keypoints with a valid depth: the ones that can become map points without parallax.
+    pub keypoints_with_depth: usize,
     /// This frame's pose is a relocalisation's, now confirmed by the frames since (the first
     /// trusted frame after the loss).
     pub relocalised: bool,
@@ -289,6 +303,9 @@ pub struct Tracker {
     descs: Vec<Descriptor>,
     scratch: Vec<u32>,
     last_sigma: f64,
+    /// Consecutive tracked frames whose position σ exceeded the bound (see
+    /// `sigma_alarm_frames`).
+    poorly_determined: u32,
     last_good_time: Option<f64>,
     /// Positions of the last frame's inlier map points, gathered at the end of `track` while
     /// the map is hot in cache: the encoder reads them every period, and a map lookup per
@@ -325,6 +342,7 @@ impl Tracker {
             descs: Vec::new(),
             scratch: Vec::new(),
             last_sigma: f64::INFINITY,
+            poorly_determined: 0,
             tracked_positions: Vec::new(),
             last_good_time: None,
         }
@@ -475,6 +493,7 @@ impl Tracker {
         self.gather_tracked_positions();
         let tracked = self.current.as_ref().map(inliers).unwrap_or(0);
         let keypoints = self.current.as_ref().map(|f| f.len()).unwrap_or(0);
+        let keypoints_with_depth = self.current.as_ref().map_or(0, |f| f.depth.iter().filter(|&&d| d > 0.0).count());
         // A frame that was not tracked must not seed the next motion model.
         if !ok && let Some(f) = self.current.as_mut() {
             f.camera_from_world = None;
@@ -486,6 +505,7 @@ impl Tracker {
             tracked,
             position_sigma_m: self.last_sigma,
             keypoints,
+            keypoints_with_depth,
             // Reported when the relocalisation is confirmed: the first trusted frame after it.
             relocalised: trusted
                 && self.last_reloc_frame.is_some_and(|r| id == r + u64::from(self.config.reloc_confirm_frames)),

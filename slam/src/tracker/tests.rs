@@ -332,13 +332,27 @@ fn the_consistency_check_loses_a_pose_that_the_points_do_not_determine() {
     assert_eq!(r.state, TrackingState::Ok);
     assert!(r.position_sigma_m < t.config.max_position_sigma_m, "σ {} m", r.position_sigma_m);
     // The same frame judged by a stricter bound than its σ: Lost, however many inliers.
+    let bound = r.position_sigma_m / 2.0;
     let mut strict = tracker();
-    strict.config.max_position_sigma_m = r.position_sigma_m / 2.0;
+    strict.config.max_position_sigma_m = bound;
+    strict.config.sigma_alarm_frames = 1;
     track(&mut strict, &scene, &Isometry3::identity(), 0);
     let r = track(&mut strict, &scene, &pose(0.01, 0.0, 0.0), 1);
     assert!(r.tracked >= strict.config.min_tracked_inliers, "{} inliers", r.tracked);
     assert_eq!(r.state, TrackingState::Lost, "a poorly determined pose is not trusted");
     assert!(r.world_from_camera.is_none());
+    // With the default persistence, the first frames over the bound are kept, and the pose is
+    // lost once it stays poorly determined for `sigma_alarm_frames` frames in a row.
+    let mut patient = tracker();
+    patient.config.max_position_sigma_m = bound;
+    let frames = patient.config.sigma_alarm_frames;
+    assert!(frames > 1);
+    track(&mut patient, &scene, &Isometry3::identity(), 0);
+    for k in 1..=frames {
+        let r = track(&mut patient, &scene, &pose(0.01 * f64::from(k), 0.0, 0.0), k);
+        let expected = if k < frames { TrackingState::Ok } else { TrackingState::Lost };
+        assert_eq!(r.state, expected, "frame {k} of {frames} over the bound");
+    }
     // An ill-conditioned view: a thin band of points far away (20–21 m), without depth. Its
     // σ is far beyond the bound.
     let cam = camera();
@@ -355,7 +369,7 @@ fn the_consistency_check_loses_a_pose_that_the_points_do_not_determine() {
     let est = optimize_pose(&cam, &truth, &obs, &mut outlier, &PoseOptConfig::default());
     assert!(est.inliers >= 30);
     assert!(
-        est.position_sigma_m > 10.0 * TrackerConfig::for_image(WIDTH).max_position_sigma_m,
+        est.position_sigma_m > 5.0 * TrackerConfig::for_image(WIDTH).max_position_sigma_m,
         "σ {} m for a view that cannot place the camera",
         est.position_sigma_m
     );

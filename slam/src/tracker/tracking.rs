@@ -175,8 +175,12 @@ impl Tracker {
         } else {
             (self.config.min_tracked_inliers, self.config.max_position_sigma_m)
         };
-        // The consistency check: enough inliers, and a position they determine.
-        inliers >= need && self.last_sigma <= max_sigma
+        // The consistency check: enough inliers, and a position they determine — at once after
+        // a relocalisation, else for all but the last `sigma_alarm_frames − 1` frames.
+        let determined = self.last_sigma <= max_sigma;
+        self.poorly_determined = if determined { 0 } else { self.poorly_determined.saturating_add(1) };
+        let tolerated = !recent && self.poorly_determined < self.config.sigma_alarm_frames;
+        inliers >= need && (determined || tolerated)
     }
 }
 
