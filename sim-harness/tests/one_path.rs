@@ -94,9 +94,8 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
     let (mut camera, drive, truth, pinhole, robot_from_camera) =
         SimPlatform::new(world.clone(), WIDTH, HEIGHT, spec.start, body.action.control_period_s, spec.seed);
     camera.drop_frames([u64::from(DROPPED_FRAME)]);
-    let (dx, dy) = (spec.goal[0] - spec.start[0], spec.goal[1] - spec.start[1]);
-    let (cos, sin) = (spec.start[2].cos(), spec.start[2].sin());
-    let goal = Point2::new(cos * dx + sin * dy, -sin * dx + cos * dy);
+    let [gx, gy] = spec.goal_in_start_frame();
+    let goal = Point2::new(gx, gy);
     let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();
     pipeline.reset(Isometry3::identity(), Point3::new(goal.x, goal.y, 0.0));
     let rules = MissionRules { map_frame: "map".into(), max_goal_distance_m: 50.0 };
@@ -137,17 +136,28 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
     assert!(trained[..n].iter().any(|c| c.linear_mps > 0.0), "the policy moves the robot");
     let ramped = trained[..n].windows(2).filter(|w| (w[1].angular_radps - w[0].angular_radps).abs() > 0.1 + 1e-9);
     assert_eq!(ramped.count(), 0, "ω never changes by more than the ramp allows (1 rad/s² × 0.1 s)");
+    let decisions = trained_decisions.len().min(runtime_decisions.len());
+    assert!(decisions >= 20, "{decisions} decisions compared");
+    for (k, (t, r)) in trained_decisions.iter().zip(&runtime_decisions).take(decisions).enumerate() {
+        // The observations first: a command that differs follows from an observation that did.
+        let (at, worst) = t
+            .iter()
+            .zip(r)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0, 0.0f32), |m, (i, d)| if d > m.1 { (i, d) } else { m });
+        assert!(
+            worst < OBSERVATION_TOLERANCE,
+            "decision {k}: observations differ by {worst} at input {at}: {} against {}",
+            t[at],
+            r[at]
+        );
+    }
     for (k, (t, (c, stop))) in trained.iter().zip(&drive.sent).take(n).enumerate() {
         assert!(stop.is_none(), "period {k}: the runtime stopped ({stop:?})");
         assert!(
             (c.linear_mps - t.linear_mps).abs() < TOLERANCE && (c.angular_radps - t.angular_radps).abs() < TOLERANCE,
             "period {k}: training commands {t:?}, the runtime {c:?}",
         );
-    }
-    let decisions = trained_decisions.len().min(runtime_decisions.len());
-    assert!(decisions >= 20, "{decisions} decisions compared");
-    for (k, (t, r)) in trained_decisions.iter().zip(&runtime_decisions).take(decisions).enumerate() {
-        let worst = t.iter().zip(r).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-        assert!(worst < OBSERVATION_TOLERANCE, "decision {k}: observations differ by {worst}");
     }
 }

@@ -218,6 +218,15 @@ pub struct EpisodeSpec {
 }
 
 impl EpisodeSpec {
+    /// The goal in the start pose's frame (x forward, y left), metres: where the robot is told
+    /// to go (the runtime's `[goal]`, training's SLAM map frame). One formula for both, so that
+    /// they hold the same numbers to the last bit.
+    pub fn goal_in_start_frame(&self) -> [f64; 2] {
+        let (dx, dy) = (self.goal[0] - self.start[0], self.goal[1] - self.start[1]);
+        let (cos, sin) = (self.start[2].cos(), self.start[2].sin());
+        [cos * dx + sin * dy, -sin * dx + cos * dy]
+    }
+
     pub fn distance_m(&self) -> f64 {
         ((self.goal[0] - self.start[0]).powi(2) + (self.goal[1] - self.start[1]).powi(2)).sqrt()
     }

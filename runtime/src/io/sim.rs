@@ -37,7 +37,10 @@ pub fn pinhole_of(camera: &CameraConfig) -> PinholeCamera {
 struct State {
     robot: SimRobot,
     period_s: f64,
-    time_s: f64,
+    /// Control periods executed: the clock is `periods × period_s`, as training's is (steps ×
+    /// period), not a running sum, so that both hand SLAM the same timestamps to the last bit
+    /// (the keyframe spacing compares them against whole numbers of periods).
+    periods: u64,
     collided: bool,
     /// The command sent in the last period, not yet executed.
     pending: Option<DriveCommand>,
@@ -52,7 +55,7 @@ impl State {
         if let Some(c) = self.pending.take() {
             let moved = self.robot.step(c.linear_mps, c.angular_radps, self.period_s);
             self.collided |= moved.collided;
-            self.time_s += self.period_s;
+            self.periods += 1;
         }
     }
 }
@@ -80,7 +83,7 @@ impl SimPlatform {
         let state = Rc::new(RefCell::new(State {
             robot: SimRobot::new(world, camera, robot_config, world_from_start, noise_seed),
             period_s,
-            time_s: 0.0,
+            periods: 0,
             collided: false,
             pending: None,
             frames: 0,
@@ -118,7 +121,7 @@ impl CameraSource for SimCamera {
         }
         frame.gray.data.copy_from_slice(&image.gray);
         st.robot.depth_m(&mut frame.depth_m);
-        frame.timestamp_s = st.time_s;
+        frame.timestamp_s = st.periods as f64 * st.period_s;
         Ok(true)
     }
 }

@@ -268,6 +268,10 @@ pub struct NavEnv {
     /// Last true and estimated robot poses (RPE) and ATE.
     prev_truth: Isometry3<f64>,
     prev_est: Option<Isometry3<f64>>,
+    /// The episode's start pose: the SLAM map frame.
+    world_from_start: Isometry3<f64>,
+    /// SLAM's last pose as it gave it, in the map frame (`prev_est` is it in the world frame).
+    pipeline_pose: Option<Isometry3<f64>>,
     prev_ate: f64,
     /// Where the last SLAM goal distance was measured from, and the pose O_tgt last used.
     prev_slam_xy: [f64; 2],
@@ -323,6 +327,8 @@ impl NavEnv {
             dropped_frames: std::collections::BTreeSet::new(),
             prev_truth: Isometry3::identity(),
             prev_est: None,
+            world_from_start: Isometry3::identity(),
+            pipeline_pose: None,
             prev_ate: 0.0,
             prev_slam_xy: [0.0; 2],
             prev_policy_pose: Isometry3::identity(),
@@ -385,16 +391,21 @@ impl NavEnv {
         )))
     }
 
-    /// Starts an episode; the SLAM map frame is anchored at the true start pose.
+    /// Starts an episode. SLAM's map frame is the start pose, as on the robot (the map starts
+    /// at identity and the goal is given in that frame), so that SLAM and the encoder compute
+    /// with the same numbers in training and on the robot to the last bit; the environment
+    /// moves SLAM's poses into the world frame only to judge them against the truth.
     pub fn reset(&mut self, episode: &EpisodeSpec) -> &[f32] {
         let [x, y, yaw] = episode.start;
         self.sim.place(Isometry2::new(Vector2::new(x, y), yaw), episode.seed);
         self.goal = Point3::new(episode.goal[0], episode.goal[1], 0.0);
+        self.world_from_start = se2_to_se3(&self.sim.world_from_robot());
         self.steps = 0;
         self.decision = DecisionStep::new(self.episode.action_spec(), self.episode.speed_limits());
         self.reward = Reward::new(self.reward_kind, self.reward_config);
         let truth = se2_to_se3(&self.sim.world_from_robot());
-        self.pipeline.reset(truth, self.goal);
+        let [gx, gy] = episode.goal_in_start_frame();
+        self.pipeline.reset(Isometry3::identity(), Point3::new(gx, gy, 0.0));
         let est = self.sense();
         self.prev_truth = truth;
         self.prev_est = est;
@@ -410,12 +421,14 @@ impl NavEnv {
         &self.trace
     }
 
-    /// Renders, tracks, and returns the estimated robot pose (None when SLAM has none).
+    /// Renders, tracks, and returns the estimated robot pose in the world frame (None when
+    /// SLAM has none).
     fn sense(&mut self) -> Option<Isometry3<f64>> {
         self.gray.data.copy_from_slice(&self.sim.render().gray);
         self.sim.depth_m(&mut self.depth_m);
         let t = self.steps as f64 * self.episode.control_period_s;
-        self.pipeline.sense(&self.gray, &self.depth_m, t)
+        self.pipeline_pose = self.pipeline.sense(&self.gray, &self.depth_m, t);
+        self.pipeline_pose.map(|start_from_robot| self.world_from_start * start_from_robot)
     }
 
     fn encode(&mut self, est: Option<Isometry3<f64>>, truth: Isometry3<f64>) {
@@ -425,8 +438,14 @@ impl NavEnv {
         };
         self.prev_policy_pose = pose;
         let (w, h) = (self.gray.width, self.gray.height);
+        // The encoder works in the map frame (the start pose), where the map points are. SLAM's
+        // own pose goes in as SLAM gave it; the truth is moved into that frame.
+        let start_from_robot = match (self.pose_source, self.pipeline_pose) {
+            (PoseSource::Slam, Some(p)) if est.is_some() => p,
+            _ => self.world_from_start.inverse() * pose,
+        };
         // Sizes are fixed at construction, so encoding cannot fail here.
-        let _ = self.pipeline.encode(pose, &self.depth_m, w, h, self.decision.last_command());
+        let _ = self.pipeline.encode(start_from_robot, &self.depth_m, w, h, self.decision.last_command());
     }
 
     /// Frames the camera will not deliver in the coming episodes: control periods counted from
