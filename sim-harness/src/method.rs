@@ -57,7 +57,20 @@ fn default_regions() -> usize {
     24
 }
 
+/// (file stem, text) of the method presets of `configs/train/` (the build script lists the
+/// folder).
+pub const SHIPPED_PRESETS: &[(&str, &str)] = include!(concat!(env!("OUT_DIR"), "/shipped_presets.rs"));
+
 impl MethodConfig {
+    /// The shipped preset whose `method` is `name` (a policy file records its method's name).
+    pub fn shipped(name: &str) -> Option<Self> {
+        SHIPPED_PRESETS.iter().find_map(|(stem, text)| {
+            let cfg: MethodConfig =
+                slamnav_world::config::parse_toml(text, &format!("configs/train/{stem}.toml")).ok()?;
+            (cfg.method == name).then_some(cfg)
+        })
+    }
+
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let cfg: MethodConfig = slamnav_world::config::load_toml(path)?;
         cfg.validate(&path.display().to_string())?;

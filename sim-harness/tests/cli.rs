@@ -193,3 +193,19 @@ fn learner_commands_run() {
     let ret = v["eval_mean_return"].as_f64().unwrap();
     assert!(ret <= 0.0 && ret > -3300.0, "Pendulum returns lie in [−16.3·200, 0]: {ret}");
 }
+
+/// `eval` runs a policy on the pose its method trained on unless told otherwise: NP-GT on the
+/// true pose, so that its figure is NP-GT's and not NP-GT's policy lost on SLAM.
+#[test]
+fn eval_takes_the_pose_source_from_the_policy_s_method() {
+    let policies = format!("{}/../configs/policies", env!("CARGO_MANIFEST_DIR"));
+    let run = |policy: &str, extra: &[&str]| {
+        let file = format!("{policies}/{policy}");
+        let mut args = vec!["eval", "--policy", &file, "--world", "gallery", "--episodes", "1", "--json"];
+        args.extend_from_slice(extra);
+        last_json(&sim(&args))["pose_source"].clone()
+    };
+    assert_eq!(run("np-gt.policy", &[]), "ground-truth");
+    assert_eq!(run("np-slam.policy", &[]), "slam");
+    assert_eq!(run("np-gt.policy", &["--pose-source", "slam"]), "slam", "an explicit choice wins");
+}

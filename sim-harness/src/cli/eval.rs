@@ -7,9 +7,10 @@ use super::*;
 pub struct Args {
     #[arg(long)]
     pub policy: PathBuf,
-    /// The pose the policy sees: slam (the method, NP-SLAM) or ground-truth (NP-GT).
-    #[arg(long, value_enum, default_value = "slam")]
-    pub pose_source: PoseArg,
+    /// The pose the policy sees: slam (the method, NP-SLAM) or ground-truth (NP-GT). Default:
+    /// the one its method trained on (the shipped preset named in the policy file), else slam.
+    #[arg(long, value_enum)]
+    pub pose_source: Option<PoseArg>,
     #[command(flatten)]
     pub run: EvalSetArgs,
 }
@@ -20,8 +21,10 @@ pub fn run(args: Args) -> Result<()> {
     let (plots, json) = (run.plots, run.json);
     let body = slamnav_runtime::policy::read_policy(&policy)?;
     let source = match pose_source {
-        PoseArg::Slam => PoseSource::Slam,
-        PoseArg::GroundTruth => PoseSource::GroundTruth,
+        Some(PoseArg::Slam) => PoseSource::Slam,
+        Some(PoseArg::GroundTruth) => PoseSource::GroundTruth,
+        None => slamnav_sim::method::MethodConfig::shipped(&body.provenance.method)
+            .map_or(PoseSource::Slam, |m| m.pose_source),
     };
     let name = policy.display().to_string();
     let mut r =
@@ -35,9 +38,13 @@ pub fn run(args: Args) -> Result<()> {
         print_json(&r)?;
     } else {
         println!(
-            "{} ({} steps) on '{}' (version {}, {} set), {} episodes: success {:.0}% ({:.0}–{:.0}), collision {:.0}%, SLAM lost {:.0}%, pose diverged {:.0}%, timeout {:.0}%; loc. error {} (end), {} (success); path {:.2} m, {:.0} s",
+            "{} ({} steps, {} pose) on '{}' (version {}, {} set), {} episodes: success {:.0}% ({:.0}–{:.0}), collision {:.0}%, SLAM lost {:.0}%, pose diverged {:.0}%, timeout {:.0}%; loc. error {} (end), {} (success); path {:.2} m, {:.0} s",
             r.method,
             r.training_steps,
+            match source {
+                PoseSource::Slam => "SLAM",
+                PoseSource::GroundTruth => "true",
+            },
             r.world,
             w.version,
             set.split.name(),
