@@ -35,16 +35,13 @@ const HEIGHT: u32 = 240;
 /// The camera drops the frame after this many control periods: one that falls on a decision
 /// of the shipped policy (5 periods per decision), so that the decision waits for the next.
 const DROPPED_FRAME: u32 = 15;
-/// Commands may differ by rounding only: the two loops express the same poses in two frames
-/// (the world and the start pose), so the last bits differ. Before the map was refined that
-/// difference grew to 2e-9 rad/s in 196 periods; local bundle adjustment's Levenberg–Marquardt
-/// accepts or rejects a step and stops by comparing costs, so a last-bit difference can change
-/// one iteration, and the commands then differ by up to 3e-6 rad/s by period 198. Ten
-/// micrometres per second, far below anything a base executes; a different decision or ramp
-/// would differ by centimetres per second.
-const TOLERANCE: f64 = 1e-5;
-/// Observations are f32: the same rounding, a few units of the last place at most.
-const OBSERVATION_TOLERANCE: f32 = 1e-4;
+/// Commands and observations are compared for equality, to the last bit: both loops run SLAM
+/// and the encoder in the same map frame (the start pose) on the same timestamps, so any
+/// difference is a difference in what they compute. (When training's map was anchored in the
+/// world frame, rounding made them drift apart: 3e-6 rad/s by period 198 on one episode, a
+/// different observation after 96 periods on another.)
+const TOLERANCE: f64 = 0.0;
+const OBSERVATION_TOLERANCE: f32 = 0.0;
 
 #[test]
 fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
@@ -147,7 +144,7 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
             .enumerate()
             .fold((0, 0.0f32), |m, (i, d)| if d > m.1 { (i, d) } else { m });
         assert!(
-            worst < OBSERVATION_TOLERANCE,
+            worst <= OBSERVATION_TOLERANCE,
             "decision {k}: observations differ by {worst} at input {at}: {} against {}",
             t[at],
             r[at]
@@ -156,7 +153,7 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
     for (k, (t, (c, stop))) in trained.iter().zip(&drive.sent).take(n).enumerate() {
         assert!(stop.is_none(), "period {k}: the runtime stopped ({stop:?})");
         assert!(
-            (c.linear_mps - t.linear_mps).abs() < TOLERANCE && (c.angular_radps - t.angular_radps).abs() < TOLERANCE,
+            (c.linear_mps - t.linear_mps).abs() <= TOLERANCE && (c.angular_radps - t.angular_radps).abs() <= TOLERANCE,
             "period {k}: training commands {t:?}, the runtime {c:?}",
         );
     }
