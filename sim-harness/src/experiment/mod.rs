@@ -5,5 +5,4 @@
 pub mod curves;
 pub mod export;
 pub mod run;
-pub mod run_folder;
 pub mod train;

@@ -15,15 +15,24 @@
 //! learning-curve.png       eval success rate (and collision / lost) against steps
 //! ```
 //!
+//! What keeps a run folder whole when its trainer is killed at any point or started twice: one
+//! trainer per folder (an OS file lock), a checkpoint swap that can be completed or rolled back
+//! from any intermediate state, and logs trimmed back to the checkpoint a session resumes from.
+//!
+//! The checkpoint swap in [`crate::experiment::train`] writes `checkpoint.tmp/` (its `progress.json`
+//! last), renames `checkpoint/` to `checkpoint.old/`, renames `checkpoint.tmp/` to
+//! `checkpoint/` and removes `checkpoint.old/`. A kill between any two of these leaves one of the
+//! states [`recover_checkpoint`] repairs.
 
 use crate::SimError;
 use crate::eval::Summary;
-use crate::experiment::run_folder::{self, RunLock};
+pub use crate::learn::checkpoint::write_atomically;
 use crate::mdp::env::Outcome;
 use crate::mdp::vec_env::EpisodeStart;
 use crate::method::MethodConfig;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// Counters saved with every checkpoint.
@@ -86,17 +95,17 @@ impl Run {
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         // A trainer still in its warm-up has no checkpoint yet, but holds the lock.
-        let _lock = run_folder::lock(dir)?;
+        let _lock = lock(dir)?;
         let config_text =
             toml::to_string_pretty(&method).map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
         let path = dir.join("config.toml");
-        run_folder::write_atomically(&path, &config_text)?;
+        write_atomically(&path, &config_text)?;
         Ok(Self { dir: dir.to_path_buf(), method, config_text })
     }
 
-    /// Takes the folder's lock for a training session (see [`run_folder::lock`]).
+    /// Takes the folder's lock for a training session (see [`lock`]).
     pub fn lock(&self) -> Result<RunLock, SimError> {
-        run_folder::lock(&self.dir)
+        lock(&self.dir)
     }
 
     /// Changes the run's budget and records it in `config.toml`, so that a later `--resume`
@@ -105,7 +114,7 @@ impl Run {
         self.method.training.total_steps = total_steps;
         self.config_text = toml::to_string_pretty(&self.method)
             .map_err(|e| SimError::Invalid(format!("serialising the config: {e}")))?;
-        run_folder::write_atomically(&self.dir.join("config.toml"), &self.config_text)
+        write_atomically(&self.dir.join("config.toml"), &self.config_text)
     }
 
     /// An existing run folder.
@@ -214,3 +223,227 @@ pub const EVAL_CSV_HEADER: &[&str] = &[
     "mean_path_length_m",
     "mean_time_s",
 ];
+
+// ---------------------------------------------------------------- keeping the folder whole
+
+/// The lock file a training session holds in its run folder; it names the holder's process id.
+pub const LOCK_FILE: &str = "run.lock";
+/// The checkpoint folder a session resumes from, and the two names the swap passes through.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+pub const CHECKPOINT_TMP_DIR: &str = "checkpoint.tmp";
+pub const CHECKPOINT_OLD_DIR: &str = "checkpoint.old";
+/// Written last into a checkpoint folder: a folder whose `progress.json` parses is complete.
+pub const PROGRESS_FILE: &str = "progress.json";
+
+/// Held while a session trains; the OS releases it when the process ends, however it ends.
+#[derive(Debug)]
+pub struct RunLock {
+    _file: File,
+}
+
+/// Takes the run folder's lock, or says which process holds it.
+pub fn lock(dir: &Path) -> Result<RunLock, SimError> {
+    let path = dir.join(LOCK_FILE);
+    let mut file =
+        OpenOptions::new().create(true).truncate(false).read(true).write(true).open(&path).map_err(io_err(&path))?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(TryLockError::WouldBlock) => {
+            let mut holder = String::new();
+            // Best effort, for the message only: the lock already answered.
+            let _ = file.read_to_string(&mut holder);
+            let holder = holder.trim();
+            let who = if holder.is_empty() { "another process".to_string() } else { format!("process {holder}") };
+            return Err(SimError::Invalid(format!(
+                "{} is being trained by {who}: one trainer per run folder (wait for it, or stop it first)",
+                dir.display()
+            )));
+        }
+        Err(TryLockError::Error(e)) => return Err(io_err(&path)(e)),
+    }
+    file.set_len(0).map_err(io_err(&path))?;
+    file.rewind().map_err(io_err(&path))?;
+    write!(file, "{}", std::process::id()).map_err(io_err(&path))?;
+    Ok(RunLock { _file: file })
+}
+
+fn is_complete(checkpoint: &Path) -> bool {
+    std::fs::read_to_string(checkpoint.join(PROGRESS_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some()
+}
+
+/// What [`recover_checkpoint`] found and did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Recovery {
+    /// Nothing to repair.
+    Clean,
+    /// A swap was interrupted after its new checkpoint was complete: the new one was installed.
+    CompletedSwap,
+    /// A swap was interrupted before its new checkpoint was complete: the previous one was kept.
+    RolledBack,
+}
+
+/// Repairs an interrupted checkpoint swap, so that `checkpoint/` holds the newest complete
+/// checkpoint and no intermediate folder is left. Never deletes the only complete checkpoint.
+pub fn recover_checkpoint(dir: &Path) -> Result<Recovery, SimError> {
+    let (ckpt, tmp, old) = (dir.join(CHECKPOINT_DIR), dir.join(CHECKPOINT_TMP_DIR), dir.join(CHECKPOINT_OLD_DIR));
+    let remove = |p: &PathBuf| -> Result<(), SimError> {
+        if p.exists() { std::fs::remove_dir_all(p).map_err(io_err(p)) } else { Ok(()) }
+    };
+    let mut recovery = Recovery::Clean;
+    if !ckpt.exists() {
+        if tmp.exists() && is_complete(&tmp) {
+            std::fs::rename(&tmp, &ckpt).map_err(io_err(&tmp))?;
+            recovery = Recovery::CompletedSwap;
+        } else if old.exists() && is_complete(&old) {
+            std::fs::rename(&old, &ckpt).map_err(io_err(&old))?;
+            recovery = Recovery::RolledBack;
+        }
+    } else if tmp.exists() {
+        recovery = Recovery::RolledBack;
+    }
+    // `checkpoint/` is now the newest complete state (or absent): what is left is stale.
+    if ckpt.exists() || !is_complete(&tmp) {
+        remove(&tmp)?;
+    }
+    if ckpt.exists() {
+        remove(&old)?;
+    }
+    Ok(recovery)
+}
+
+/// Keeps the header and the rows whose first column `keep` accepts (rows a killed session
+/// wrote after the checkpoint it is resumed from would otherwise appear twice). A missing file
+/// is left missing; the file is replaced atomically.
+pub fn trim_csv(path: &Path, keep: impl Fn(&str) -> bool) -> Result<(), SimError> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Ok(()) };
+    let mut out = String::with_capacity(text.len());
+    out.push_str(header);
+    out.push('\n');
+    for line in lines {
+        if keep(line.split(',').next().unwrap_or("")) {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if out.len() == text.len() {
+        return Ok(());
+    }
+    write_atomically(path, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn checkpoint(dir: &Path, name: &str, steps: u64) {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("networks.safetensors"), format!("weights at {steps}")).unwrap();
+        std::fs::write(d.join(PROGRESS_FILE), format!("{{\"steps\": {steps}}}")).unwrap();
+    }
+
+    fn partial(dir: &Path, name: &str) {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("networks.safetensors"), "half written").unwrap();
+    }
+
+    fn steps_of(dir: &Path) -> Option<String> {
+        std::fs::read_to_string(dir.join(CHECKPOINT_DIR).join(PROGRESS_FILE)).ok()
+    }
+
+    /// A state of the run folder, what recovery reports, and the steps of the checkpoint left.
+    type Case = (&'static str, fn(&Path), Recovery, Option<u64>);
+
+    /// Every state a kill can leave the swap of checkpoint 10 → 20 in, and what survives it.
+    #[test]
+    fn every_interrupted_swap_recovers_to_a_complete_checkpoint() {
+        let cases: [Case; 6] = [
+            (
+                "while writing tmp",
+                |d| {
+                    checkpoint(d, CHECKPOINT_DIR, 10);
+                    partial(d, CHECKPOINT_TMP_DIR);
+                },
+                Recovery::RolledBack,
+                Some(10),
+            ),
+            (
+                "tmp complete, before the first rename",
+                |d| {
+                    checkpoint(d, CHECKPOINT_DIR, 10);
+                    checkpoint(d, CHECKPOINT_TMP_DIR, 20);
+                },
+                Recovery::RolledBack,
+                Some(10),
+            ),
+            (
+                "between the two renames",
+                |d| {
+                    checkpoint(d, CHECKPOINT_OLD_DIR, 10);
+                    checkpoint(d, CHECKPOINT_TMP_DIR, 20);
+                },
+                Recovery::CompletedSwap,
+                Some(20),
+            ),
+            (
+                "after the second rename",
+                |d| {
+                    checkpoint(d, CHECKPOINT_OLD_DIR, 10);
+                    checkpoint(d, CHECKPOINT_DIR, 20);
+                },
+                Recovery::Clean,
+                Some(20),
+            ),
+            (
+                "between the renames, tmp only partly written",
+                |d| {
+                    checkpoint(d, CHECKPOINT_OLD_DIR, 10);
+                    partial(d, CHECKPOINT_TMP_DIR);
+                },
+                Recovery::RolledBack,
+                Some(10),
+            ),
+            ("first checkpoint, while writing tmp", |d| partial(d, CHECKPOINT_TMP_DIR), Recovery::Clean, None),
+        ];
+        for (what, setup, recovery, steps) in cases {
+            let dir = tempfile::tempdir().unwrap();
+            setup(dir.path());
+            assert_eq!(recover_checkpoint(dir.path()).unwrap(), recovery, "{what}");
+            assert_eq!(steps_of(dir.path()), steps.map(|s| format!("{{\"steps\": {s}}}")), "{what}");
+            assert!(!dir.path().join(CHECKPOINT_TMP_DIR).exists(), "{what}: tmp left behind");
+            assert!(!dir.path().join(CHECKPOINT_OLD_DIR).exists(), "{what}: old left behind");
+            assert_eq!(
+                recover_checkpoint(dir.path()).unwrap(),
+                Recovery::Clean,
+                "{what}: a second pass has nothing to do"
+            );
+        }
+    }
+
+    #[test]
+    fn a_second_lock_on_a_folder_is_refused_and_names_the_holder() {
+        let dir = tempfile::tempdir().unwrap();
+        let held = lock(dir.path()).unwrap();
+        let e = lock(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("is being trained by process") && e.contains(&std::process::id().to_string()), "{e}");
+        drop(held);
+        lock(dir.path()).expect("released when the holder drops it");
+    }
+
+    #[test]
+    fn trimming_keeps_the_header_and_the_accepted_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("train.csv");
+        std::fs::write(&path, "step,loss\n100,1.0\n200,0.5\n300,0.2\n").unwrap();
+        trim_csv(&path, |step| step.parse::<u64>().is_ok_and(|s| s <= 200)).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "step,loss\n100,1.0\n200,0.5\n");
+        trim_csv(&dir.path().join("absent.csv"), |_| false).unwrap();
+        assert!(!dir.path().join("absent.csv").exists());
+    }
+}

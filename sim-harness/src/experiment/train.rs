@@ -7,7 +7,7 @@
 //! process died are restarted, everything else (replay, optimiser moments, counters, noise
 //! schedule) continues, and the logs' rows written after that checkpoint are dropped (the steps
 //! are trained again). One trainer at a time holds a folder (`run.lock`), and a checkpoint swap
-//! interrupted at any point is completed or rolled back on resume ([`run_folder`]).
+//! interrupted at any point is completed or rolled back on resume ([`run`]).
 
 use crate::SimError;
 use crate::baseline::{AwareConfig, AwareController, GreedyConfig, GreedyController};
@@ -15,9 +15,9 @@ use crate::eval::Controller;
 use crate::eval::{self, Summary};
 use crate::experiment::export::policy_body;
 use crate::experiment::run::{
-    EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow, EvalRow, Progress, Run, append_csv, io_err,
+    self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow,
+    EvalRow, Progress, Run, RunLock, append_csv, io_err,
 };
-use crate::experiment::run_folder::{self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, RunLock};
 use crate::learn::config::{Stepping, WarmupController};
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
@@ -92,7 +92,7 @@ pub fn train(run: &Run, stop_after_steps: Option<u64>, reporter: &mut dyn Report
 /// reads the counters to resume from (or starts at zero), and drops log rows written after
 /// that checkpoint. Returns the progress and whether the session resumes a checkpoint.
 fn open_session(run: &Run) -> Result<(Progress, bool), SimError> {
-    run_folder::recover_checkpoint(&run.dir)?;
+    run::recover_checkpoint(&run.dir)?;
     let resumed = run.dir.join(CHECKPOINT_DIR).join("learner.json").exists();
     let snapshots = run.snapshots()?;
     if !resumed && let Some(last) = snapshots.last() {
@@ -117,9 +117,9 @@ fn open_session(run: &Run) -> Result<(Progress, bool), SimError> {
     // (all of them when there is no checkpoint: the run starts over at step 0).
     let (steps, episodes) = (progress.steps, progress.episodes);
     let kept = |first: &str, below: u64| resumed && first.parse::<u64>().is_ok_and(|v| v < below);
-    run_folder::trim_csv(&run.dir.join("eval.csv"), |step| kept(step, steps + 1))?;
-    run_folder::trim_csv(&run.dir.join("train.csv"), |step| kept(step, steps + 1))?;
-    run_folder::trim_csv(&run.dir.join("episodes.csv"), |episode| kept(episode, episodes))?;
+    run::trim_csv(&run.dir.join("eval.csv"), |step| kept(step, steps + 1))?;
+    run::trim_csv(&run.dir.join("train.csv"), |step| kept(step, steps + 1))?;
+    run::trim_csv(&run.dir.join("episodes.csv"), |episode| kept(episode, episodes))?;
     progress.sessions += 1;
     Ok((progress, resumed))
 }
@@ -544,5 +544,5 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     let net = crate::learn::checkpoint::NETWORKS_FILE;
     std::fs::copy(ckpt.join(net), snap.join(net)).map_err(io_err(&snap))?;
     // A copy beside the checkpoint for people and scripts; resume reads checkpoint/progress.json.
-    run_folder::write_atomically(&run.dir.join("progress.json"), text)
+    run::write_atomically(&run.dir.join("progress.json"), text)
 }
