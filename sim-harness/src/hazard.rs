@@ -27,11 +27,12 @@ use std::f64::consts::TAU;
 pub const CELL_M: f64 = 0.25;
 /// Headings per cell, evenly spaced from east (0 rad) counter-clockwise.
 pub const HEADINGS: usize = 32;
-/// A view with fewer keypoints with depth than this is hazardous. Tracking is lost below 30
-/// inlier map points (ORB-SLAM2's rule, the tracker's at every size), and not every keypoint
-/// with depth is matched as an inlier: on the shipped tours at 320 × 240 the inliers are about
-/// half of the keypoints with depth (see docs/worlds.md, "The hazard map"), so below twice the
-/// loss rule's count a view cannot be expected to hold tracking.
+/// A view with fewer keypoints with depth than this is hazardous: twice the 30 inlier map points
+/// below which tracking is lost (ORB-SLAM2's rule, the tracker's at every size), since not every
+/// keypoint with depth is matched as an inlier. Measured where greedy-slam lost tracking: the
+/// view from its last tracked pose held a median of 55 keypoints with depth on env1 (25 losses
+/// in 40 episodes) and 53 on env2 (33 losses, with the tracker before the consistency check's
+/// persistence), at 320 × 240.
 pub const MIN_DEPTH_KEYPOINTS: usize = 60;
 /// Half-width of the cone of headings around the goal bearing that avoidability accepts: any
 /// heading that still makes progress towards the goal.
