@@ -10,12 +10,13 @@
 //! one next to a safe heading can.
 //!
 //! The counting is the tracker's own: its ORB extractor with the settings it uses at the
-//! image's size, and its depth rule (a keypoint has depth when the depth pixel under it is
-//! valid, as `slamnav_slam::frame::Frame::new` reads it).
+//! image's size, and its depth rule (`slamnav_slam::frame::keypoint_depth`, which
+//! `Frame::new` reads keypoint depth with).
 
 use crate::SimError;
 use nalgebra::{Isometry2, Point2, Vector2};
 use serde::Serialize;
+use slamnav_slam::frame::keypoint_depth;
 use slamnav_slam::image::GrayImage;
 use slamnav_slam::orb::{Descriptor, KeyPoint, OrbExtractor};
 use slamnav_slam::tracker::TrackerConfig;
@@ -51,6 +52,8 @@ pub struct ViewCounter {
     renderer: Renderer,
     image: RgbdImage,
     gray: GrayImage,
+    /// The frame's depth in metres, as the tracker takes it.
+    depth_m: Vec<f32>,
     extractor: OrbExtractor,
     robot: RobotConfig,
     keypoints: Vec<KeyPoint>,
@@ -66,6 +69,7 @@ impl ViewCounter {
             renderer,
             image,
             gray: GrayImage::new(w as usize, h as usize),
+            depth_m: vec![0.0; w as usize * h as usize],
             extractor: OrbExtractor::new(TrackerConfig::for_image(w).orb),
             robot,
             keypoints: Vec::new(),
@@ -79,15 +83,9 @@ impl ViewCounter {
         self.renderer.render(world, &world_from_camera, 0, &mut self.image);
         self.gray.data.copy_from_slice(&self.image.gray);
         self.extractor.extract(&self.gray, &mut self.keypoints, &mut self.descriptors);
+        self.image.depth_m(&mut self.depth_m);
         let w = self.image.width as usize;
-        let with_depth = self
-            .keypoints
-            .iter()
-            .filter(|k| {
-                let (x, y) = (k.x.round() as usize, k.y.round() as usize);
-                self.image.depth_mm.get(y * w + x).is_some_and(|&d| d != 0)
-            })
-            .count();
+        let with_depth = self.keypoints.iter().filter(|k| keypoint_depth(&self.depth_m, w, k) > 0.0).count();
         ViewCount { keypoints: self.keypoints.len() as u32, with_depth: with_depth as u32 }
     }
 }
@@ -257,12 +255,22 @@ impl HazardMap {
     /// Whether, standing at `p`, some heading within ±`AVOID_HALF_ANGLE_RAD` of the bearing to
     /// `goal` is not hazardous (None when `p` is on no reachable cell).
     pub fn safe_heading_towards(&self, p: &Point2<f64>, goal: &Point2<f64>) -> Option<bool> {
+        self.safe_headings_towards(p, goal).map(|safe| !safe.is_empty())
+    }
+
+    /// The headings within ±`AVOID_HALF_ANGLE_RAD` of the bearing to `goal` that are not
+    /// hazardous at `p` (None when `p` is on no reachable cell).
+    pub fn safe_headings_towards(&self, p: &Point2<f64>, goal: &Point2<f64>) -> Option<Vec<usize>> {
         let cell = self.nearest_cell(p)?;
         let bearing = (goal.y - p.y).atan2(goal.x - p.x);
-        Some((0..self.headings).any(|k| {
-            angle_between(heading_yaw(k, self.headings), bearing) <= AVOID_HALF_ANGLE_RAD + 1e-9
-                && !cell.hazardous(k, self.threshold)
-        }))
+        Some(
+            (0..self.headings)
+                .filter(|&k| {
+                    angle_between(heading_yaw(k, self.headings), bearing) <= AVOID_HALF_ANGLE_RAD + 1e-9
+                        && !cell.hazardous(k, self.threshold)
+                })
+                .collect(),
+        )
     }
 }
 

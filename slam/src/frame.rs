@@ -94,6 +94,15 @@ pub struct Frame {
     pub camera_from_world: Option<Isometry3<f64>>,
 }
 
+/// A keypoint's depth, metres: the depth pixel under it (depth is registered to the raw,
+/// distorted image), 0 where the sensor has none (≤ 0, non-finite, or outside the image). Only
+/// keypoints with depth become map points without parallax; the hazard map counts them by this
+/// same rule.
+pub fn keypoint_depth(depth_m: &[f32], width: usize, k: &KeyPoint) -> f32 {
+    let (x, y) = (k.x.round() as usize, k.y.round() as usize);
+    depth_m.get(y * width + x).copied().filter(|d| d.is_finite() && *d > 0.0).unwrap_or(0.0)
+}
+
 impl Frame {
     /// Builds a frame from keypoints (in distorted pixel coordinates, as detected) and a depth
     /// image in metres (row-major, camera size; ≤ 0 or non-finite = invalid).
@@ -111,9 +120,7 @@ impl Frame {
         let mut u_right = Vec::with_capacity(n);
         let mut undistorted = Vec::with_capacity(n);
         for k in &keypoints {
-            // Depth is registered to the raw (distorted) image.
-            let (x, y) = (k.x.round() as usize, k.y.round() as usize);
-            let d = depth_m.get(y * w + x).copied().filter(|d| d.is_finite() && *d > 0.0).unwrap_or(0.0);
+            let d = keypoint_depth(depth_m, w, k);
             let (ux, uy) = camera.undistort(k.x as f64, k.y as f64);
             depth.push(d);
             u_right.push(if d > 0.0 { (ux - camera.bf / d as f64) as f32 } else { -1.0 });

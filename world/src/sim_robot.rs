@@ -10,9 +10,6 @@ use nalgebra::Isometry2;
 /// never repeats within any run's length (a million frames is 28 hours at 10 Hz).
 pub const NOISE_FRAMES_PER_SEED: u64 = 1_000_003;
 
-/// Millimetres per metre, for the depth image's `u16` millimetres.
-const MM_PER_M: f32 = 1000.0;
-
 pub struct SimRobot {
     world: World,
     renderer: Renderer,
@@ -78,9 +75,7 @@ impl SimRobot {
 
     /// The last frame's depth in metres (0 where the sensor has none), into `out`.
     pub fn depth_m(&self, out: &mut [f32]) {
-        for (d, &mm) in out.iter_mut().zip(&self.image.depth_mm) {
-            *d = f32::from(mm) / MM_PER_M;
-        }
+        self.image.depth_m(out);
     }
 
     /// Drives `linear_mps`, `angular_radps` for `dt_s` seconds, stopping at obstacles.

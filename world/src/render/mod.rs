@@ -46,6 +46,9 @@ const CODE_FLOOR: u8 = 0xFE;
 const CODE_VOID: u8 = 0xFD;
 const CODE_TOP: u8 = 0x40;
 
+/// Millimetres per metre, for the depth image's `u16` millimetres.
+const MM_PER_M: f32 = 1000.0;
+
 /// An RGB-D image: RGB8, Gray8 and depth in millimetres along the optical axis (0 = invalid).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RgbdImage {
@@ -60,6 +63,13 @@ impl RgbdImage {
     pub fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
         Self { width, height, rgb: vec![0; 3 * n], gray: vec![0; n], depth_mm: vec![0; n] }
+    }
+
+    /// The depth in metres (0 where the sensor has none), into `out`: what SLAM takes.
+    pub fn depth_m(&self, out: &mut [f32]) {
+        for (d, &mm) in out.iter_mut().zip(&self.depth_mm) {
+            *d = f32::from(mm) / MM_PER_M;
+        }
     }
 
     pub fn valid_depth_fraction(&self) -> f64 {
