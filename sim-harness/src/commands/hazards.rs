@@ -168,15 +168,8 @@ pub fn draw_losses(dir: &Path, world: &World, run: &HazardRun, set: &[EpisodeSpe
             view.polyline(&pts, PATH_RGBA, 2.0);
         }
         let p = Point2::new(site.last_tracked[0], site.last_tracked[1]);
-        if let Some(cell) = run.map.nearest_cell(&p) {
-            let bearing = (goal.y - p.y).atan2(goal.x - p.x);
-            for k in 0..run.map.headings {
-                let d = (hazard::heading_yaw(k, run.map.headings) - bearing).rem_euclid(std::f64::consts::TAU);
-                let off = d.min(std::f64::consts::TAU - d);
-                if off <= hazard::AVOID_HALF_ANGLE_RAD + 1e-9 && !cell.hazardous(k, run.map.threshold) {
-                    view.polyline(&[p, p + hazard::heading_vector(k, run.map.headings) * RAY_M], SAFE_RGBA, 1.5);
-                }
-            }
+        for k in run.map.safe_headings_towards(&p, &goal).unwrap_or_default() {
+            view.polyline(&[p, p + hazard::heading_vector(k, run.map.headings) * RAY_M], SAFE_RGBA, 1.5);
         }
         let start = Isometry2::new(Vector2::new(spec.start[0], spec.start[1]), spec.start[2]);
         view.robot(&start, robot, hfov, [90, 90, 90, 255]);
