@@ -66,6 +66,16 @@ fn the_ddpg_variant_differs_from_ours_24_only_in_the_learner() {
     });
 }
 
+/// The final runs' ablation row: ours-24 with hindsight relabelling switched off, nothing else.
+#[test]
+fn the_hindsight_ablation_differs_from_ours_24_only_in_relabelling() {
+    assert_eq!(preset("ours-24").training.hindsight.map(|h| h.relabelled_per_decision), Some(4));
+    differs_only_in("ours-24", "ours-24-no-hindsight", |ablation, ours| {
+        assert_eq!(ablation.training.hindsight, None);
+        ablation.training.hindsight = ours.training.hindsight;
+    });
+}
+
 #[test]
 fn the_reward_diagnosis_is_np_slam_with_the_method_s_reward() {
     differs_only_in("np-slam", "np-slam-rpe", |diag, np| {
@@ -183,6 +193,7 @@ fn the_hindsight_check_is_the_learner_check_plus_relabelling() {
 #[test]
 fn every_training_preset_uses_the_chosen_learner() {
     let chosen = preset("checks/gallery-learner-small-ln").training;
+    let final_runs = preset("ours-24").training;
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../configs/train");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
@@ -204,6 +215,22 @@ fn every_training_preset_uses_the_chosen_learner() {
         assert_eq!(t.updates_per_step, chosen.updates_per_step, "{name}");
         if name != "ours-24-ddpg" {
             assert_eq!(*l, chosen.learner, "{name}: only the DDPG ablation changes the algorithm");
+        }
+        // One budget and one schedule for every method and ablation (the final runs).
+        let budget = |t: &slamnav_sim::learn::config::TrainingConfig| {
+            (
+                t.total_steps,
+                t.envs,
+                t.warmup_steps,
+                t.warmup_controller,
+                t.exploration_decay_steps,
+                t.eval_every_steps,
+                t.eval_episodes,
+            )
+        };
+        assert_eq!(budget(&t), budget(&final_runs), "{name}");
+        if name != "ours-24-no-hindsight" {
+            assert_eq!(t.hindsight, final_runs.hindsight, "{name}: only the ablation switches relabelling off");
         }
     }
 }
