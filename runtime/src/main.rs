@@ -212,12 +212,18 @@ fn run_slam(
 mod robot;
 
 /// Logs to stderr; `SLAMNAV_LOG` takes a tracing filter (default: this runtime at info,
-/// libraries at warn), e.g. `SLAMNAV_LOG=debug` or `SLAMNAV_LOG=warn,zenoh=info`.
+/// libraries at warn), e.g. `SLAMNAV_LOG=debug` or `SLAMNAV_LOG=warn,zenoh=info`. A failed write
+/// (stderr's reader gone) drops the line: tracing's own report of it goes through `eprintln!`,
+/// which would panic mid-run, before the final zero.
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_env("SLAMNAV_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,slamnav_runtime=info"));
-    let _ =
-        tracing_subscriber::fmt().with_writer(std::io::stderr).with_env_filter(filter).with_target(false).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(filter)
+        .with_target(false)
+        .log_internal_errors(false)
+        .try_init();
 }
 
 fn main() -> Result<()> {

@@ -16,13 +16,20 @@ use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
 use slamnav_slam::PinholeCamera;
 use std::path::Path;
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// One line on stderr for the operator. A closed stderr (the terminal or the log reader gone)
+/// loses the line and nothing else: `eprintln!` would panic mid-run, before the final zero.
+fn note(line: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
 
 fn print_status(s: &Status) {
     let b = &s.beat;
     let pose = b.pose.map_or("-".into(), |p| format!("({:.2}, {:.2}, {:.0}°)", p[0], p[1], p[2].to_degrees()));
     let goal = s.goal_distance_m.map_or("-".into(), |d| format!("{d:.2} m"));
-    eprintln!(
+    note(format_args!(
         "t={:6.1}s slam={:<15} pts={:4} pose={pose} goal={goal} cmd=({:.3} m/s, {:+.3} rad/s){} slam {:.1} ms",
         s.time_s,
         b.tracking.name(),
@@ -31,7 +38,7 @@ fn print_status(s: &Status) {
         b.command.angular_radps,
         b.stop.map_or(String::new(), |r| format!(" STOP {}", r.as_str())),
         b.slam_ms
-    );
+    ));
 }
 
 /// Loop and policy periods that differ by less than this are the same period (config rounding).
@@ -86,6 +93,11 @@ struct RunState {
     started_unix_s: f64,
     #[serde(default)]
     outcome: Option<String>,
+    /// The configured goals stay undriven: a run followed one that did not end cleanly and no
+    /// goal has come from the topic since. Kept over clean ends until a goal arrives or the
+    /// operator removes the file, however many starts that takes.
+    #[serde(default)]
+    waiting_for_topic_goal: bool,
 }
 
 fn write_state(path: &Path, state: &RunState) -> Result<()> {
@@ -94,22 +106,36 @@ fn write_state(path: &Path, state: &RunState) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The run before this one, if it did not end cleanly (its state still says running, or the
-/// file cannot be read: then the safe answer is that it did not).
-fn unclean_predecessor(path: &Path) -> Option<String> {
+/// Why the configured goals must not be driven, if they must not: the run before this one did
+/// not end cleanly (its state still says running, or the file cannot be read: then the safe
+/// answer is that it did not), or it was itself such a restart and no goal came from the topic.
+fn configured_goals_blocked(path: &Path) -> Option<String> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
         Err(e) => return Some(format!("{} cannot be read ({e})", path.display())),
     };
     match serde_json::from_str::<RunState>(&text) {
-        Ok(s) if !s.running => None,
-        Ok(s) => {
+        Ok(s) if s.running => {
             Some(format!("the run of pid {} started at Unix time {:.0} did not end cleanly", s.pid, s.started_unix_s))
         }
+        Ok(s) if s.waiting_for_topic_goal => Some(format!(
+            "the run of pid {} was a restart after an unclean exit and no goal came from the topic",
+            s.pid
+        )),
+        Ok(_) => None,
         Err(e) => Some(format!("{} is not a run state ({e})", path.display())),
     }
 }
+
+/// Every signal that ends the run ends it the same way, through the loop's final zero: an SSH
+/// session closing (SIGHUP) or a Ctrl-\\ (SIGQUIT) stops the robot as SIGINT and SIGTERM do.
+const STOP_SIGNALS: [i32; 4] = [
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGHUP,
+    signal_hook::consts::SIGQUIT,
+];
 
 pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_file: Option<&Path>) -> Result<()> {
     let cfg = RuntimeConfig::load(path)?;
@@ -134,14 +160,14 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
         return Ok(());
     }
     let shutdown = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+    for signal in STOP_SIGNALS {
         signal_hook::flag::register(signal, Arc::clone(&shutdown)).context("installing the signal handler")?;
     }
     let (mut goals, goal_tolerance_m, max_goal_distance_m) = cfg.goals();
     let mut restarted = false;
     let started_unix_s = slamnav_runtime::io::unix_now_s();
     if let Some(state) = state_file {
-        if let Some(why) = unclean_predecessor(state) {
+        if let Some(why) = configured_goals_blocked(state) {
             // The config's goals are in the start-pose frame of the run that began them: from
             // wherever the robot stands now they would be other places.
             tracing::warn!(
@@ -153,7 +179,16 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
             goals.clear();
             restarted = true;
         }
-        write_state(state, &RunState { running: true, pid: std::process::id(), started_unix_s, outcome: None })?;
+        write_state(
+            state,
+            &RunState {
+                running: true,
+                pid: std::process::id(),
+                started_unix_s,
+                outcome: None,
+                waiting_for_topic_goal: restarted,
+            },
+        )?;
     }
     let ros2 = cfg.ros2.as_ref();
     let rules = MissionRules {
@@ -205,7 +240,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
         }
         CameraSourceConfig::Ros2 { mount, info_timeout_s, .. } => {
             let mut drive = make_drive(&mut net, &cfg)?;
-            let (mut camera, pinhole) = ros2_camera(&mut net, &cfg, *info_timeout_s, drive.as_mut())?;
+            let (mut camera, pinhole) = ros2_camera(&mut net, &cfg, *info_timeout_s, drive.as_mut(), &shutdown)?;
             tracing::info!(
                 width = pinhole.width,
                 height = pinhole.height,
@@ -216,16 +251,20 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
             run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
         }
     };
+    // Clean only once every output is written: a failed report leaves the state unclean, so a
+    // restart does not drive the configured goals on the strength of it.
+    report(&summary, summary_json)?;
     if let Some(state) = state_file {
         let ended = RunState {
             running: false,
             pid: std::process::id(),
             started_unix_s,
             outcome: Some(summary.outcome.name().to_string()),
+            waiting_for_topic_goal: restarted && run.mission.accepted == 0,
         };
         write_state(state, &ended)?;
     }
-    report(&summary, summary_json)
+    Ok(())
 }
 
 /// The one zenoh session of the process, opened on first use and shared by camera, drive and
@@ -280,6 +319,7 @@ fn ros2_camera(
     cfg: &RuntimeConfig,
     info_timeout_s: f64,
     drive: &mut dyn DriveSink,
+    shutdown: &AtomicBool,
 ) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
     use slamnav_runtime::io::zenoh_ros2::{Ros2Camera, Ros2CameraTopics};
     let CameraSourceConfig::Ros2 { color_topic, depth_topic, info_topic, pair_tolerance_s, baseline_m, clock, .. } =
@@ -304,6 +344,14 @@ fn ros2_camera(
     let realtime = cfg.control.pacing == Pacing::Realtime;
     let pinhole = camera
         .wait_calibration(std::time::Duration::from_secs_f64(info_timeout_s), tick, || {
+            // A signal ends the wait at once, with a zero, in either pacing.
+            if shutdown.load(Ordering::SeqCst) {
+                drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
+                return Err(slamnav_runtime::io::IoError::Unavailable {
+                    what: "camera info".into(),
+                    reason: "stopped by a signal while waiting for it".into(),
+                });
+            }
             if realtime { drive.send(DriveCommand::ZERO, Some(StopReason::NotInitialised)) } else { Ok(()) }
         })
         .with_context(|| format!("camera.info_topic = \"{info_topic}\""))?;
@@ -316,6 +364,7 @@ fn ros2_camera(
     _: &RuntimeConfig,
     _: f64,
     _: &mut dyn DriveSink,
+    _: &AtomicBool,
 ) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
     Err(not_built("camera.source = \"ros2\"", "zenoh"))
 }
@@ -550,10 +599,10 @@ fn run_sim(
         let g = world_from_start * g;
         format!("({:.2}, {:.2})", g.x, g.y)
     });
-    eprintln!(
+    note(format_args!(
         "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal {goal} in the world, {width}×{height}",
         w.name, start[0], start[1], start[2]
-    );
+    ));
     let (mut camera, mut drive, truth, pinhole, robot_from_camera) =
         slamnav_runtime::io::sim::SimPlatform::new(w, width, height, start, run.opts.period_s, noise_seed);
     run.drive(pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
@@ -565,7 +614,14 @@ fn run_sim(_: &mut Run, _: &str, _: [f64; 3], _: (u32, u32), _: u64) -> Result<R
 }
 
 fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
-    println!(
+    use std::io::Write;
+    // The summary file first: a closed stdout is an error to report, not a reason to lose it.
+    if let Some(p) = summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(s)?).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
         "{} after {:.1} s ({} periods, {:.1} s wall): path {:.2} m, {} deadline misses, goal distance {} (SLAM){}",
         s.outcome.name(),
         s.duration_s,
@@ -579,8 +635,10 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
             (Some(t), None) => format!(", {t:.2} m (true)"),
             _ => String::new(),
         }
-    );
-    println!(
+    )
+    .context("writing the run's summary to stdout")?;
+    writeln!(
+        out,
         "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median, {:.0} µs in decision periods (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
         s.frame_to_command.median_ms,
         s.frame_to_command.p99_ms,
@@ -592,9 +650,7 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
         s.first_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
         s.max_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
         s.max_map_points
-    );
-    if let Some(p) = summary_json {
-        std::fs::write(p, serde_json::to_string_pretty(s)?).with_context(|| format!("writing {}", p.display()))?;
-    }
+    )
+    .context("writing the run's summary to stdout")?;
     Ok(())
 }

@@ -86,8 +86,9 @@ fn check_config_refuses_what_the_run_would_refuse() {
 }
 
 /// With `--state-file`, a runtime restarted after a run that did not end cleanly does not drive
-/// the config's goal (anchored at the earlier run's start pose): it holds still with `no-goal`.
-/// A clean end lets the next run drive it again.
+/// the config's goal (anchored at the earlier run's start pose): it holds still with `no-goal`,
+/// and so does every later start until a goal comes from the topic or the operator removes the
+/// state file.
 #[test]
 fn a_restart_after_an_unclean_exit_waits_instead_of_driving_the_old_goal() {
     let dir = tempfile::tempdir().unwrap();
@@ -124,7 +125,67 @@ fn a_restart_after_an_unclean_exit_waits_instead_of_driving_the_old_goal() {
     // Every period commanded zero for want of a goal (SLAM's path length is its jitter only).
     assert_eq!(second["stops"]["no-goal"], second["periods"], "holds still: {second}");
     assert_eq!(second["goals_reached"], 0);
-    // It ended cleanly, so the next run drives the goal again.
-    let (third, _) = run("third.json");
-    assert!(drives(&third), "{third}");
+    // It ended cleanly, but no goal came from the topic: the next start still waits.
+    let st: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    assert_eq!(st["waiting_for_topic_goal"], true, "{st}");
+    let (third, log) = run("third.json");
+    assert!(log.contains("restarted") && log.contains("no goal came from the topic"), "{log}");
+    assert_eq!(third["stops"]["no-goal"], third["periods"], "still holds still: {third}");
+    // The operator clears it: the configured goal is driven again.
+    std::fs::remove_file(&state).unwrap();
+    let (fourth, _) = run("fourth.json");
+    assert!(drives(&fourth), "{fourth}");
+}
+
+/// Every signal that ends a run — SIGINT, SIGTERM, an SSH session closing (SIGHUP), SIGQUIT —
+/// ends it through the loop: the final zero goes out (`shutdown` in the stops) and the summary
+/// is written. Without a handler SIGHUP and SIGQUIT kill the process with the last command
+/// standing.
+#[test]
+fn every_stop_signal_ends_the_run_with_a_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("realtime.toml");
+    std::fs::write(&config, sim_config_text().replace("pacing = \"lockstep\"", "pacing = \"realtime\"")).unwrap();
+    for signal in ["INT", "TERM", "HUP", "QUIT"] {
+        let summary = dir.path().join(format!("{signal}.json"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+            .args(["--config", config.to_str().unwrap(), "--summary-json", summary.to_str().unwrap()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // Well into the loop (the policy loads and SLAM initialises within a second).
+        std::thread::sleep(std::time::Duration::from_secs(3));
+        let sent = Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap();
+        assert!(sent.success(), "kill -{signal}");
+        let status = child.wait().unwrap();
+        assert!(status.success(), "SIG{signal}: {status}");
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        assert_eq!(s["outcome"], "interrupted", "SIG{signal}: {s}");
+        assert!(s["stops"]["shutdown"].as_u64().is_some_and(|n| n >= 1), "SIG{signal}: the final zero: {s}");
+    }
+}
+
+/// A closed stderr (the terminal or the log reader gone) loses the status lines and nothing
+/// else: the run goes to its end and writes its summary (`eprintln!` would panic mid-run).
+#[test]
+fn a_closed_stderr_does_not_end_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("chatty.toml");
+    let text = sim_config_text()
+        .replace("max_duration_s = 300.0", "max_duration_s = 3.0")
+        .replace("status_every_s = 5.0", "status_every_s = 0.1");
+    std::fs::write(&config, text).unwrap();
+    let summary = dir.path().join("summary.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+        .args(["--config", config.to_str().unwrap(), "--summary-json", summary.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert!(s["periods"].as_u64().is_some_and(|p| p >= 30), "ran to its end: {s}");
 }

@@ -56,6 +56,30 @@ fn bad_configs_name_the_key_and_reason() {
     let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));
     assert!(m.contains("drive.key") && m.contains("not a ROS 2 topic name"), "{m}");
     // Goals: one of [goal] and [mission], and a mission needs goals or a topic to get them from.
+    // Lock-step only with a simulated camera; a bounded lock-step wait.
+    let m = error_in("turtlebot.toml", |t| t.replace("pacing = \"realtime\"", "pacing = \"lockstep\""));
+    assert!(m.contains("loop.pacing") && m.contains("a real camera needs \"realtime\""), "{m}");
+    let m = error_in("hil.toml", |t| t.replace("frame_wait_s = 2.0", "frame_wait_s = 1e9"));
+    assert!(m.contains("loop.frame_wait_s") && m.contains("at most 10 s"), "{m}");
+    let m = error_in("hil.toml", |t| t.replace("simulated_camera = true", "simulated_camera = false"));
+    assert!(m.contains("loop.pacing"), "{m}");
+    // One goal-distance bound for configured, mission and topic goals.
+    let m = error_for(|t| t.replace("x_m = 3.9227157035724103", "x_m = 1000.0"));
+    assert!(m.contains("goal: (1000, -1.67") && m.contains("m from the start, beyond 7.5 m"), "{m}");
+    fn mission(goals: &'static str) -> impl Fn(String) -> String {
+        move |t: String| {
+            let start = t.find("[goal]").unwrap();
+            let end = start + t[start..].find("\n\n").unwrap();
+            format!("{}[mission]\ntolerance_m = 0.5\n{goals}{}", &t[..start], &t[end..])
+        }
+    }
+    let m = error_for(mission("goals = [{ x_m = 3.0, y_m = 0.0 }, { x_m = 3.0, y_m = 9.0 }]\n"));
+    assert!(m.contains("mission.goals[1]") && m.contains("9.00 m from mission.goals[0]"), "{m}");
+    let m = error_for(mission("max_goal_distance_m = 2.0\ngoals = [{ x_m = 3.0, y_m = 0.0 }]\n"));
+    assert!(
+        m.contains("mission.goals[0]") && m.contains("from the start, beyond mission.max_goal_distance_m = 2"),
+        "{m}"
+    );
     let m = error_for(|t| t.replace("[goal]", "[mission]\ntolerance_m = 0.5\n[goal]"));
     assert!(m.contains("goal: give either [goal] or [mission]"), "{m}");
     let m = error_for(|t| {

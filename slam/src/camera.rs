@@ -22,17 +22,30 @@ pub struct PinholeCamera {
     pub bf: f64,
 }
 
+/// The image sides intrinsics may give, pixels: above 4096 is no RGB-D camera of this robot's
+/// class, and a size read from a message (a CameraInfo) is allocated from, so it is bounded
+/// before anything is.
+pub const IMAGE_SIDE_PX: std::ops::RangeInclusive<u32> = 1..=4096;
+
 /// ORB-SLAM2's TUM RGB-D value of `bf` (baseline ≈ 7.7 cm at fx ≈ 520).
 fn default_bf() -> f64 {
     40.0
 }
 
 impl PinholeCamera {
-    /// What makes these intrinsics unusable for SLAM, as (field, reason): a focal length that
-    /// is not a positive number, a principal point outside the image or a distortion
+    /// What makes these intrinsics unusable for SLAM, as (field, reason): a side outside
+    /// [`IMAGE_SIDE_PX`], a focal length that is not a positive number, a principal point outside the image or a distortion
     /// coefficient that is not finite. SLAM would "track" with such a camera (every residual
     /// scaled away) and report nonsense, so every reader of intrinsics refuses them.
     pub fn intrinsics_problem(&self) -> Option<(&'static str, String)> {
+        for (field, v) in [("width", self.width), ("height", self.height)] {
+            if !IMAGE_SIDE_PX.contains(&v) {
+                return Some((
+                    field,
+                    format!("{v} px: each side must be {}–{} px", IMAGE_SIDE_PX.start(), IMAGE_SIDE_PX.end()),
+                ));
+            }
+        }
         for (field, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
                 return Some((field, format!("must be a positive focal length in pixels, got {v}")));

@@ -65,14 +65,30 @@ pub struct LoopConfig {
     /// `source-ended`. Absent: wait for frames for as long as the run lasts, commanding zero.
     #[serde(default)]
     pub exit_without_frames_s: Option<f64>,
+    /// The network camera is `slamnav-sim serve` (hardware-in-the-loop), whose robot moves one
+    /// period per command: the one network camera lock-step pacing may drive with. A real
+    /// camera keeps capturing while lock-step waits, so the robot would drive on old frames.
+    #[serde(default)]
+    pub simulated_camera: bool,
 }
 
 fn default_frame_wait() -> f64 {
     1.0
 }
 
+/// The smallest camera side a config may give, pixels: below it no keypoint fits the
+/// extractor's border.
+pub const MIN_CAMERA_SIDE_PX: u32 = 16;
+
+/// The longest lock-step wait for a frame, seconds.
+pub const MAX_FRAME_WAIT_S: f64 = 10.0;
+
 /// ROS_DOMAIN_ID's range.
 pub const MAX_ROS_DOMAIN_ID: u32 = 232;
+
+/// Why configured goals are bounded like goals from the topic: beyond the training goals'
+/// band the policy's target input is out of its range, and a mistyped goal would be driven.
+const GOAL_BOUND_WHY: &str = "(the policy was trained on 1–5 m goals; goals from the topic are refused beyond it too)";
 
 /// Slowest accepted control period, seconds: anything longer is not closed-loop control.
 pub const MAX_PERIOD_S: f64 = 10.0;
@@ -157,6 +173,25 @@ impl RuntimeConfig {
         positive("loop.max_duration_s", c.max_duration_s)?;
         positive("loop.lost_timeout_s", c.lost_timeout_s)?;
         positive("loop.frame_wait_s", c.frame_wait_s)?;
+        if c.frame_wait_s > MAX_FRAME_WAIT_S {
+            return Err(bad(
+                "loop.frame_wait_s",
+                format!(
+                    "{} s: at most {MAX_FRAME_WAIT_S} s (the simulator answers within a period; a longer wait only delays noticing that it is gone)",
+                    c.frame_wait_s
+                ),
+            ));
+        }
+        let offline = matches!(self.camera, CameraSourceConfig::Sim { .. } | CameraSourceConfig::Tum { .. });
+        if c.pacing == Pacing::Lockstep && !offline && !c.simulated_camera {
+            return Err(bad(
+                "loop.pacing",
+                "\"lockstep\" waits for each frame and drives on it however old it is: only for a simulated camera \
+                 (camera.source = \"sim\", a TUM dataset, or loop.simulated_camera = true for `slamnav-sim serve`); \
+                 a real camera needs \"realtime\""
+                    .into(),
+            ));
+        }
         if let Some(t) = c.exit_without_frames_s {
             positive("loop.exit_without_frames_s", t)?;
         }
@@ -207,14 +242,38 @@ impl RuntimeConfig {
                     return Err(bad("goal", "x_m and y_m must be finite".into()));
                 }
                 positive("goal.tolerance_m", g.tolerance_m)?;
+                let max = default_max_goal_distance();
+                let d = g.x_m.hypot(g.y_m);
+                if d > max {
+                    return Err(bad(
+                        "goal",
+                        format!("({}, {}) is {d:.2} m from the start, beyond {max} m {GOAL_BOUND_WHY}", g.x_m, g.y_m),
+                    ));
+                }
             }
             (None, Some(m)) => {
                 positive("mission.tolerance_m", m.tolerance_m)?;
                 positive("mission.max_goal_distance_m", m.max_goal_distance_m)?;
+                // Each leg is driven from the goal before it (the first from the start), so each
+                // leg meets the bound that goals from the topic meet from the robot.
+                let mut from = (0.0_f64, 0.0_f64);
                 for (i, g) in m.goals.iter().enumerate() {
+                    let key = format!("mission.goals[{i}]");
                     if !(g.x_m.is_finite() && g.y_m.is_finite()) {
-                        return Err(bad(&format!("mission.goals[{i}]"), "x_m and y_m must be finite".into()));
+                        return Err(bad(&key, "x_m and y_m must be finite".into()));
                     }
+                    let d = (g.x_m - from.0).hypot(g.y_m - from.1);
+                    if d > m.max_goal_distance_m {
+                        let leg = if i == 0 { "the start".to_string() } else { format!("mission.goals[{}]", i - 1) };
+                        return Err(bad(
+                            &key,
+                            format!(
+                                "({}, {}) is {d:.2} m from {leg}, beyond mission.max_goal_distance_m = {} {GOAL_BOUND_WHY}",
+                                g.x_m, g.y_m, m.max_goal_distance_m
+                            ),
+                        ));
+                    }
+                    from = (g.x_m, g.y_m);
                 }
                 let listening = self.ros2.as_ref().is_some_and(|r| r.goal_topic.is_some());
                 if m.goals.is_empty() && !listening {
@@ -233,8 +292,12 @@ impl RuntimeConfig {
         }
         match &self.camera {
             CameraSourceConfig::Sim { width, height, start, .. } => {
-                if !(16..=4096).contains(width) || !(16..=4096).contains(height) {
-                    return Err(bad("camera.width", format!("{width}×{height}: each side must be 16–4096 px")));
+                let sides = MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
+                if !sides.contains(width) || !sides.contains(height) {
+                    return Err(bad(
+                        "camera.width",
+                        format!("{width}×{height}: each side must be {}–{} px", sides.start(), sides.end()),
+                    ));
                 }
                 if !start.iter().all(|v| v.is_finite()) {
                     return Err(bad("camera.start", "must be three finite numbers".into()));
@@ -286,8 +349,12 @@ impl RuntimeConfig {
             CameraSourceConfig::Zenoh { intrinsics, mount, key, .. } => {
                 check_key(key).map_err(|r| bad("camera.key", r))?;
                 let k = intrinsics;
-                if !(16..=4096).contains(&k.width) || !(16..=4096).contains(&k.height) {
-                    return Err(bad("camera.intrinsics.width", "each side must be 16–4096 px".into()));
+                let sides = MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
+                if !sides.contains(&k.width) || !sides.contains(&k.height) {
+                    return Err(bad(
+                        "camera.intrinsics.width",
+                        format!("each side must be {}–{} px", sides.start(), sides.end()),
+                    ));
                 }
                 if let Some((field, reason)) = k.pinhole().intrinsics_problem() {
                     return Err(bad(&format!("camera.intrinsics.{field}"), reason));

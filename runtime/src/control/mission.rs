@@ -24,6 +24,8 @@ pub struct Mission {
     listening: bool,
     pub reached: u64,
     pub refused: u64,
+    /// Goals from outside that were accepted.
+    pub accepted: u64,
 }
 
 impl Mission {
@@ -31,7 +33,7 @@ impl Mission {
     pub fn new(goals: Vec<Point2<f64>>, listening: bool, rules: MissionRules) -> Self {
         let mut queue: VecDeque<_> = goals.into();
         let current = queue.pop_front();
-        Self { rules, queue, current, listening, reached: 0, refused: 0 }
+        Self { rules, queue, current, listening, reached: 0, refused: 0, accepted: 0 }
     }
 
     pub fn current(&self) -> Option<Point2<f64>> {
@@ -74,6 +76,7 @@ impl Mission {
             );
         }
         self.current = Some(goal);
+        self.accepted += 1;
         Ok(())
     }
 

@@ -54,7 +54,7 @@ pub struct DecodedPng {
 
 /// Largest side of an image read here, pixels: the runtime's cameras are at most 4096 wide
 /// (config validation), so a larger header is an error, not an allocation.
-pub const MAX_SIDE_PX: u32 = 4096;
+pub const MAX_SIDE_PX: u32 = *slamnav_slam::camera::IMAGE_SIDE_PX.end();
 /// Bytes per pixel of the widest decoded format (RGBA, 16 bits per sample).
 const MAX_BYTES_PER_PIXEL: usize = 8;
 /// Allowance for the decoder's own buffers beyond the image (rows, chunks).

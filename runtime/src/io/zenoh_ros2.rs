@@ -115,7 +115,7 @@ impl Inbox {
     /// Queues a checked image in stamp order, marking partners in the other role, and evicts
     /// the oldest when full.
     fn push(&mut self, in_depth: bool, mut image: Pending, tolerance_s: f64) {
-        if self.last_used_s.is_some_and(|t| image.stamp_s <= t) {
+        if !after_last(self.last_used_s, image.stamp_s) {
             self.counts.stale += 1;
             return;
         }
@@ -146,6 +146,17 @@ impl Inbox {
         self.drop_older(colour.stamp_s.max(depth.stamp_s));
         Some((colour, depth))
     }
+}
+
+/// A stamp this far behind the last one used is not a late image but a new timeline: the last
+/// stamp was an outlier (one image stamped a day ahead) or the driver's clock restarted. Going
+/// on from it keeps one bad stamp from making every later image stale; the image's age is
+/// still judged by the loop from its own stamp.
+const STAMP_JUMP_BACK_S: f64 = 1.0;
+
+/// Whether `stamp_s` comes after `last_s` on the camera's timeline (see [`STAMP_JUMP_BACK_S`]).
+fn after_last(last_s: Option<f64>, stamp_s: f64) -> bool {
+    last_s.is_none_or(|t| stamp_s > t || t - stamp_s > STAMP_JUMP_BACK_S)
 }
 
 struct Shared {
@@ -318,6 +329,10 @@ impl CameraSource for Ros2Camera {
         self.take(frame)
     }
 
+    fn waits_for_frames(&self) -> bool {
+        true
+    }
+
     fn wait_frame(&mut self, frame: &mut Frame, timeout: Duration) -> Result<bool, IoError> {
         let deadline = Instant::now() + timeout;
         loop {
@@ -436,7 +451,7 @@ impl DriveSink for Ros2Telemetry {
             return Ok(());
         };
         // Once per new frame: periods without one would repeat the same stamp.
-        if self.last_stamp.is_some_and(|t| t >= stamp) {
+        if !after_last(self.last_stamp, stamp) {
             return Ok(());
         }
         self.velocity.push(stamp, pose);
@@ -462,6 +477,25 @@ mod tests {
 
     fn pending(stamp_s: f64) -> Pending {
         Pending { stamp_s, bytes: zenoh::bytes::ZBytes::from(vec![0u8]), partnered: false }
+    }
+
+    /// One pair stamped a day ahead, then normal pairs: the outlier is used once (the loop
+    /// finds it stale by its age) and the normal pairs after it are used, not counted stale.
+    #[test]
+    fn one_image_stamped_far_ahead_does_not_make_the_later_ones_stale() {
+        let tol = 0.02;
+        let mut inbox = Inbox::default();
+        let day = 86_400.0;
+        for t in [10.0, 10.0 + day, 10.1, 10.2] {
+            inbox.push(false, pending(t), tol);
+            inbox.push(true, pending(t + 0.001), tol);
+            assert_eq!(inbox.take_pair(tol).map(|(c, _)| c.stamp_s), Some(t), "the pair at {t}");
+        }
+        assert_eq!(inbox.counts.stale, 0);
+        // A late image within the second is still stale.
+        inbox.push(false, pending(10.15), tol);
+        assert_eq!(inbox.counts.stale, 1);
+        assert!(after_last(None, 0.0) && after_last(Some(1.0), 1.5) && !after_last(Some(1.0), 0.5));
     }
 
     #[test]

@@ -25,6 +25,33 @@ use timing::{LoopClock, PeriodTimings};
 
 mod summary;
 mod timing;
+
+/// Lock-step waits for its frame in slices this long, so that a signal ends the wait within one
+/// slice whatever `loop.frame_wait_s` is.
+const SIGNAL_POLL: Duration = Duration::from_millis(100);
+
+/// A lock-step wait for the period's frame that a signal cuts short (it then reports no frame;
+/// the loop sees the signal and stops the robot). Sources that answer at once are asked once.
+fn wait_interruptibly(
+    camera: &mut dyn CameraSource,
+    frame: &mut Frame,
+    wait: Duration,
+    shutdown: &AtomicBool,
+) -> Result<bool, IoError> {
+    if !camera.waits_for_frames() {
+        return camera.wait_frame(frame, wait);
+    }
+    let deadline = Instant::now() + wait;
+    loop {
+        let slice = deadline.saturating_duration_since(Instant::now()).min(SIGNAL_POLL);
+        if camera.wait_frame(frame, slice)? {
+            return Ok(true);
+        }
+        if shutdown.load(Ordering::SeqCst) || Instant::now() >= deadline {
+            return Ok(false);
+        }
+    }
+}
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -180,7 +207,7 @@ impl Runner<'_> {
             let fetched = if opts.realtime {
                 self.camera.next_frame(&mut frame)
             } else {
-                self.camera.wait_frame(&mut frame, Duration::from_secs_f64(opts.frame_wait_s))
+                wait_interruptibly(&mut *self.camera, &mut frame, Duration::from_secs_f64(opts.frame_wait_s), shutdown)
             };
             let got = match fetched {
                 Ok(g) => g,

@@ -356,7 +356,7 @@ impl CameraInfo {
             bf: baseline_m * self.k[0],
         };
         if let Some((field, reason)) = camera.intrinsics_problem() {
-            return Err(format!("K gives {field}: {reason}"));
+            return Err(format!("the calibration's {field}: {reason}"));
         }
         Ok(camera)
     }

@@ -204,6 +204,13 @@ mod tests {
         info.k[0] = 577.3;
         info.distortion_model = "equidistant".into();
         assert!(info.pinhole(0.075).unwrap_err().contains("equidistant"));
+        // A calibration claiming 100000 × 100000 is refused before any frame is allocated from it.
+        info.distortion_model = "plumb_bob".into();
+        (info.width, info.height) = (100_000, 100_000);
+        info.k[2] = 50_000.0;
+        info.k[5] = 50_000.0;
+        let e = info.pinhole(0.075).unwrap_err();
+        assert!(e.contains("width") && e.contains("100000 px: each side must be 1–4096 px"), "{e}");
     }
 
     #[test]

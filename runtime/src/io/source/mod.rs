@@ -43,6 +43,11 @@ pub trait CameraSource {
     fn wait_frame(&mut self, frame: &mut Frame, _timeout: std::time::Duration) -> Result<bool, IoError> {
         self.next_frame(frame)
     }
+    /// Whether `wait_frame` blocks until a frame or the timeout (network sources), rather than
+    /// answering at once: only such a wait is cut into slices that a signal can end.
+    fn waits_for_frames(&self) -> bool {
+        false
+    }
     /// Messages dropped as malformed (wrong size, version, …) so far.
     fn dropped(&self) -> u64 {
         0

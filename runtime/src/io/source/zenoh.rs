@@ -127,6 +127,10 @@ impl CameraSource for ZenohCamera {
         Ok(self.take(bytes, frame))
     }
 
+    fn waits_for_frames(&self) -> bool {
+        true
+    }
+
     fn wait_frame(&mut self, frame: &mut Frame, timeout: Duration) -> Result<bool, IoError> {
         let deadline = Instant::now() + timeout;
         loop {
