@@ -13,6 +13,10 @@ use std::path::Path;
 
 /// Shortest wall or box edge we accept, metres; anything shorter is a typo, not geometry.
 pub const MIN_EDGE_M: f64 = 0.01;
+/// How far from the origin a floor-plan coordinate may lie, metres: a building, not a city.
+/// The occupancy grid and the hazard map are allocated over the plan's extent (a 200 m square
+/// is 16 M cells at 5 cm), so a coordinate of 1000 m would be a 1.6 G-cell allocation.
+pub const MAX_COORD_M: f64 = 100.0;
 
 // ---------------------------------------------------------------- file schema
 
@@ -237,11 +241,14 @@ impl Ctx<'_> {
         }
     }
 
+    /// A coordinate on the floor plan: finite and within [`MAX_COORD_M`] of the origin.
     fn finite(&self, item: &str, field: &str, values: &[f64]) -> Result<(), WorldError> {
-        if values.iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
+        if !values.iter().all(|v| v.is_finite()) {
             Err(self.err(item, field, format!("must be finite numbers, got {values:?}")))
+        } else if values.iter().any(|v| v.abs() > MAX_COORD_M) {
+            Err(self.err(item, field, format!("{values:?} lies more than {MAX_COORD_M} m from the origin")))
+        } else {
+            Ok(())
         }
     }
 
@@ -337,6 +344,7 @@ impl World {
             let mut pts: Vec<Point2<f64>> = match (&b.rect, &b.polygon) {
                 (Some(r), None) => {
                     cx.finite(&item, "rect.centre", &r.centre)?;
+                    cx.finite(&item, "rect.size", &r.size)?;
                     cx.positive(&item, "rect.size[0]", r.size[0])?;
                     cx.positive(&item, "rect.size[1]", r.size[1])?;
                     let (s, c) = r.yaw_deg.to_radians().sin_cos();

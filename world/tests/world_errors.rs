@@ -90,3 +90,13 @@ fn missing_file_names_the_path() {
     let msg = World::load(std::path::Path::new("/nonexistent/w.toml")).unwrap_err().to_string();
     assert_names(&msg, &["/nonexistent/w.toml", "cannot read"]);
 }
+
+/// A wall 1000 m (or 1e12 m) away is refused, naming the field, before any grid over the plan
+/// is allocated.
+#[test]
+fn coordinates_far_from_the_origin() {
+    for far in ["1000.0", "1e12"] {
+        let msg = error_of(&format!("[[walls]]\nstart = [0.0, 0.0]\nend = [{far}, 0.0]\nsurface = \"f\"\n"));
+        assert_names(&msg, &["bad_world.toml", "walls[0]", "end", "more than 100 m from the origin"]);
+    }
+}
