@@ -9,7 +9,8 @@ runtime (configs/turtlebot4.toml) answers:
   rigid alignment);
 - a batch of malformed images (wrong encoding, truncated data) is counted by reason in its
   status, and tracking goes on;
-- a goal far beyond the trained range is refused (the status keeps the earlier goal).
+- a goal far beyond the trained range, and a truncated message, are refused and counted (the
+  status keeps the earlier goal and says `goals_refused`: 2).
 
     python3 scripts/ros2_camera_client.py --dataset SEQ --connect tcp/127.0.0.1:7450 --key-style rmw-zenoh
 
@@ -195,6 +196,8 @@ def main() -> int:
                     pubs["depth"].put(image(bad_t, "x", np.zeros(shape[:2], np.uint16), "16UC1", 2, data=b"\0" * 100))
             if i == far_at:
                 pubs["goal"].put(goal(now, 40.0, 0.0))
+            if i == far_at + 3:
+                pubs["goal"].put(b"\x00\x01\x00\x00 truncated")  # not a PoseStamped: refused and counted
             drain(phase)
             time.sleep(max(0.0, 1.0 / args.rate - (time.monotonic() - t0)))
         time.sleep(1.0)
@@ -240,6 +243,8 @@ def main() -> int:
             failures.append(f"tracking {last['tracking']} at the end")
         if last["goal"] is None or abs(last["goal"][0] - goal_xy[0]) > 1e-9 or abs(last["goal"][1] - goal_xy[1]) > 1e-9:
             failures.append(f"goal {last['goal']} at the end: expected {goal_xy} (the far goal refused)")
+        if last["goals_refused"] != 2:
+            failures.append(f"goals_refused {last['goals_refused']} in the status: expected 2 (the far goal, the truncated one)")
     for f in failures:
         print(f"FAIL: {f}", file=sys.stderr)
     return 1 if failures else 0

@@ -162,6 +162,8 @@ pub struct Heartbeat {
     pub frame_timestamp_s: Option<f64>,
     /// The goal being driven to, map frame [x m, y m]; null while waiting for one.
     pub goal: Option<[f64; 2]>,
+    /// Goals refused so far, whatever the reason (frame, distance, not a goal message).
+    pub goals_refused: u64,
     /// Camera messages refused so far, by reason.
     pub frames_rejected: RejectCounts,
     pub command: DriveCommand,
@@ -213,6 +215,7 @@ mod status_tests {
             pose: None,
             frame_timestamp_s: Some(0.2),
             goal: Some([3.0, -1.0]),
+            goals_refused: 2,
             frames_rejected: RejectCounts { encoding: 2, ..RejectCounts::default() },
             command: DriveCommand { linear_mps: 0.05, angular_radps: -0.1 },
             stop: Some(StopReason::NotInitialised),
@@ -223,7 +226,7 @@ mod status_tests {
         let json: serde_json::Value = serde_json::from_str(&beat.to_json()).unwrap();
         let expected = serde_json::json!({
             "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
-            "frame_timestamp_s": 0.2, "goal": [3.0, -1.0],
+            "frame_timestamp_s": 0.2, "goal": [3.0, -1.0], "goals_refused": 2,
             "frames_rejected": { "malformed": 0, "encoding": 2, "step": 0, "size": 0, "endianness": 0,
                                  "unpaired": 0, "stale": 0 },
             "command": { "linear_mps": 0.05, "angular_radps": -0.1 },

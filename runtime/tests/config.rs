@@ -53,6 +53,8 @@ fn bad_configs_name_the_key_and_reason() {
         t.replace("key_style = \"bridge\"", "key_style = \"rmw-zenoh\"\ndomain_id = 300")
     });
     assert!(m.contains("drive.domain_id: must be 0–232, got 300"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replacen("domain_id = 0", "domain_id = 5", 1));
+    assert!(m.contains("drive.domain_id: is 0 but ros2.domain_id is 5"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));
     assert!(m.contains("drive.key") && m.contains("not a ROS 2 topic name"), "{m}");
     // Goals: one of [goal] and [mission], and a mission needs goals or a topic to get them from.

@@ -378,6 +378,20 @@ impl RuntimeConfig {
             if r.domain_id > MAX_ROS_DOMAIN_ID {
                 return Err(bad("ros2.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {}", r.domain_id)));
             }
+            // One ROS graph: with rmw_zenoh keys on both, cmd_vel in another domain than the
+            // camera, goals and pose would reach no base.
+            if let DriveSinkConfig::Zenoh { key_style: ZenohKeyStyle::RmwZenoh, domain_id, .. } = &self.drive
+                && r.key_style == crate::io::ros2::KeyStyle::RmwZenoh
+                && *domain_id != r.domain_id
+            {
+                return Err(bad(
+                    "drive.domain_id",
+                    format!(
+                        "is {domain_id} but ros2.domain_id is {}: the drive and the node must be in one ROS domain",
+                        r.domain_id
+                    ),
+                ));
+            }
             for (key, topic) in [
                 ("ros2.goal_topic", &r.goal_topic),
                 ("ros2.odom_topic", &r.odom_topic),

@@ -5,6 +5,9 @@
 use nalgebra::Point2;
 use std::collections::VecDeque;
 
+/// How much of a refused goal's frame name a refusal shows, characters.
+const SHOWN_FRAME_CHARS: usize = 64;
+
 /// What the mission accepts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionRules {
@@ -54,10 +57,13 @@ impl Mission {
             Err(reason)
         };
         if frame != self.rules.map_frame {
+            // A frame name from outside is shown cut short: a 1 MB name must not fill the log.
+            let shown: String = frame.chars().take(SHOWN_FRAME_CHARS).collect();
+            let cut = if shown.len() < frame.len() { "…" } else { "" };
             return refuse(
                 self,
                 format!(
-                    "goal in frame \"{frame}\": goals must be in \"{}\" (no transforms here)",
+                    "goal in frame \"{shown}{cut}\": goals must be in \"{}\" (no transforms here)",
                     self.rules.map_frame
                 ),
             );
@@ -117,7 +123,13 @@ mod tests {
         assert!(m.offer("map", Point2::new(20.0, 1.0), here).unwrap_err().contains("beyond 7.5 m"));
         assert!(m.offer("map", Point2::new(f64::NAN, 1.0), here).is_err());
         assert_eq!((m.current(), m.refused), (None, 3));
+        // A frame name from outside is shown cut short (a 1 MB name would fill the log).
+        let long = "x".repeat(1 << 20);
+        let e = m.offer(&long, Point2::new(2.0, 1.0), here).unwrap_err();
+        assert!(e.len() < 200 && e.contains("…"), "{} bytes", e.len());
+        assert_eq!((m.refused, m.accepted), (4, 0));
         m.offer("map", Point2::new(4.0, -1.0), here).unwrap();
+        assert_eq!(m.accepted, 1);
         assert_eq!(m.current(), Some(Point2::new(4.0, -1.0)));
         // A new goal replaces the current one.
         m.offer("map", Point2::new(0.0, 3.0), here).unwrap();

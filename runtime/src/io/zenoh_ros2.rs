@@ -365,6 +365,7 @@ impl CameraSource for Ros2Camera {
 pub struct Ros2Goals {
     _subscriber: zenoh::pubsub::Subscriber<()>,
     latest: Arc<Mutex<Option<ros2::GoalMessage>>>,
+    refused: Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl Ros2Goals {
@@ -372,6 +373,8 @@ impl Ros2Goals {
         let key = ros2::subscribe_key(graph.style, graph.domain_id, topic, ros2::POSE_STAMPED);
         let latest = Arc::new(Mutex::new(None));
         let cb = Arc::clone(&latest);
+        let refused = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let count = Arc::clone(&refused);
         let topic_name = topic.to_string();
         let subscriber = session
             .declare_subscriber(key.clone())
@@ -381,17 +384,27 @@ impl Ros2Goals {
                         *l = Some(goal);
                     }
                 }
-                Err(e) => tracing::warn!(topic = %topic_name, error = %e, "goal refused: not a PoseStamped"),
+                Err(e) => {
+                    let n = count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    // Counted always, logged at the 1st, 2nd, 4th, … (a flood stays a few lines).
+                    if n.is_power_of_two() {
+                        tracing::warn!(topic = %topic_name, error = %e, refused = n, "goal refused: not a PoseStamped");
+                    }
+                }
             })
             .wait()
             .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
-        Ok(Self { _subscriber: subscriber, latest })
+        Ok(Self { _subscriber: subscriber, latest, refused })
     }
 }
 
 impl GoalInbox for Ros2Goals {
     fn take(&mut self) -> Option<ros2::GoalMessage> {
         self.latest.lock().ok()?.take()
+    }
+
+    fn refused(&self) -> u64 {
+        self.refused.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
 

@@ -140,6 +140,12 @@ fn warn_about_clock(warning: Option<ClockWarning>) {
 }
 
 impl Runner<'_> {
+    /// Goals refused so far, whatever the reason: by the mission's rules, or before they were
+    /// goals (not a goal message, non-finite).
+    fn goals_refused(&self) -> u64 {
+        self.mission.refused + self.goals.as_ref().map_or(0, |g| g.refused())
+    }
+
     /// A goal from outside, checked against the mission's rules where the robot is now; true
     /// when it was accepted (and the pipeline now drives to it).
     fn take_new_goal(&mut self, periods: u64, last_pose: Option<Isometry3<f64>>) -> bool {
@@ -152,7 +158,10 @@ impl Runner<'_> {
                 true
             }
             Err(reason) => {
-                tracing::warn!(period = periods, %reason, "goal refused");
+                // Counted always, logged at the 1st, 2nd, 4th, … refusal.
+                if self.mission.refused.is_power_of_two() {
+                    tracing::warn!(period = periods, %reason, refused = self.mission.refused, "goal refused");
+                }
                 false
             }
         }
@@ -261,6 +270,7 @@ impl Runner<'_> {
                 pose: state.last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
                 frame_timestamp_s: state.last_frame_at.map(|_| frame.timestamp_s),
                 goal: goal.map(|g| [g.x, g.y]),
+                goals_refused: self.goals_refused(),
                 frames_rejected: self.camera.rejects(),
                 command: out,
                 stop,
@@ -438,7 +448,7 @@ impl Runner<'_> {
             frames_dropped: rejected.total(),
             frames_rejected: rejected,
             goals_reached: self.mission.reached,
-            goals_refused: self.mission.refused,
+            goals_refused: self.goals_refused(),
             final_goal_distance_m,
             final_goal_distance_true_m: true_distance,
             final_loc_error_m: loc_error,
