@@ -29,13 +29,7 @@ pose=$(sed -n 's/^pose_source *= *"\(.*\)"/\1/p' "$preset")
 for seed in "${seeds[@]}"; do
   run=runs/learner-check/$name-s$seed
   "$bin/slamnav-sim" train --config "$preset" --out "$run" --seed "$seed"
-  step=$(python3 - "$run/eval.csv" <<'PY'
-import csv, sys
-rows = [r for r in csv.DictReader(open(sys.argv[1])) if int(r["step"]) > 0]
-best = max(rows, key=lambda r: (float(r["success_rate"]), -int(r["step"])))
-print(best["step"])
-PY
-)
+  step=$(python3 scripts/choose_snapshot.py "$run/eval.csv")
   snapshot=$(printf '%s/checkpoints/step-%09d' "$run" "$step")
   [ -d "$snapshot" ] || { echo "no checkpoint at the chosen step $step: $snapshot" >&2; exit 1; }
   "$bin/slamnav-policy-export" export --checkpoint "$snapshot" --out "$run/chosen.policy"
