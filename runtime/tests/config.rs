@@ -169,6 +169,41 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
 
 /// Values that would silently disable a safety stop, or that are not numbers at all, are refused
 /// naming the key.
+/// Values no TurtleBot-class robot or camera has: refused naming the key, while the nearby
+/// plausible values load.
+#[test]
+fn implausible_ranges_are_refused() {
+    let loads = |config: &str, edit: &dyn Fn(String) -> String| {
+        let text = edit(std::fs::read_to_string(configs().join(config)).unwrap());
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("plausible.toml");
+        std::fs::write(&path, text).unwrap();
+        RuntimeConfig::load(&path).map(|_| ()).map_err(|e| e.to_string())
+    };
+    let m = error_for(|t| t.replace("max_linear_accel_mps2 = 0.5", "max_linear_accel_mps2 = 1e9"));
+    assert!(m.contains("limits.max_linear_accel_mps2") && m.contains("no ramp"), "{m}");
+    let m = error_for(|t| t.replace("max_angular_accel_radps2 = 1.0", "max_angular_accel_radps2 = 1e9"));
+    assert!(m.contains("limits.max_angular_accel_radps2"), "{m}");
+    loads("sim.toml", &|t| t.replace("max_linear_accel_mps2 = 0.5", "max_linear_accel_mps2 = 2.5")).unwrap();
+    loads("sim.toml", &|t| t.replace("max_angular_accel_radps2 = 1.0", "max_angular_accel_radps2 = 18.0")).unwrap();
+
+    let m = error_in("turtlebot.toml", |t| {
+        t.replace("multicast_scouting = false", "multicast_scouting = false\nmax_message_bytes = 1000000000000")
+    });
+    assert!(m.contains("zenoh.max_message_bytes") && m.contains("above"), "{m}");
+
+    let m = error_in("turtlebot4.toml", |t| t.replace("info_timeout_s = 30.0", "info_timeout_s = 1e9"));
+    assert!(m.contains("camera.info_timeout_s"), "{m}");
+
+    for units in ["1e6", "10.0"] {
+        let m = error_in("turtlebot.toml", |t| {
+            t.replace("depth_units_per_m = 1000.0", &format!("depth_units_per_m = {units}"))
+        });
+        assert!(m.contains("camera.intrinsics.depth_units_per_m"), "{units}: {m}");
+    }
+    loads("turtlebot.toml", &|t| t.replace("depth_units_per_m = 1000.0", "depth_units_per_m = 5000.0")).unwrap();
+}
+
 #[test]
 fn values_that_disable_safety_are_refused() {
     let m = error_for(|t| t.replace("frame_timeout_s = 0.5", "frame_timeout_s = 1e9"));

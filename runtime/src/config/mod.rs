@@ -83,6 +83,28 @@ pub const MIN_CAMERA_SIDE_PX: u32 = 16;
 /// The longest lock-step wait for a frame, seconds.
 pub const MAX_FRAME_WAIT_S: f64 = 10.0;
 
+/// The longest wait for the camera's first CameraInfo, seconds: a driver that has not
+/// published one in five minutes is not starting.
+pub const MAX_INFO_WAIT_S: f64 = 300.0;
+
+/// The largest zenoh message a frame needs, bytes: a 4096 × 4096 frame (the largest camera
+/// SLAM accepts) is 48 MiB of grey and depth; a bigger cap only lets a peer make the runtime
+/// buffer more.
+pub const MAX_MESSAGE_BYTES: u64 = 64 * 1024 * 1024;
+
+/// The coarsest depth step accepted, as depth units per metre (1 cm steps): ORB-SLAM2's
+/// virtual stereo turns depth into disparity, and coarser steps are larger than the sensor's
+/// own noise at the ranges it tracks.
+pub const MIN_DEPTH_UNITS_PER_M: f64 = 100.0;
+/// The depth a 16-bit depth image must still reach, metres: the far limit of the camera the
+/// policies were trained with (the simulated Xtion's 4 m). Units finer than 65535 / 4 m per
+/// metre cut every farther depth off.
+pub const MIN_DEPTH_REACH_M: f64 = 4.0;
+
+/// A TurtleBot3's own speed limits (m/s, rad/s).
+const TURTLEBOT_MAX_MPS: f64 = 0.26;
+const TURTLEBOT_MAX_RADPS: f64 = 1.82;
+
 /// ROS_DOMAIN_ID's range.
 pub const MAX_ROS_DOMAIN_ID: u32 = 232;
 
@@ -200,6 +222,24 @@ impl RuntimeConfig {
         positive("limits.max_angular_radps", l.max_angular_radps)?;
         positive("limits.max_linear_accel_mps2", l.max_linear_accel_mps2)?;
         positive("limits.max_angular_accel_radps2", l.max_angular_accel_radps2)?;
+        // A ramp steeper than the base's top speed within one period ramps nothing: the
+        // governor would pass any jump the policy or a bug asks for.
+        for (key, accel, top, unit) in [
+            ("limits.max_linear_accel_mps2", l.max_linear_accel_mps2, TURTLEBOT_MAX_MPS, "m/s²"),
+            ("limits.max_angular_accel_radps2", l.max_angular_accel_radps2, TURTLEBOT_MAX_RADPS, "rad/s²"),
+        ] {
+            let most = top / c.period_s;
+            if accel > most + 1e-9 {
+                return Err(bad(
+                    key,
+                    format!(
+                        "{accel} {unit} reaches a TurtleBot's top speed in less than one control period \
+                         (at most {most:.3} {unit} at loop.period_s = {}): no ramp at all",
+                        c.period_s
+                    ),
+                ));
+            }
+        }
         positive("limits.frame_timeout_s", l.frame_timeout_s)?;
         positive("limits.overrun_budget_s", l.overrun_budget_s)?;
         // A timeout far beyond the period disables the stop it exists for; one below a period
@@ -225,8 +265,6 @@ impl RuntimeConfig {
                 format!("must be in [−max_linear_mps, 0], got {}", l.min_linear_mps),
             ));
         }
-        const TURTLEBOT_MAX_MPS: f64 = 0.26;
-        const TURTLEBOT_MAX_RADPS: f64 = 1.82;
         if l.max_linear_mps > TURTLEBOT_MAX_MPS || l.max_angular_radps > TURTLEBOT_MAX_RADPS {
             return Err(bad(
                 "limits",
@@ -337,6 +375,14 @@ impl RuntimeConfig {
                     ));
                 }
                 positive("camera.info_timeout_s", *info_timeout_s)?;
+                if *info_timeout_s > MAX_INFO_WAIT_S {
+                    return Err(bad(
+                        "camera.info_timeout_s",
+                        format!(
+                            "{info_timeout_s} s: at most {MAX_INFO_WAIT_S} s (a camera driver that has published no CameraInfo by then is not starting)"
+                        ),
+                    ));
+                }
                 positive("camera.baseline_m", *baseline_m)?;
                 check_mount(mount)?;
                 if self.ros2.is_none() {
@@ -360,6 +406,17 @@ impl RuntimeConfig {
                     return Err(bad(&format!("camera.intrinsics.{field}"), reason));
                 }
                 positive("camera.intrinsics.depth_units_per_m", k.depth_units_per_m)?;
+                let finest = f64::from(u16::MAX) / MIN_DEPTH_REACH_M;
+                if !(MIN_DEPTH_UNITS_PER_M..=finest).contains(&k.depth_units_per_m) {
+                    return Err(bad(
+                        "camera.intrinsics.depth_units_per_m",
+                        format!(
+                            "{} must be {MIN_DEPTH_UNITS_PER_M}–{finest:.0} (1000 for millimetres, 5000 for TUM): \
+                             coarser than 1 cm steps, or a 16-bit depth image that cannot reach {MIN_DEPTH_REACH_M} m",
+                            k.depth_units_per_m
+                        ),
+                    ));
+                }
                 positive("camera.intrinsics.baseline_m", k.baseline_m)?;
                 check_mount(mount)?;
             }
@@ -436,6 +493,15 @@ impl RuntimeConfig {
                 return Err(bad(
                     "zenoh.max_message_bytes",
                     format!("{} is below {MIN_MESSAGE_BYTES}, too small for a camera frame", z.max_message_bytes),
+                ));
+            }
+            (Some(z), _) if z.max_message_bytes > MAX_MESSAGE_BYTES => {
+                return Err(bad(
+                    "zenoh.max_message_bytes",
+                    format!(
+                        "{} is above {MAX_MESSAGE_BYTES}, more than the largest camera frame needs",
+                        z.max_message_bytes
+                    ),
                 ));
             }
             _ => {}
