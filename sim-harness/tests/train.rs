@@ -380,3 +380,15 @@ fn a_run_with_a_greedy_warm_up_trains() {
     let p = train(&run, None, &mut Quiet).unwrap();
     assert!(p.finished && p.episodes >= 4, "{p:?}");
 }
+
+/// A buffer of 10¹² transitions (a typo of a few zeros) is refused before anything is
+/// allocated, naming the estimate and the key to lower, instead of aborting the process.
+#[test]
+fn a_buffer_beyond_the_machines_memory_is_refused_before_allocating() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("huge.toml");
+    std::fs::write(&cfg, TINY.replace("buffer_capacity = 1000", "buffer_capacity = 1000000000000")).unwrap();
+    let run = Run::create(&dir.path().join("run"), MethodConfig::load(&cfg).unwrap()).unwrap();
+    let e = train(&run, None, &mut Quiet).unwrap_err().to_string();
+    assert!(e.contains("GiB available") && e.contains("training.buffer_capacity"), "{e}");
+}

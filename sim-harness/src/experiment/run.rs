@@ -21,11 +21,14 @@
 //!
 //! The checkpoint swap in [`crate::experiment::train`] writes `checkpoint.tmp/` (its `progress.json`
 //! last), renames `checkpoint/` to `checkpoint.old/`, renames `checkpoint.tmp/` to
-//! `checkpoint/` and removes `checkpoint.old/`. A kill between any two of these leaves one of the
-//! states [`recover_checkpoint`] repairs.
+//! `checkpoint/` and removes `checkpoint.old/`; the step's snapshot (`checkpoints/step-N/`) is
+//! written from `checkpoint.tmp/` before the first rename. A kill between any two of these leaves
+//! one of the states [`recover_checkpoint`] repairs, and a checkpoint found without its step's
+//! snapshot gets it back.
 
 use crate::SimError;
 use crate::eval::Summary;
+use crate::learn::checkpoint::NETWORKS_FILE;
 pub use crate::learn::checkpoint::write_atomically;
 use crate::mdp::env::Outcome;
 use crate::mdp::vec_env::EpisodeStart;
@@ -137,7 +140,7 @@ impl Run {
 
     /// The folder of the snapshot taken at `steps`.
     pub fn snapshot_dir(&self, steps: u64) -> PathBuf {
-        self.dir.join(SNAPSHOTS_DIR).join(format!("{SNAPSHOT_PREFIX}{steps:09}"))
+        snapshot_path(&self.dir, steps)
     }
 
     /// The steps of every snapshot the run holds, ascending (none before the first checkpoint).
@@ -149,6 +152,8 @@ impl Run {
         let entries = std::fs::read_dir(&folder).map_err(io_err(&folder))?;
         let mut steps: Vec<u64> =
             entries.filter_map(Result::ok).filter_map(|e| e.file_name().to_str().and_then(snapshot_steps)).collect();
+        // A folder a kill left without its networks is no snapshot.
+        steps.retain(|&s| snapshot_path(&self.dir, s).join(NETWORKS_FILE).exists());
         steps.sort_unstable();
         Ok(steps)
     }
@@ -288,6 +293,48 @@ pub enum Recovery {
 /// Repairs an interrupted checkpoint swap, so that `checkpoint/` holds the newest complete
 /// checkpoint and no intermediate folder is left. Never deletes the only complete checkpoint.
 pub fn recover_checkpoint(dir: &Path) -> Result<Recovery, SimError> {
+    let recovery = recover_swap(dir)?;
+    restore_snapshot(dir)?;
+    Ok(recovery)
+}
+
+/// The folder of the run's snapshot taken at `steps`.
+fn snapshot_path(dir: &Path, steps: u64) -> PathBuf {
+    dir.join(SNAPSHOTS_DIR).join(format!("{SNAPSHOT_PREFIX}{steps:09}"))
+}
+
+/// Writes the networks of the checkpoint in `from` as the snapshot of its step: to a
+/// temporary name first, so that a snapshot folder holding the file holds all of it.
+pub(crate) fn write_snapshot(dir: &Path, from: &Path, steps: u64) -> Result<(), SimError> {
+    let snap = snapshot_path(dir, steps);
+    std::fs::create_dir_all(&snap).map_err(io_err(&snap))?;
+    let target = snap.join(NETWORKS_FILE);
+    let partial = snap.join(format!("{NETWORKS_FILE}.tmp"));
+    std::fs::copy(from.join(NETWORKS_FILE), &partial).map_err(io_err(&partial))?;
+    std::fs::rename(&partial, &target).map_err(io_err(&target))
+}
+
+/// A checkpoint whose step has no snapshot (a session killed between writing one and the other
+/// under an older order of the two) gets it back from the checkpoint's own networks, so that
+/// choosing a snapshot on validation finds every evaluated step.
+fn restore_snapshot(dir: &Path) -> Result<(), SimError> {
+    let ckpt = dir.join(CHECKPOINT_DIR);
+    let progress = ckpt.join(PROGRESS_FILE);
+    let Some(steps) = std::fs::read_to_string(&progress)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("steps").and_then(serde_json::Value::as_u64))
+    else {
+        return Ok(());
+    };
+    if snapshot_path(dir, steps).join(NETWORKS_FILE).exists() || !ckpt.join(NETWORKS_FILE).exists() {
+        return Ok(());
+    }
+    write_snapshot(dir, &ckpt, steps)
+}
+
+/// The swap half of [`recover_checkpoint`].
+fn recover_swap(dir: &Path) -> Result<Recovery, SimError> {
     let (ckpt, tmp, old) = (dir.join(CHECKPOINT_DIR), dir.join(CHECKPOINT_TMP_DIR), dir.join(CHECKPOINT_OLD_DIR));
     let remove = |p: &PathBuf| -> Result<(), SimError> {
         if p.exists() { std::fs::remove_dir_all(p).map_err(io_err(p)) } else { Ok(()) }
@@ -418,6 +465,14 @@ mod tests {
             assert_eq!(steps_of(dir.path()), steps.map(|s| format!("{{\"steps\": {s}}}")), "{what}");
             assert!(!dir.path().join(CHECKPOINT_TMP_DIR).exists(), "{what}: tmp left behind");
             assert!(!dir.path().join(CHECKPOINT_OLD_DIR).exists(), "{what}: old left behind");
+            if let Some(s) = steps {
+                let snap = snapshot_path(dir.path(), s).join(NETWORKS_FILE);
+                assert_eq!(
+                    std::fs::read_to_string(&snap).ok(),
+                    Some(format!("weights at {s}")),
+                    "{what}: the surviving checkpoint's snapshot"
+                );
+            }
             assert_eq!(
                 recover_checkpoint(dir.path()).unwrap(),
                 Recovery::Clean,

@@ -18,7 +18,7 @@ use crate::experiment::run::{
     self, CHECKPOINT_DIR, CHECKPOINT_OLD_DIR, CHECKPOINT_TMP_DIR, EPISODES_CSV_HEADER, EVAL_CSV_HEADER, EpisodeRow,
     EvalRow, Progress, Run, RunLock, append_csv, io_err,
 };
-use crate::learn::config::{Stepping, WarmupController};
+use crate::learn::config::{MemoryEstimate, Stepping, WarmupController};
 use crate::learn::normalize::ObsNormalizer;
 use crate::learn::replay::{Batch, ReplayBuffer};
 use crate::learn::td3::Td3;
@@ -127,6 +127,7 @@ fn open_session(run: &Run) -> Result<(Progress, bool), SimError> {
 /// The agent and its replay buffer: from the checkpoint when resuming, fresh otherwise.
 fn load_learner(run: &Run, obs_dims: usize, resumed: bool) -> Result<(Td3, ReplayBuffer), SimError> {
     let tc = &run.method.training;
+    check_memory(&run.dir, tc.memory_estimate(obs_dims, ACTION_DIMS), available_memory_bytes())?;
     let ckpt = run.dir.join(CHECKPOINT_DIR);
     Ok(if resumed {
         (
@@ -432,6 +433,36 @@ pub fn train_locked(
     Ok(progress)
 }
 
+const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
+
+/// Refuses a run whose buffer and networks would not fit in the memory the machine has free
+/// (an allocation beyond it aborts the process, or drives the machine into swap for hours),
+/// with the estimate and what to lower. `available` None: no figure to check against.
+fn check_memory(dir: &Path, estimate: MemoryEstimate, available: Option<f64>) -> Result<(), SimError> {
+    let Some(available) = available else { return Ok(()) };
+    if estimate.total_bytes() <= available {
+        return Ok(());
+    }
+    Err(SimError::Invalid(format!(
+        "{}: training would need about {:.1} GiB (replay buffer {:.1} GiB, networks {:.1} GiB) and the machine \
+         has {:.1} GiB available: lower training.buffer_capacity or the learner's hidden widths",
+        dir.join("config.toml").display(),
+        estimate.total_bytes() / GIB,
+        estimate.replay_bytes / GIB,
+        estimate.network_bytes / GIB,
+        available / GIB
+    )))
+}
+
+/// The memory the machine has available (Linux `MemAvailable`), bytes; None elsewhere.
+fn available_memory_bytes() -> Option<f64> {
+    const KIB: f64 = 1024.0;
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * KIB)
+}
+
 /// One `train.csv` row: the losses since the last row, where the run stands.
 fn train_row(
     dir: &Path,
@@ -531,6 +562,9 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     replay.save(&tmp.join("replay.bin"))?;
     let text = serde_json::to_string_pretty(progress).map_err(|e| SimError::Invalid(e.to_string()))?;
     std::fs::write(tmp.join("progress.json"), &text).map_err(io_err(&tmp))?;
+    // The snapshot first: a kill after it and before the swap resumes from the previous
+    // checkpoint and writes the same snapshot again; one after the swap finds it written.
+    run::write_snapshot(&run.dir, &tmp, progress.steps)?;
     let ckpt = run.dir.join(CHECKPOINT_DIR);
     let old = run.dir.join(CHECKPOINT_OLD_DIR);
     remove_if_present(&old)?;
@@ -539,10 +573,22 @@ fn save_checkpoint(run: &Run, agent: &Td3, replay: &ReplayBuffer, progress: &Pro
     }
     std::fs::rename(&tmp, &ckpt).map_err(io_err(&ckpt))?;
     remove_if_present(&old)?;
-    let snap = run.snapshot_dir(progress.steps);
-    std::fs::create_dir_all(&snap).map_err(io_err(&snap))?;
-    let net = crate::learn::checkpoint::NETWORKS_FILE;
-    std::fs::copy(ckpt.join(net), snap.join(net)).map_err(io_err(&snap))?;
     // A copy beside the checkpoint for people and scripts; resume reads checkpoint/progress.json.
     run::write_atomically(&run.dir.join("progress.json"), text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_beyond_the_available_memory_is_refused_with_the_estimate() {
+        let dir = Path::new("runs/x");
+        let huge = MemoryEstimate { replay_bytes: 5e14, network_bytes: 1e9 };
+        let e = check_memory(dir, huge, Some(8.0 * GIB)).unwrap_err().to_string();
+        assert!(e.contains("runs/x/config.toml") && e.contains("training.buffer_capacity"), "{e}");
+        assert!(e.contains("replay buffer 465661.3 GiB") && e.contains("8.0 GiB available"), "{e}");
+        check_memory(dir, MemoryEstimate { replay_bytes: 1e9, network_bytes: 1e6 }, Some(8.0 * GIB)).unwrap();
+        check_memory(dir, huge, None).expect("no figure to check against");
+    }
 }

@@ -204,8 +204,64 @@ impl TrainingConfig {
         self.learner.validate(file)
     }
 
+    /// What a run of this configuration holds in memory, bytes (f64: a mistyped size must
+    /// not overflow the estimate that refuses it): the replay buffer (observation, next
+    /// observation, action, reward, terminal per transition, f32) and the networks (actor and
+    /// two critics, each with its target, its gradient and Adam's two moments).
+    pub fn memory_estimate(&self, obs_dims: usize, act_dims: usize) -> MemoryEstimate {
+        const F32_BYTES: f64 = 4.0;
+        /// Parameters, target, gradient and Adam's first and second moments.
+        const COPIES_PER_PARAMETER: f64 = 5.0;
+        let params = |inputs: usize, hidden: &[usize], outputs: usize| -> f64 {
+            let mut widths = vec![inputs as f64];
+            widths.extend(hidden.iter().map(|&h| h as f64));
+            widths.push(outputs as f64);
+            widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum()
+        };
+        let per_transition = (2 * obs_dims + act_dims + 2) as f64;
+        let replay = self.buffer_capacity as f64 * per_transition * F32_BYTES;
+        let actor = params(obs_dims, &self.learner.actor_hidden, act_dims);
+        let critic = params(obs_dims + act_dims, &self.learner.critic_hidden, 1);
+        let networks = (actor + 2.0 * critic) * COPIES_PER_PARAMETER * F32_BYTES;
+        MemoryEstimate { replay_bytes: replay, network_bytes: networks }
+    }
+
     pub(crate) fn noise_at(&self, step: u64) -> f64 {
         let f = (step as f64 / self.exploration_decay_steps.max(1) as f64).min(1.0);
         self.exploration_noise_start + (self.exploration_noise_end - self.exploration_noise_start) * f
+    }
+}
+
+/// [`TrainingConfig::memory_estimate`]'s answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemoryEstimate {
+    pub replay_bytes: f64,
+    pub network_bytes: f64,
+}
+
+impl MemoryEstimate {
+    pub fn total_bytes(&self) -> f64 {
+        self.replay_bytes + self.network_bytes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The estimate counted by hand for a small learner: 1000 transitions of 2 × 10 + 2 + 2
+    /// floats; actor 10-4-2 (54 parameters), critics 12-4-1 (57 each), five copies of each.
+    #[test]
+    fn the_memory_estimate_counts_the_buffer_and_every_copy_of_the_networks() {
+        let mut t = TrainingConfig { buffer_capacity: 1000, ..TrainingConfig::default() };
+        t.learner.actor_hidden = vec![4];
+        t.learner.critic_hidden = vec![4];
+        let e = t.memory_estimate(10, 2);
+        assert_eq!(e.replay_bytes, 1000.0 * 24.0 * 4.0);
+        assert_eq!(e.network_bytes, (54.0 + 2.0 * 57.0) * 5.0 * 4.0);
+        // A mistyped size is estimated, not overflowed.
+        t.buffer_capacity = usize::MAX;
+        t.learner.actor_hidden = vec![100_000_000];
+        assert!(t.memory_estimate(10, 2).total_bytes() > 1e20);
     }
 }
