@@ -37,8 +37,9 @@ fn check_config(text: &str) -> (bool, String) {
 fn a_policy_trained_at_another_period_is_refused() {
     let (ok, err) = check_config(&sim_config_text().replace("period_s = 0.1 ", "period_s = 0.2 "));
     assert!(!ok, "accepted: {err}");
-    assert!(err.contains("decides every 0.100 s (1 control period(s) of 0.1 s)"), "{err}");
-    assert!(err.contains("loop.period_s") && err.contains("is 0.2 s") && err.contains("for 0.200 s"), "{err}");
+    // The shipped ours-24 decides every 5 control periods (docs/training.md, "Decision period").
+    assert!(err.contains("decides every 0.500 s (5 control period(s) of 0.1 s)"), "{err}");
+    assert!(err.contains("loop.period_s") && err.contains("is 0.2 s") && err.contains("for 1.000 s"), "{err}");
     // The shipped config passes the same check.
     let (ok, err) = check_config(&sim_config_text());
     assert!(ok, "{err}");
