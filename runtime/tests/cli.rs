@@ -190,3 +190,51 @@ fn a_closed_stderr_does_not_end_the_run() {
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert!(s["periods"].as_u64().is_some_and(|p| p >= 30), "ran to its end: {s}");
 }
+
+/// A FIFO in a TUM folder (where a frame's image should be) ends `slam --dataset` with an error
+/// naming it, instead of a read that waits forever for a writer. The runtime's TUM camera reads
+/// frames with the same loader.
+#[test]
+fn a_fifo_in_a_dataset_ends_the_run_instead_of_hanging() {
+    use slamnav_runtime::dataset::tum::{TumSequence, TumWriter};
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (64u32, 48u32);
+    let mut writer = TumWriter::create(dir.path(), "fifo test").unwrap();
+    let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+    let depth = vec![1500u16; (w * h) as usize];
+    for i in 0..4 {
+        let pose = nalgebra::Isometry3::translation(0.01 * i as f64, 0.0, 0.45);
+        writer.push(i as f64 / 10.0, w, h, &rgb, &depth, &pose).unwrap();
+    }
+    writer.finish().unwrap();
+    std::fs::write(
+        dir.path().join("camera.toml"),
+        format!("[intrinsics]\nwidth = {w}\nheight = {h}\nfx = 55.0\nfy = 55.0\ncx = 31.5\ncy = 23.5\n"),
+    )
+    .unwrap();
+    let image = TumSequence::open(dir.path(), None).unwrap().frames[2].rgb.clone();
+    std::fs::remove_file(&image).unwrap();
+    assert!(Command::new("mkfifo").arg(&image).status().unwrap().success(), "mkfifo");
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+        .args(["slam", "--dataset", dir.path().to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("slam --dataset still reading the FIFO after 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "a frame that cannot be read is an error: {err}");
+    assert!(err.contains("not a regular file") && err.contains(&image.display().to_string()), "{err}");
+}

@@ -73,7 +73,7 @@ pub fn read_sized(path: &Path, width: u32, height: u32) -> Result<DecodedPng, Er
 }
 
 fn read_limited(path: &Path, expected: Option<(u32, u32)>) -> Result<DecodedPng, Error> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let file = super::open_regular(path)?;
     let (w_max, h_max) = expected.unwrap_or((MAX_SIDE_PX, MAX_SIDE_PX));
     let bytes = w_max as usize * h_max as usize * MAX_BYTES_PER_PIXEL + DECODER_SLACK_BYTES;
     let mut dec = png::Decoder::new_with_limits(std::io::BufReader::new(file), png::Limits { bytes });

@@ -142,7 +142,7 @@ pub const DEFAULT_BASELINE_M: f64 = 0.075;
 impl DatasetCamera {
     /// Reads a `camera.toml`; errors name the file.
     pub fn load(path: &Path) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = super::read_text(path)?;
         let camera: Self = toml::from_str(&text).map_err(|e| dataset_err(path, e.to_string()))?;
         camera.validate(path)?;
         Ok(camera)
@@ -253,7 +253,7 @@ fn dataset_err(path: &Path, msg: impl Into<String>) -> Error {
 
 /// Reads a `timestamp value…` list, checking that timestamps are numbers and increase.
 fn read_list(path: &Path, min_fields: usize) -> Result<Vec<(f64, Vec<String>)>, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = super::read_text(path)?;
     let mut out: Vec<(f64, Vec<String>)> = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -435,6 +435,28 @@ mod tests {
         let gt = seq.groundtruth_at(3.0 / 30.0).unwrap();
         assert!((gt.translation.vector.x - 0.3).abs() < 1e-6);
         assert!(seq.groundtruth_at(10.0).is_none());
+    }
+
+    /// A FIFO where an image or a list should be is refused at once, naming it: reading it would
+    /// block until someone writes to it, with the last drive command standing.
+    #[test]
+    fn a_fifo_in_the_folder_is_refused_not_waited_on() {
+        let dir = tempfile::tempdir().unwrap();
+        write_seq(dir.path(), 3, 32, 24);
+        let seq = TumSequence::open(dir.path(), None).unwrap();
+        let image = seq.frames[1].rgb.clone();
+        std::fs::remove_file(&image).unwrap();
+        let made = std::process::Command::new("mkfifo").arg(&image).status().unwrap();
+        assert!(made.success(), "mkfifo");
+        let e = seq.load(1, 32, 24).unwrap_err().to_string();
+        assert!(e.contains("not a regular file") && e.contains(&image.display().to_string()), "{e}");
+        seq.load(0, 32, 24).expect("the other frames still load");
+
+        let list = dir.path().join("depth.txt");
+        std::fs::remove_file(&list).unwrap();
+        assert!(std::process::Command::new("mkfifo").arg(&list).status().unwrap().success());
+        let e = TumSequence::open(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("not a regular file") && e.contains("depth.txt"), "{e}");
     }
 
     /// A 16-bit colour image is read by its high byte, as an 8-bit one would be, not truncated
