@@ -82,8 +82,25 @@ pub fn subscribe_key(style: KeyStyle, domain_id: u32, topic: &str, ty: RosType) 
     }
 }
 
+const NS_PER_S: i64 = 1_000_000_000;
+
+/// A stamp as integer nanoseconds, exactly.
+pub fn stamp_ns(t: Time) -> i64 {
+    i64::from(t.sec) * NS_PER_S + i64::from(t.nanosec)
+}
+
+/// A stamp in seconds, computed from its nanoseconds as an `RgbdFrame`'s `timestamp_ns` is
+/// (`ns × 1e-9`): the same capture time gives the same seconds, to the bit, over either camera
+/// path, and SLAM's keyframe spacing (which compares stamps) sees the same frames.
 pub fn stamp_s(t: Time) -> f64 {
-    f64::from(t.sec) + f64::from(t.nanosec) * 1e-9
+    stamp_ns(t) as f64 * 1e-9
+}
+
+/// The stamp of a capture time in nanoseconds, exactly (times past 2038 saturate `sec`).
+pub fn time_of_ns(ns: u64) -> Time {
+    let per_s = NS_PER_S as u64;
+    let sec = i32::try_from(ns / per_s).unwrap_or(i32::MAX);
+    Time { sec, nanosec: (ns % per_s) as u32 }
 }
 
 pub fn time_of(seconds: f64) -> Time {
@@ -228,5 +245,11 @@ mod tests {
         assert_eq!(back, odom);
         assert!((back.pose.pose.orientation.z - 0.15f64.sin()).abs() < 1e-12);
         assert_eq!(time_of(12.5), Time { sec: 12, nanosec: 500_000_000 });
+        // Nanoseconds travel exactly, and give the seconds an RgbdFrame's stamp gives.
+        for ns in [0u64, 1, 300_000_000, 1_300_000_000, 10_300_000_001, 1_766_000_000_123_456_789] {
+            let t = time_of_ns(ns);
+            assert_eq!(stamp_ns(t), ns as i64, "{ns}");
+            assert_eq!(stamp_s(t).to_bits(), (ns as f64 * 1e-9).to_bits(), "{ns}");
+        }
     }
 }

@@ -84,7 +84,7 @@ impl Robot {
                     .map_err(|e| SimError::Invalid(e.to_string()))?;
             return Ok(vec![(CHANNEL_FRAME, frame)]);
         };
-        let stamp = ros2::time_of(timestamp_ns as f64 * 1e-9);
+        let stamp = ros2::time_of_ns(timestamp_ns);
         let depth: Vec<u8> = image.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect();
         let message = |encoding, bpp: u32, data| {
             ros2::encode_image(&ros2::ImageView {
