@@ -497,12 +497,12 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
     Ok(())
 }
 
-/// The zenoh session's configuration as the run builds it (the config file parsed, every
-/// endpoint read), without opening a session.
+/// The zenoh session as the run builds it (the config file parsed, every endpoint read, the
+/// access-control rules built), without opening a socket.
 #[cfg(feature = "zenoh")]
 fn check_zenoh(cfg: &RuntimeConfig) -> Result<()> {
     if let Some(z) = &cfg.zenoh {
-        slamnav_runtime::io::zenoh::session_config(z)?;
+        slamnav_runtime::io::zenoh::check_session(z)?;
     }
     Ok(())
 }

@@ -238,3 +238,38 @@ fn a_fifo_in_a_dataset_ends_the_run_instead_of_hanging() {
     assert!(!status.success(), "a frame that cannot be read is an error: {err}");
     assert!(err.contains("not a regular file") && err.contains(&image.display().to_string()), "{err}");
 }
+
+/// `--check-config` builds the zenoh session's access control as the run does: a config file
+/// whose ACL names a subject it never defines parses as JSON5 but is refused when a session is
+/// built, so `--check-config` refuses it too, naming the file; the same rules with the subject
+/// defined pass.
+#[test]
+fn check_config_refuses_an_acl_the_run_would_refuse() {
+    let policy = configs().join("policies/ours-24.policy");
+    let robot = std::fs::read_to_string(configs().join("turtlebot.toml"))
+        .unwrap()
+        .replace("file = \"policies/ours-24.policy\"", &format!("file = \"{}\"", policy.display()));
+    let dir = tempfile::tempdir().unwrap();
+    let acl = |subject: &str| {
+        format!(
+            r#"{{ access_control: {{ enabled: true, default_permission: "deny",
+                 rules: [{{ id: "drive", messages: ["put"], flows: ["egress"], permission: "allow", key_exprs: ["cmd_vel"] }}],
+                 subjects: [{{ id: "runtime", interfaces: ["lo"] }}],
+                 policies: [{{ rules: ["drive"], subjects: ["{subject}"] }}] }} }}"#
+        )
+    };
+    for (subject, should_pass) in [("nobody", false), ("runtime", true)] {
+        let file = dir.path().join(format!("acl-{subject}.json5"));
+        std::fs::write(&file, acl(subject)).unwrap();
+        let text = robot.replace(
+            "multicast_scouting = false",
+            &format!("multicast_scouting = false\nconfig_file = \"{}\"", file.display()),
+        );
+        let (ok, err) = check_config(&text);
+        assert_eq!(ok, should_pass, "subject {subject}: {err}");
+        if !should_pass {
+            assert!(err.contains(&file.display().to_string()), "names the file: {err}");
+            assert!(err.to_lowercase().contains("nobody"), "the refusal is the ACL's: {err}");
+        }
+    }
+}

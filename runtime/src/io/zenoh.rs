@@ -47,6 +47,30 @@ pub fn session_config(cfg: &ZenohConfig) -> Result<zenoh::Config, IoError> {
     Ok(c)
 }
 
+/// Builds a session from the run's configuration as a peer with every endpoint and all scouting
+/// removed, and closes it: zenoh checks access-control rules (unknown subjects or rules,
+/// conflicting ids) only when a session is built, so this is how `--check-config` refuses an
+/// ACL the run would refuse, without opening a socket.
+pub fn check_session(cfg: &ZenohConfig) -> Result<(), IoError> {
+    let mut c = session_config(cfg)?;
+    // A peer: a client with no endpoint to connect to is refused before access control is built.
+    for (key, value) in [
+        ("mode", "\"peer\""),
+        ("connect/endpoints", "[]"),
+        ("listen/endpoints", "[]"),
+        ("scouting/multicast/enabled", "false"),
+        ("scouting/gossip/enabled", "false"),
+    ] {
+        c.insert_json5(key, value).map_err(|e| unavailable(&format!("zenoh config {key}"), e))?;
+    }
+    let what = match &cfg.config_file {
+        Some(path) => format!("zenoh session from {}", path.display()),
+        None => "zenoh session".to_string(),
+    };
+    let session = zenoh::open(c).wait().map_err(|e| unavailable(&what, e))?;
+    session.close().wait().map_err(|e| unavailable(&what, e))
+}
+
 /// rmw_zenoh's per-message attachment, in zenoh's own serialisation: "sequence_number", i64,
 /// "source_timestamp", i64 (ns since the Unix epoch), "source_gid", 16 bytes.
 pub fn rmw_zenoh_attachment(sequence_number: i64, source_timestamp_ns: i64, source_gid: &[u8; 16]) -> Vec<u8> {
