@@ -167,8 +167,6 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
     assert!((goal.x_m - forward).abs() < 1e-9 && (goal.y_m - left).abs() < 1e-9, "goal {goal:?}");
 }
 
-/// Values that would silently disable a safety stop, or that are not numbers at all, are refused
-/// naming the key.
 /// Values no TurtleBot-class robot or camera has: refused naming the key, while the nearby
 /// plausible values load.
 #[test]
@@ -204,6 +202,8 @@ fn implausible_ranges_are_refused() {
     loads("turtlebot.toml", &|t| t.replace("depth_units_per_m = 1000.0", "depth_units_per_m = 5000.0")).unwrap();
 }
 
+/// Values that would silently disable a safety stop, or that are not numbers at all, are refused
+/// naming the key.
 #[test]
 fn values_that_disable_safety_are_refused() {
     let m = error_for(|t| t.replace("frame_timeout_s = 0.5", "frame_timeout_s = 1e9"));

@@ -272,11 +272,13 @@ pub fn lock(dir: &Path) -> Result<RunLock, SimError> {
     Ok(RunLock { _file: file })
 }
 
+/// A checkpoint folder's `progress.json`, if it is there and parses.
+fn checkpoint_progress(checkpoint: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(checkpoint.join(PROGRESS_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok())
+}
+
 fn is_complete(checkpoint: &Path) -> bool {
-    std::fs::read_to_string(checkpoint.join(PROGRESS_FILE))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some()
+    checkpoint_progress(checkpoint).is_some()
 }
 
 /// What [`recover_checkpoint`] found and did.
@@ -291,7 +293,8 @@ pub enum Recovery {
 }
 
 /// Repairs an interrupted checkpoint swap, so that `checkpoint/` holds the newest complete
-/// checkpoint and no intermediate folder is left. Never deletes the only complete checkpoint.
+/// checkpoint and no intermediate folder is left, and gives that checkpoint back its step's
+/// snapshot if it has none. Never deletes the only complete checkpoint.
 pub fn recover_checkpoint(dir: &Path) -> Result<Recovery, SimError> {
     let recovery = recover_swap(dir)?;
     restore_snapshot(dir)?;
@@ -319,11 +322,7 @@ pub(crate) fn write_snapshot(dir: &Path, from: &Path, steps: u64) -> Result<(), 
 /// choosing a snapshot on validation finds every evaluated step.
 fn restore_snapshot(dir: &Path) -> Result<(), SimError> {
     let ckpt = dir.join(CHECKPOINT_DIR);
-    let progress = ckpt.join(PROGRESS_FILE);
-    let Some(steps) = std::fs::read_to_string(&progress)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v.get("steps").and_then(serde_json::Value::as_u64))
+    let Some(steps) = checkpoint_progress(&ckpt).and_then(|v| v.get("steps").and_then(serde_json::Value::as_u64))
     else {
         return Ok(());
     };
