@@ -7,6 +7,8 @@ runtime (configs/turtlebot4.toml) answers:
 - before the goal it holds still (status stop "no-goal"); after it, cmd_vel carries motion;
 - its nav_msgs/Odometry decodes with rosbags and follows the sequence's ground truth (ATE after a
   rigid alignment);
+- odometry, pose and tf carry the stamp of the image they were computed from, to the nanosecond
+  (the images are stamped with nanoseconds that seconds as f64 cannot hold);
 - a batch of malformed images (wrong encoding, truncated data) is counted by reason in its
   status, and tracking goes on;
 - a goal far beyond the trained range, and a truncated message, are refused and counted (the
@@ -19,7 +21,6 @@ non-zero, naming the check, when one fails.
 """
 import argparse
 import json
-import math
 import queue
 import sys
 import time
@@ -43,16 +44,19 @@ def key(style: str, domain: int, topic: str, msgtype: str) -> str:
     return f"{domain}/{topic}/{pkg}::msg::dds_::{name}_/{STORE.hash_rihs01(msgtype)}"
 
 
-def stamp(t: float):
-    sec = math.floor(t)
-    return T["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+NS = 1_000_000_000
 
 
-def header(t: float, frame: str):
-    return T["std_msgs/msg/Header"](stamp=stamp(t), frame_id=frame)
+def stamp(t_ns: int):
+    """A builtin_interfaces/Time from integer nanoseconds: exact, as a camera driver stamps."""
+    return T["builtin_interfaces/msg/Time"](sec=t_ns // NS, nanosec=t_ns % NS)
 
 
-def image(t: float, frame: str, pixels: np.ndarray, encoding: str, bpp: int, data: bytes | None = None):
+def header(t_ns: int, frame: str):
+    return T["std_msgs/msg/Header"](stamp=stamp(t_ns), frame_id=frame)
+
+
+def image(t: int, frame: str, pixels: np.ndarray, encoding: str, bpp: int, data: bytes | None = None):
     h, w = pixels.shape[:2]
     raw = pixels.tobytes() if data is None else data
     return bytes(STORE.serialize_cdr(
@@ -64,7 +68,7 @@ def image(t: float, frame: str, pixels: np.ndarray, encoding: str, bpp: int, dat
     ))
 
 
-def camera_info(t: float, k: dict):
+def camera_info(t: int, k: dict):
     fx, fy, cx, cy = k["fx"], k["fy"], k["cx"], k["cy"]
     roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
     msg = T["sensor_msgs/msg/CameraInfo"](
@@ -76,7 +80,7 @@ def camera_info(t: float, k: dict):
     return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/CameraInfo"))
 
 
-def goal(t: float, x: float, y: float):
+def goal(t: int, x: float, y: float):
     pose = T["geometry_msgs/msg/Pose"](
         position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
         orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
@@ -128,6 +132,8 @@ def main() -> int:
     k_info = key(style, dom, "camera/color/camera_info", "sensor_msgs/msg/CameraInfo")
     k_goal = key(style, dom, "goal_pose", "geometry_msgs/msg/PoseStamped")
     k_odom = key(style, dom, "slamnav/odom", "nav_msgs/msg/Odometry")
+    k_pose = key(style, dom, "slamnav/pose", "geometry_msgs/msg/PoseStamped")
+    k_tf = key(style, dom, "tf", "tf2_msgs/msg/TFMessage")
     k_status = key(style, dom, "slamnav/status", "std_msgs/msg/String")
     k_cmd = key(style, dom, "cmd_vel", "geometry_msgs/msg/Twist")
 
@@ -136,17 +142,23 @@ def main() -> int:
     conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     odom: "queue.Queue[bytes]" = queue.Queue()
+    poses: "queue.Queue[bytes]" = queue.Queue()
+    tfs: "queue.Queue[bytes]" = queue.Queue()
     status: "queue.Queue[bytes]" = queue.Queue()
     cmds: "queue.Queue[bytes]" = queue.Queue()
     failures = []
     with zenoh.open(conf) as session:
         session.declare_subscriber(k_odom, lambda s: odom.put(s.payload.to_bytes()))
+        session.declare_subscriber(k_pose, lambda s: poses.put(s.payload.to_bytes()))
+        session.declare_subscriber(k_tf, lambda s: tfs.put(s.payload.to_bytes()))
         session.declare_subscriber(k_status, lambda s: status.put(s.payload.to_bytes()))
         session.declare_subscriber(k_cmd, lambda s: cmds.put(s.payload.to_bytes()))
-        pubs = {n: session.declare_publisher(kk) for n, kk in
+        # Blocking, as a camera driver on a reliable QoS: a drop in the transport would pass
+        # for a message the runtime failed to count.
+        pubs = {n: session.declare_publisher(kk, congestion_control=zenoh.CongestionControl.BLOCK) for n, kk in
                 [("colour", k_colour), ("depth", k_depth), ("info", k_info), ("goal", k_goal)]}
         time.sleep(1.0)  # let the runtime's subscribers meet ours
-        stamps = {}  # published stamp -> ground-truth time
+        stamps = {}  # published stamp (ns) -> ground-truth time
         statuses = []  # (phase, status dict)
         moving = {"before": 0, "between": 0, "after": 0}
         n = min(len(rgb), len(depth))
@@ -170,7 +182,8 @@ def main() -> int:
 
         for i in range(n):
             t0 = time.monotonic()
-            now = time.time()
+            # Full nanoseconds: seconds as an f64 near 1.7e9 hold them only to about 240 ns.
+            now = time.time_ns()
             col = np.asarray(Image.open(args.dataset / rgb[i][1]).convert("RGB"), dtype=np.uint8)
             if args.colour_encoding == "bgr8":
                 col = np.ascontiguousarray(col[:, :, ::-1])
@@ -182,7 +195,7 @@ def main() -> int:
             pubs["info"].put(camera_info(now, k))
             pubs["colour"].put(image(now, "camera_color_optical_frame", col, args.colour_encoding, 3))
             pubs["depth"].put(dimg)
-            stamps[round(now, 6)] = round(float(rgb[i][0]), 6)
+            stamps[now] = round(float(rgb[i][0]), 6)
             # The goal takes a period or two to arrive: commands then belong to neither side.
             phase = "before" if i < goal_at else "after" if i > goal_at + 5 else "between"
             if i == goal_at:
@@ -191,7 +204,7 @@ def main() -> int:
             if i == bad_at:
                 shape = (k["height"], k["width"], 3)
                 for j in range(args.malformed):
-                    bad_t = now + 1e-4 * (j + 1)
+                    bad_t = now + 100_000 * (j + 1)
                     pubs["colour"].put(image(bad_t, "x", np.zeros(shape, np.uint8), "yuv422", 2))
                     pubs["depth"].put(image(bad_t, "x", np.zeros(shape[:2], np.uint16), "16UC1", 2, data=b"\0" * 100))
             if i == far_at:
@@ -203,18 +216,33 @@ def main() -> int:
         time.sleep(1.0)
         drain("after")
 
-    # Odometry against ground truth, matched by stamp.
-    est, ref = [], []
+    def ns_of(t) -> int:
+        return t.sec * NS + t.nanosec
+
+    # Odometry against ground truth, matched by the exact stamp of the image it came from.
+    est, ref, inexact = [], [], 0
     while not odom.empty():
         m = STORE.deserialize_cdr(odom.get(), "nav_msgs/msg/Odometry")
         if m.header.frame_id != "map" or m.child_frame_id != "base_link":
             failures.append(f"odometry frames {m.header.frame_id} -> {m.child_frame_id}, expected map -> base_link")
             break
-        t = round(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, 6)
-        gt_t = stamps.get(t) or next((v for s, v in stamps.items() if abs(s - t) < 2e-6), None)
-        if gt_t is not None and gt_t in truth:
+        gt_t = stamps.get(ns_of(m.header.stamp))
+        if gt_t is None:
+            inexact += 1
+        elif gt_t in truth:
             est.append([m.pose.pose.position.x, m.pose.pose.position.y])
             ref.append(truth[gt_t])
+    if inexact:
+        failures.append(f"{inexact} odometry messages carry a stamp no image had (exact to the nanosecond)")
+    for name, q, msgtype, stamps_of in [
+        ("pose", poses, "geometry_msgs/msg/PoseStamped", lambda m: [m.header.stamp]),
+        ("tf", tfs, "tf2_msgs/msg/TFMessage", lambda m: [t.header.stamp for t in m.transforms]),
+    ]:
+        got = [ns_of(t) for _ in range(q.qsize()) for t in stamps_of(STORE.deserialize_cdr(q.get(), msgtype))]
+        off = [t for t in got if t not in stamps]
+        print(f"{name}: {len(got)} stamps, {len(got) - len(off)} equal to an image's")
+        if len(got) < n // 2 or off:
+            failures.append(f"{name}: {len(got)} messages, {len(off)} with a stamp no image had (e.g. {off[:1]})")
     if len(est) < n // 2:
         failures.append(f"only {len(est)} odometry messages matched {n} published frames")
     else:

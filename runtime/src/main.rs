@@ -294,6 +294,8 @@ fn main() -> Result<()> {
                 bf: 0.0,
             };
             let info = ros2::camera_info_of(Time { sec: 12, nanosec: 345 }, &camera);
+            // A stamp that seconds as f64 would not carry exactly.
+            let stamp = ros2::time_of_ns(12_500_000_001);
             // Each sample: the message's type, its bytes, and fields (dotted paths) with the
             // values meant, for an independent decoder to compare.
             let samples = serde_json::json!([
@@ -302,15 +304,15 @@ fn main() -> Result<()> {
                 { "type": "geometry_msgs/msg/TwistStamped", "data": to_cdr(&stamped)?,
                   "fields": { "twist.linear.x": 0.05, "twist.angular.z": -0.1, "header.stamp.sec": 12,
                               "header.stamp.nanosec": 345, "header.frame_id": "base_link" } },
-                { "type": "nav_msgs/msg/Odometry", "data": to_cdr(&ros2::odometry(&frames, 12.5, pose, (0.05, 0.1)))?,
+                { "type": "nav_msgs/msg/Odometry", "data": to_cdr(&ros2::odometry(&frames, stamp, pose, (0.05, 0.1)))?,
                   "fields": { "header.frame_id": "map", "child_frame_id": "base_link", "header.stamp.sec": 12,
-                              "header.stamp.nanosec": 500_000_000, "pose.pose.position.x": 1.5,
+                              "header.stamp.nanosec": 500_000_001, "pose.pose.position.x": 1.5,
                               "pose.pose.position.y": -0.25, "pose.pose.orientation.z": (0.25f64).sin(),
                               "twist.twist.linear.x": 0.05, "twist.twist.angular.z": 0.1 } },
-                { "type": "geometry_msgs/msg/PoseStamped", "data": to_cdr(&ros2::pose_stamped(&frames, 12.5, pose))?,
+                { "type": "geometry_msgs/msg/PoseStamped", "data": to_cdr(&ros2::pose_stamped(&frames, stamp, pose))?,
                   "fields": { "header.frame_id": "map", "pose.position.x": 1.5, "pose.orientation.w": (0.25f64).cos() } },
-                { "type": "tf2_msgs/msg/TFMessage", "data": to_cdr(&ros2::transform(&frames, 12.5, pose))?,
-                  "fields": { "transforms.0.child_frame_id": "base_link", "transforms.0.transform.translation.y": -0.25 } },
+                { "type": "tf2_msgs/msg/TFMessage", "data": to_cdr(&ros2::transform(&frames, stamp, pose))?,
+                  "fields": { "transforms.0.header.stamp.nanosec": 500_000_001, "transforms.0.child_frame_id": "base_link", "transforms.0.transform.translation.y": -0.25 } },
                 { "type": "std_msgs/msg/String", "data": to_cdr(&ros2::RosString { data: "{\"period\": 1}".into() })?,
                   "fields": { "data": "{\"period\": 1}" } },
                 { "type": "sensor_msgs/msg/Image", "data": ros2::encode_image(&image),

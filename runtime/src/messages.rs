@@ -117,11 +117,21 @@ pub struct RejectCounts {
     pub unpaired: u64,
     /// Images stamped no later than the frame already used (out of order or repeated).
     pub stale: u64,
+    /// CameraInfo messages whose calibration differs from the one SLAM runs on: ignored (the
+    /// first calibration is kept; a map built on one cannot take another), logged once.
+    pub calibration_changed: u64,
 }
 
 impl RejectCounts {
     pub fn total(&self) -> u64 {
-        self.malformed + self.encoding + self.step + self.size + self.endianness + self.unpaired + self.stale
+        self.malformed
+            + self.encoding
+            + self.step
+            + self.size
+            + self.endianness
+            + self.unpaired
+            + self.stale
+            + self.calibration_changed
     }
 }
 
@@ -160,6 +170,9 @@ pub struct Heartbeat {
     pub pose: Option<[f64; 3]>,
     /// Capture time of the newest frame used, seconds (the camera's clock).
     pub frame_timestamp_s: Option<f64>,
+    /// The same capture time in integer nanoseconds, exactly as the camera stamped it (the
+    /// stamp the ROS 2 pose messages carry).
+    pub frame_stamp_ns: Option<u64>,
     /// The goal being driven to, map frame [x m, y m]; null while waiting for one.
     pub goal: Option<[f64; 2]>,
     /// Goals refused so far, whatever the reason (frame, distance, not a goal message).
@@ -214,6 +227,7 @@ mod status_tests {
             tracked_points: 0,
             pose: None,
             frame_timestamp_s: Some(0.2),
+            frame_stamp_ns: Some(200_000_001),
             goal: Some([3.0, -1.0]),
             goals_refused: 2,
             frames_rejected: RejectCounts { encoding: 2, ..RejectCounts::default() },
@@ -226,9 +240,9 @@ mod status_tests {
         let json: serde_json::Value = serde_json::from_str(&beat.to_json()).unwrap();
         let expected = serde_json::json!({
             "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
-            "frame_timestamp_s": 0.2, "goal": [3.0, -1.0], "goals_refused": 2,
+            "frame_timestamp_s": 0.2, "frame_stamp_ns": 200_000_001u64, "goal": [3.0, -1.0], "goals_refused": 2,
             "frames_rejected": { "malformed": 0, "encoding": 2, "step": 0, "size": 0, "endianness": 0,
-                                 "unpaired": 0, "stale": 0 },
+                                 "unpaired": 0, "stale": 0, "calibration_changed": 0 },
             "command": { "linear_mps": 0.05, "angular_radps": -0.1 },
             "stop": "not-initialised", "deadline_misses": 1, "slam_ms": 2.5, "overhead_ms": 0.04,
         });

@@ -336,7 +336,7 @@ fn ros2_camera(
         clock: *clock,
     };
     let graph = graph_of(cfg)?;
-    let mut camera = Ros2Camera::new(net.session(cfg)?, graph, topics)?;
+    let mut camera = Ros2Camera::new(net.session(cfg)?, &graph, topics)?;
     let tick = std::time::Duration::from_secs_f64(cfg.control.period_s);
     // In real time a zero goes out every period while waiting. In lock-step a command advances
     // the simulated robot by a period, so none is sent before the loop starts: the robot does
@@ -372,7 +372,7 @@ fn ros2_camera(
 #[cfg(feature = "zenoh")]
 fn graph_of(cfg: &RuntimeConfig) -> Result<slamnav_runtime::io::zenoh_ros2::Graph> {
     let r = cfg.ros2.as_ref().context("camera.source = \"ros2\" needs a [ros2] section")?;
-    Ok(slamnav_runtime::io::zenoh_ros2::Graph { style: r.key_style, domain_id: r.domain_id })
+    Ok(r.graph())
 }
 
 /// What `[ros2]` adds besides the camera: the goal topic, and the pose and status publishers.
@@ -386,7 +386,7 @@ fn ros2_node(net: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
     let graph = graph_of(cfg)?;
     let session = net.session(cfg)?;
     let goals = match &r.goal_topic {
-        Some(t) => Some(Box::new(Ros2Goals::new(session, graph, t)?) as Box<dyn GoalInbox>),
+        Some(t) => Some(Box::new(Ros2Goals::new(session, &graph, t)?) as Box<dyn GoalInbox>),
         None => None,
     };
     let outputs = Ros2Outputs {
@@ -396,7 +396,7 @@ fn ros2_node(net: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
         tf: r.tf,
     };
     let frames = PoseFrames { map: r.map_frame.clone(), base: r.base_frame.clone() };
-    let telemetry = Box::new(Ros2Telemetry::new(session, graph, frames, &outputs)?) as Box<dyn DriveSink>;
+    let telemetry = Box::new(Ros2Telemetry::new(session, &graph, frames, &outputs)?) as Box<dyn DriveSink>;
     Ok((goals, Some(telemetry)))
 }
 
@@ -413,15 +413,11 @@ fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> 
         DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::sink::log::LogSink::new(std::io::stdout()))),
         DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
         #[cfg(feature = "zenoh")]
-        DriveSinkConfig::Zenoh { key, stamped, key_style, domain_id } => {
-            use slamnav_runtime::config::ZenohKeyStyle;
-            use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
+        DriveSinkConfig::Zenoh { key, stamped, .. } => {
+            use slamnav_runtime::io::sink::zenoh::ZenohDrive;
             let status_key = cfg.telemetry.status_key.as_deref();
-            let key = match key_style {
-                ZenohKeyStyle::Bridge => DriveKey::Bridge(key.clone()),
-                ZenohKeyStyle::RmwZenoh => DriveKey::RmwZenoh { domain_id: *domain_id, topic: key.clone() },
-            };
-            Ok(Box::new(ZenohDrive::new(net.session(cfg)?, key, *stamped, status_key)?))
+            let graph = cfg.drive_graph().unwrap_or_default();
+            Ok(Box::new(ZenohDrive::new(net.session(cfg)?, &graph, key, *stamped, status_key)?))
         }
         #[cfg(not(feature = "zenoh"))]
         DriveSinkConfig::Zenoh { .. } => Err(not_built("drive.sink = \"zenoh\"", "zenoh")),

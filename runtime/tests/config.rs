@@ -53,8 +53,12 @@ fn bad_configs_name_the_key_and_reason() {
         t.replace("key_style = \"bridge\"", "key_style = \"rmw-zenoh\"\ndomain_id = 300")
     });
     assert!(m.contains("drive.domain_id: must be 0–232, got 300"), "{m}");
-    let m = error_in("turtlebot4.toml", |t| t.replacen("domain_id = 0", "domain_id = 5", 1));
-    assert!(m.contains("drive.domain_id: is 0 but ros2.domain_id is 5"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("sink = \"zenoh\"\n", "sink = \"zenoh\"\ndomain_id = 5\n"));
+    assert!(m.contains("drive.domain_id: is 5 but ros2.domain_id is 0"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("namespace = \"\"", "namespace = \"robot 1\""));
+    assert!(m.contains("ros2.namespace") && m.contains("not a letter, digit or underscore"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("distro = \"jazzy\"", "distro = \"foxy\""));
+    assert!(m.contains("distro") && m.contains("foxy"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));
     assert!(m.contains("drive.key") && m.contains("not a ROS 2 topic name"), "{m}");
     // Goals: one of [goal] and [mission], and a mission needs goals or a topic to get them from.
@@ -220,4 +224,26 @@ fn values_that_disable_safety_are_refused() {
     assert!(m.contains("camera.intrinsics.baseline_m"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("forward_m = 0.0", "forward_m = nan"));
     assert!(m.contains("camera.mount.forward_m"), "{m}");
+}
+
+/// One domain, distribution and namespace for every key: cmd_vel takes `[ros2]`'s unless the
+/// drive names its own domain (which must then agree).
+#[test]
+fn the_drive_takes_the_nodes_domain_distro_and_namespace() {
+    use slamnav_runtime::io::ros2::TWIST;
+    let text = std::fs::read_to_string(configs().join("turtlebot4.toml")).unwrap();
+    let text = text
+        .replace("domain_id = 0 ", "domain_id = 5 ")
+        .replace("distro = \"jazzy\"", "distro = \"humble\"")
+        .replace("namespace = \"\"", "namespace = \"/robot1\"");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tb4.toml");
+    std::fs::write(&path, text).unwrap();
+    let cfg = RuntimeConfig::load(&path).unwrap();
+    let drive = cfg.drive_graph().unwrap();
+    assert_eq!(drive, cfg.ros2.as_ref().unwrap().graph());
+    assert_eq!(
+        drive.publish_key("cmd_vel", TWIST),
+        "5/robot1/cmd_vel/geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported"
+    );
 }

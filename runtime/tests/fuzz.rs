@@ -122,7 +122,7 @@ proptest! {
         };
         let info = wire::to_cdr(&ros2::camera_info_of(wire::Time::default(), &camera)).unwrap();
         let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
-        let goal = wire::to_cdr(&ros2::pose_stamped(&frames, 1.0, [1.0, 2.0, 0.3])).unwrap();
+        let goal = wire::to_cdr(&ros2::pose_stamped(&frames, ros2::time_of_ns(1_000_000_000), [1.0, 2.0, 0.3])).unwrap();
         for bytes in [raw.clone(), mutate(info, &e, keep)] {
             if let Ok(i) = wire::from_cdr::<ros2::CameraInfo>(&bytes) {
                 let _ = i.pinhole(0.075);

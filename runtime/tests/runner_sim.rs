@@ -36,7 +36,13 @@ enum Fault {
     ClockBehind(f64),
     /// Panics in period `from` (a bug in a source).
     Panic,
+    /// Stamps in nanoseconds that seconds as f64 cannot hold (a ROS 2 camera on Unix time).
+    NanoStamps,
 }
+
+/// A capture time in 2025 with an odd nanosecond: `NANO_BASE × 1e-9` is not exact.
+const NANO_BASE: u64 = 1_766_000_000_123_456_789;
+const NANO_PERIOD: u64 = 100_000_000;
 
 struct Faulty {
     inner: SimCamera,
@@ -55,6 +61,11 @@ impl CameraSource for Faulty {
         match self.fault {
             Fault::Stall if active => Ok(false),
             Fault::Panic if active => panic!("a camera source bug"),
+            Fault::NanoStamps => {
+                let got = self.inner.next_frame(frame)?;
+                frame.set_stamp_ns(NANO_BASE + p * NANO_PERIOD);
+                Ok(got)
+            }
             Fault::Freeze if active => {
                 let got = self.inner.next_frame(frame)?;
                 let stamp = frame.timestamp_s;
@@ -160,6 +171,16 @@ fn rules() -> MissionRules {
 }
 
 fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (RunSummary, Sent) {
+    let (summary, sent, _) = run_setup_beats(setup, stop_at_period, opts);
+    (summary, sent)
+}
+
+/// `run_setup`, keeping every period's heartbeat too.
+fn run_setup_beats(
+    setup: Setup,
+    stop_at_period: Option<u64>,
+    opts: &RunOptions,
+) -> (RunSummary, Sent, Vec<slamnav_runtime::io::Heartbeat>) {
     let world = slamnav_world::load_world("gallery").unwrap();
     let (camera, drive, truth, pinhole, robot_from_camera) =
         SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
@@ -174,6 +195,7 @@ fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (R
     let mut goal_at = setup.goal_at;
     let mut drive = Recording::new(drive);
     let shutdown = AtomicBool::new(false);
+    let mut beats = Vec::new();
     let summary = {
         let mut runner = Runner {
             pipeline: &mut pipeline,
@@ -189,13 +211,28 @@ fn run_setup(setup: Setup, stop_at_period: Option<u64>, opts: &RunOptions) -> (R
         };
         runner
             .run(opts, &shutdown, |s| {
+                beats.push(s.beat);
                 if Some(s.beat.period) == stop_at_period {
                     shutdown.store(true, Ordering::SeqCst);
                 }
             })
             .unwrap()
     };
-    (summary, drive.sent)
+    (summary, drive.sent, beats)
+}
+
+/// The status carries the frame's stamp to the nanosecond (what the ROS 2 odometry, pose and tf
+/// echo), and SLAM's seconds are computed from it as on every camera path.
+#[test]
+fn every_status_carries_its_frames_stamp_to_the_nanosecond() {
+    let setup = Setup { fault: Fault::NanoStamps, ..Setup::default() };
+    let (_, _, beats) = run_setup_beats(setup, None, &opts(3.0));
+    let stamped: Vec<_> = beats.iter().filter_map(|b| Some((b.frame_stamp_ns?, b.frame_timestamp_s?))).collect();
+    assert!(stamped.len() >= 25, "{} of {} statuses name a frame", stamped.len(), beats.len());
+    for (ns, s) in stamped {
+        assert_eq!((ns - NANO_BASE) % NANO_PERIOD, 0, "{ns} is not a stamp the camera gave");
+        assert_eq!(s.to_bits(), (ns as f64 * 1e-9).to_bits(), "seconds of {ns}");
+    }
 }
 
 #[test]

@@ -8,8 +8,9 @@ use slamnav_runtime::config::ZenohConfig;
 use slamnav_runtime::control::governor::StopReason;
 use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::DriveSink;
-use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
-use slamnav_runtime::io::wire::{Twist, from_cdr, rmw_zenoh_key, to_cdr, twist};
+use slamnav_runtime::io::ros2::{Graph, KeyStyle, TWIST};
+use slamnav_runtime::io::sink::zenoh::ZenohDrive;
+use slamnav_runtime::io::wire::{Twist, from_cdr, to_cdr, twist};
 use slamnav_runtime::io::zenoh::open_session;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -79,12 +80,11 @@ fn messages_beyond_the_size_cap_never_reach_the_subscriber() {
 #[test]
 fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
     let (listener, robot) = pair();
-    let key = rmw_zenoh_key(7, "tb3/cmd_vel", false);
+    let rmw7 = Graph { style: KeyStyle::RmwZenoh, domain_id: 7, ..Graph::default() };
+    let key = rmw7.publish_key("tb3/cmd_vel", TWIST);
     assert!(key.starts_with("7/tb3/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_"));
     let subscriber = listener.declare_subscriber(key.as_str()).wait().unwrap();
-    let mut drive =
-        ZenohDrive::new(&robot, DriveKey::RmwZenoh { domain_id: 7, topic: "/tb3/cmd_vel".into() }, false, None)
-            .unwrap();
+    let mut drive = ZenohDrive::new(&robot, &rmw7, "/tb3/cmd_vel", false, None).unwrap();
     let cmd = DriveCommand { linear_mps: 0.04, angular_radps: 0.02 };
     let deadline = Instant::now() + Duration::from_secs(10);
     let mut seen = Vec::new();
@@ -117,7 +117,7 @@ fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
 fn twist_arrives_byte_exact() {
     let (listener, robot) = pair();
     let subscriber = listener.declare_subscriber("cmd_vel").wait().unwrap();
-    let mut drive = ZenohDrive::new(&robot, DriveKey::Bridge("cmd_vel".into()), false, None).unwrap();
+    let mut drive = ZenohDrive::new(&robot, &Graph::default(), "cmd_vel", false, None).unwrap();
 
     let cmd = DriveCommand { linear_mps: 0.05, angular_radps: -0.08 };
     let want = to_cdr(&twist(0.05, -0.08)).unwrap();
@@ -144,4 +144,147 @@ fn twist_arrives_byte_exact() {
         }
     };
     assert_eq!(from_cdr::<Twist>(&zero).unwrap(), Twist::default());
+}
+
+/// Odometry, pose and tf leave stamped with the frame's capture time to the nanosecond, over a
+/// real zenoh link: a tf lookup or an ExactTime synchroniser at an image's stamp finds them.
+/// The stamps are ones that seconds as f64 would round (about 240 ns apart near 1.7e9 s).
+#[test]
+fn odometry_pose_and_tf_carry_the_frames_stamp_to_the_nanosecond() {
+    use slamnav_runtime::io::Heartbeat;
+    use slamnav_runtime::io::ros2::{self, Odometry, PoseFrames, PoseStamped, TfMessage};
+    use slamnav_runtime::io::zenoh_ros2::{Ros2Outputs, Ros2Telemetry};
+    let (listener, robot) = pair();
+    let graph = Graph { style: KeyStyle::RmwZenoh, ..Graph::default() };
+    let out =
+        Ros2Outputs { odom: Some("slamnav/odom".into()), pose: Some("slamnav/pose".into()), status: None, tf: true };
+    let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
+    let sub = |topic: &str, ty| listener.declare_subscriber(graph.subscribe_key(topic, ty)).wait().unwrap();
+    let (odom, pose, tf) =
+        (sub("slamnav/odom", ros2::ODOMETRY), sub("slamnav/pose", ros2::POSE_STAMPED), sub("tf", ros2::TF_MESSAGE));
+    let mut telemetry = Ros2Telemetry::new(&robot, &graph, frames, &out).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let stamps: Vec<u64> = (0..5).map(|i| 1_766_000_000_123_456_789 + i * 33_333_337).collect();
+    for (i, &ns) in stamps.iter().enumerate() {
+        let beat = Heartbeat {
+            period: i as u64 + 1,
+            tracking: slamnav_slam::TrackingState::Ok,
+            tracked_points: 300,
+            pose: Some([0.01 * i as f64, 0.0, 0.0]),
+            frame_timestamp_s: Some(ns as f64 * 1e-9),
+            frame_stamp_ns: Some(ns),
+            goal: None,
+            goals_refused: 0,
+            frames_rejected: Default::default(),
+            command: DriveCommand::default(),
+            stop: None,
+            deadline_misses: 0,
+            slam_ms: 0.0,
+            overhead_ms: 0.0,
+        };
+        telemetry.heartbeat(&beat).unwrap();
+    }
+    let next = |s: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>| {
+        s.recv_timeout(Duration::from_secs(5)).unwrap().expect("a message").payload().to_bytes().into_owned()
+    };
+    for &ns in &stamps {
+        let o: Odometry = from_cdr(&next(&odom)).unwrap();
+        let p: PoseStamped = from_cdr(&next(&pose)).unwrap();
+        let t: TfMessage = from_cdr(&next(&tf)).unwrap();
+        assert_eq!(ros2::stamp_ns(o.header.stamp), ns as i64, "odometry");
+        assert_eq!(ros2::stamp_ns(p.header.stamp), ns as i64, "pose");
+        assert_eq!(ros2::stamp_ns(t.transforms[0].header.stamp), ns as i64, "tf");
+    }
+}
+
+/// `ros2.distro = "humble"`: cmd_vel goes out on the key rmw_zenoh on Humble subscribes to
+/// (`TypeHashNotSupported` in the hash chunk, under the namespace), a Jazzy subscriber hears
+/// nothing, and a goal a Humble node publishes (rviz on Humble) is heard.
+#[test]
+fn on_humble_keys_carry_no_type_hash_and_goals_from_humble_are_heard() {
+    use slamnav_runtime::io::GoalInbox;
+    use slamnav_runtime::io::ros2::{self, POSE_STAMPED, RosDistro};
+    use slamnav_runtime::io::zenoh_ros2::Ros2Goals;
+    let (listener, robot) = pair();
+    let humble =
+        Graph { style: KeyStyle::RmwZenoh, domain_id: 0, distro: RosDistro::Humble, namespace: "robot1".into() };
+    let jazzy = Graph { distro: RosDistro::Jazzy, ..humble.clone() };
+    let humble_key = "0/robot1/cmd_vel/geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported";
+    assert_eq!(humble.publish_key("cmd_vel", TWIST), humble_key);
+    let on_humble = listener.declare_subscriber(humble_key).wait().unwrap();
+    let on_jazzy = listener.declare_subscriber(jazzy.publish_key("cmd_vel", TWIST)).wait().unwrap();
+    let mut drive = ZenohDrive::new(&robot, &humble, "cmd_vel", false, None).unwrap();
+    let mut goals = Ros2Goals::new(&robot, &humble, "goal_pose").unwrap();
+    let rviz = listener.declare_publisher(humble.publish_key("goal_pose", POSE_STAMPED)).wait().unwrap();
+    assert!(rviz.key_expr().as_str().ends_with("/TypeHashNotSupported"));
+    let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
+    let goal = to_cdr(&ros2::pose_stamped(&frames, ros2::time_of_ns(1), [1.5, -0.5, 0.0])).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let (mut commands, mut heard) = (0, None);
+    while (commands < 2 || heard.is_none()) && Instant::now() < deadline {
+        drive.send(DriveCommand { linear_mps: 0.03, angular_radps: 0.0 }, None).unwrap();
+        rviz.put(goal.clone()).wait().unwrap();
+        if let Ok(Some(s)) = on_humble.recv_timeout(Duration::from_millis(100)) {
+            assert_eq!(s.payload().to_bytes().to_vec(), to_cdr(&twist(0.03, 0.0)).unwrap());
+            commands += 1;
+        }
+        heard = heard.or_else(|| goals.take());
+    }
+    assert!(commands >= 2, "{commands} commands on the Humble key");
+    let heard = heard.expect("the Humble goal was heard");
+    assert_eq!((heard.x_m, heard.y_m, heard.frame_id.as_str()), (1.5, -0.5, "map"));
+    assert!(on_jazzy.try_recv().unwrap().is_none(), "nothing on the Jazzy key");
+}
+
+/// A CameraInfo that changes mid-run (a driver restarted at another resolution) is ignored,
+/// SLAM keeps the first calibration, and the change is counted; the same calibration re-sent
+/// (every driver publishes it with each image) is not.
+#[test]
+fn a_changed_camera_info_is_counted_and_the_first_calibration_kept() {
+    use slamnav_runtime::io::CameraSource;
+    use slamnav_runtime::io::ros2::{self, CAMERA_INFO};
+    use slamnav_runtime::io::zenoh_ros2::{Ros2Camera, Ros2CameraTopics};
+    let (listener, robot) = pair();
+    let graph = Graph { style: KeyStyle::RmwZenoh, ..Graph::default() };
+    let topics = Ros2CameraTopics {
+        colour: "camera/color/image_raw".into(),
+        depth: "camera/depth/image_raw".into(),
+        info: "camera/color/camera_info".into(),
+        pair_tolerance_s: 0.02,
+        baseline_m: 0.075,
+        clock: slamnav_runtime::io::StampClock::Unsynchronised,
+    };
+    let mut camera = Ros2Camera::new(&robot, &graph, topics).unwrap();
+    let driver = listener.declare_publisher(graph.publish_key("camera/color/camera_info", CAMERA_INFO)).wait().unwrap();
+    let vga = slamnav_slam::PinholeCamera {
+        width: 640,
+        height: 480,
+        fx: 577.3,
+        fy: 577.3,
+        cx: 319.5,
+        cy: 239.5,
+        distortion: [0.0; 5],
+        bf: 0.0,
+    };
+    let qvga =
+        slamnav_slam::PinholeCamera { width: 320, height: 240, fx: 288.65, fy: 288.65, cx: 159.5, cy: 119.5, ..vga };
+    let info = |ns, c: &slamnav_slam::PinholeCamera| to_cdr(&ros2::camera_info_of(ros2::time_of_ns(ns), c)).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    driver.put(info(1, &vga)).wait().unwrap();
+    let first = camera.wait_calibration(Duration::from_secs(5), Duration::from_millis(50), || Ok(())).unwrap();
+    assert_eq!((first.width, first.height), (640, 480));
+    for ns in 2..5 {
+        driver.put(info(ns, &vga)).wait().unwrap();
+    }
+    driver.put(info(5, &qvga)).wait().unwrap();
+    driver.put(info(6, &qvga)).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while camera.rejects().calibration_changed < 2 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let rejects = camera.rejects();
+    assert_eq!(rejects.calibration_changed, 2, "{rejects:?}");
+    assert_eq!(rejects.total(), 2, "re-sent calibrations are not refusals: {rejects:?}");
+    let again = camera.wait_calibration(Duration::from_secs(1), Duration::from_millis(50), || Ok(())).unwrap();
+    assert_eq!((again.width, again.height), (640, 480), "the first calibration is kept");
 }

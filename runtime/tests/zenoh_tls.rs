@@ -10,7 +10,8 @@
 use slamnav_runtime::config::{ZenohConfig, ZenohTls};
 use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::DriveSink;
-use slamnav_runtime::io::sink::zenoh::{DriveKey, ZenohDrive};
+use slamnav_runtime::io::ros2::Graph;
+use slamnav_runtime::io::sink::zenoh::ZenohDrive;
 use slamnav_runtime::io::zenoh::open_session;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -56,7 +57,7 @@ fn session(
 /// Commands that reach `robot` on `cmd_vel` from a drive on `session` within `wait`.
 fn commands_arriving(robot: &zenoh::Session, session: &zenoh::Session, wait: Duration) -> usize {
     let subscriber = robot.declare_subscriber("cmd_vel").wait().unwrap();
-    let mut drive = ZenohDrive::new(session, DriveKey::Bridge("cmd_vel".into()), false, None).unwrap();
+    let mut drive = ZenohDrive::new(session, &Graph::default(), "cmd_vel", false, None).unwrap();
     let deadline = Instant::now() + wait;
     let mut got = 0;
     while Instant::now() < deadline {

@@ -49,6 +49,15 @@ pub struct Ros2Config {
     pub key_style: crate::io::ros2::KeyStyle,
     #[serde(default)]
     pub domain_id: u32,
+    /// The robot's ROS 2 distribution (`humble`, `iron`, `jazzy`, `kilted`, `rolling`): with
+    /// rmw_zenoh, Humble's keys carry no type hash, so publishers must key for it.
+    #[serde(default)]
+    pub distro: crate::io::ros2::RosDistro,
+    /// The namespace every relative topic name goes under (`robot1`: `cmd_vel` is
+    /// `/robot1/cmd_vel`), as a namespaced launch of the robot's own nodes; absolute names
+    /// (`/tf`) stay where they are. Empty: the root namespace.
+    #[serde(default)]
+    pub namespace: String,
     /// `geometry_msgs/PoseStamped` goals (rviz's "2D Goal Pose"); absent: no goals at run time.
     #[serde(default)]
     pub goal_topic: Option<String>,
@@ -69,6 +78,19 @@ pub struct Ros2Config {
     /// Publish `map → base_frame` on `/tf`.
     #[serde(default)]
     pub tf: bool,
+}
+
+impl Ros2Config {
+    /// The node's topics: every camera, goal, pose, status and tf key is built from this.
+    pub fn graph(&self) -> crate::io::ros2::Graph {
+        crate::io::ros2::Graph {
+            style: self.key_style,
+            domain_id: self.domain_id,
+            distro: self.distro,
+            // Checked at load; the outer slashes are dropped here as there.
+            namespace: self.namespace.trim_matches('/').to_string(),
+        }
+    }
 }
 
 pub(super) fn default_map_frame() -> String {

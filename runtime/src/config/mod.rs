@@ -427,7 +427,9 @@ impl RuntimeConfig {
         }
         if let DriveSinkConfig::Zenoh { key, domain_id, .. } = &self.drive {
             check_topic(key).map_err(|r| bad("drive.key", r))?;
-            if *domain_id > MAX_ROS_DOMAIN_ID {
+            if let Some(domain_id) = domain_id
+                && *domain_id > MAX_ROS_DOMAIN_ID
+            {
                 return Err(bad("drive.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {domain_id}")));
             }
         }
@@ -437,7 +439,9 @@ impl RuntimeConfig {
             }
             // One ROS graph: with rmw_zenoh keys on both, cmd_vel in another domain than the
             // camera, goals and pose would reach no base.
-            if let DriveSinkConfig::Zenoh { key_style: ZenohKeyStyle::RmwZenoh, domain_id, .. } = &self.drive
+            crate::io::ros2::check_namespace(&r.namespace).map_err(|reason| bad("ros2.namespace", reason))?;
+            if let DriveSinkConfig::Zenoh { key_style: ZenohKeyStyle::RmwZenoh, domain_id: Some(domain_id), .. } =
+                &self.drive
                 && r.key_style == crate::io::ros2::KeyStyle::RmwZenoh
                 && *domain_id != r.domain_id
             {
@@ -559,6 +563,15 @@ impl RuntimeConfig {
             ),
             (None, None) => (Vec::new(), 0.0, default_max_goal_distance()),
         }
+    }
+
+    /// Where `drive.sink = "zenoh"` publishes: `[ros2]`'s graph (domain, distribution,
+    /// namespace) in the drive's key style, `drive.domain_id` where given (load refuses one
+    /// that disagrees with `ros2.domain_id`). `None` for other sinks.
+    pub fn drive_graph(&self) -> Option<crate::io::ros2::Graph> {
+        let DriveSinkConfig::Zenoh { key_style, domain_id, .. } = &self.drive else { return None };
+        let node = self.ros2.as_ref().map(|r| r.graph()).unwrap_or_default();
+        Some(crate::io::ros2::Graph { style: *key_style, domain_id: domain_id.unwrap_or(node.domain_id), ..node })
     }
 }
 

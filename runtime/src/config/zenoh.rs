@@ -23,22 +23,18 @@ pub enum DriveSinkConfig {
         /// on rmw_zenoh_cpp: typed key and the attachment rmw_zenoh reads).
         #[serde(default)]
         key_style: ZenohKeyStyle,
-        /// ROS_DOMAIN_ID, the key's first chunk with `key_style = "rmw-zenoh"`.
+        /// ROS_DOMAIN_ID, the key's first chunk with `key_style = "rmw-zenoh"`; absent:
+        /// `ros2.domain_id` (or 0 without a `[ros2]` section). The namespace and the
+        /// distribution are always `[ros2]`'s.
         #[serde(default)]
-        domain_id: u32,
+        domain_id: Option<u32>,
     },
     /// CAN frames of deploy/can/slamnav_drive.dbc via socketcan (feature `can`).
     Can { interface: String },
 }
 
-/// How drive commands are keyed on zenoh.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ZenohKeyStyle {
-    #[default]
-    Bridge,
-    RmwZenoh,
-}
+/// How drive commands are keyed on zenoh: the ROS 2 node's key styles.
+pub type ZenohKeyStyle = crate::io::ros2::KeyStyle;
 
 pub(super) fn default_cmd_vel_key() -> String {
     "cmd_vel".into()

@@ -121,7 +121,7 @@ impl CameraSource for SimCamera {
         }
         frame.gray.data.copy_from_slice(&image.gray);
         st.robot.depth_m(&mut frame.depth_m);
-        frame.timestamp_s = st.periods as f64 * st.period_s;
+        frame.set_stamp_s(st.periods as f64 * st.period_s);
         Ok(true)
     }
 }

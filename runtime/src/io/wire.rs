@@ -132,6 +132,8 @@ pub struct TwistStamped {
 
 /// CDR encapsulation header: CDR_LE, no options.
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+/// The same for a big-endian body (what a big-endian machine's publisher writes).
+pub const CDR_BE_HEADER: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
 
 /// A message as ROS 2 puts it on the wire: encapsulation header + CDR little-endian body.
 pub fn to_cdr<T: Serialize>(message: &T) -> Result<Vec<u8>, WireError> {
@@ -143,28 +145,16 @@ pub fn to_cdr<T: Serialize>(message: &T) -> Result<Vec<u8>, WireError> {
     Ok(out)
 }
 
+/// Decodes a message in either byte order its encapsulation header names: ROS 2 publishers
+/// write their machine's order, little-endian on every common robot computer, big-endian on
+/// a few (a PowerPC or SPARC board), and DDS readers accept both.
 pub fn from_cdr<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
-    if bytes.len() < 4 || bytes[..4] != CDR_LE_HEADER {
-        return Err(WireError::Cdr("missing CDR_LE encapsulation header".into()));
-    }
-    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&bytes[4..])
-        .map(|(v, _)| v)
-        .map_err(|e| WireError::Cdr(e.to_string()))
-}
-
-/// rmw_zenoh's name of `geometry_msgs/msg/Twist` in key expressions, and its type hash (RIHS01:
-/// SHA-256 of the type description; the same for every ROS 2 distribution since Iron).
-pub const RMW_TWIST_TYPE: &str = "geometry_msgs::msg::dds_::Twist_";
-pub const RMW_TWIST_HASH: &str = "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a";
-pub const RMW_TWIST_STAMPED_TYPE: &str = "geometry_msgs::msg::dds_::TwistStamped_";
-pub const RMW_TWIST_STAMPED_HASH: &str = "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64";
-
-/// The key rmw_zenoh publishes a topic's messages on:
-/// `<domain>/<topic without the leading slash>/<type>/<type hash>`.
-pub fn rmw_zenoh_key(domain_id: u32, topic: &str, stamped: bool) -> String {
-    let (ty, hash) =
-        if stamped { (RMW_TWIST_STAMPED_TYPE, RMW_TWIST_STAMPED_HASH) } else { (RMW_TWIST_TYPE, RMW_TWIST_HASH) };
-    format!("{domain_id}/{}/{ty}/{hash}", topic.trim_matches('/'))
+    let decoded = match bytes.get(..4) {
+        Some(h) if h == CDR_LE_HEADER => cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&bytes[4..]),
+        Some(h) if h == CDR_BE_HEADER => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(&bytes[4..]),
+        _ => return Err(WireError::Cdr("no CDR encapsulation header (CDR_LE or CDR_BE)".into())),
+    };
+    decoded.map(|(v, _)| v).map_err(|e| WireError::Cdr(e.to_string()))
 }
 
 pub fn twist(linear_mps: f64, angular_radps: f64) -> Twist {
@@ -180,12 +170,14 @@ mod tests {
 
     #[test]
     fn rmw_zenoh_keys_carry_domain_topic_type_and_hash() {
+        use crate::io::ros2::{Graph, KeyStyle, TWIST, TWIST_STAMPED};
+        let at = |domain_id| Graph { style: KeyStyle::RmwZenoh, domain_id, ..Graph::default() };
         assert_eq!(
-            rmw_zenoh_key(0, "/cmd_vel", false),
+            at(0).publish_key("/cmd_vel", TWIST),
             "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
         );
         assert_eq!(
-            rmw_zenoh_key(30, "tb3_1/cmd_vel", true),
+            at(30).publish_key("tb3_1/cmd_vel", TWIST_STAMPED),
             "30/tb3_1/cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64"
         );
     }

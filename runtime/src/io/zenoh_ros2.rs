@@ -22,12 +22,7 @@ fn poisoned(what: &str) -> IoError {
     IoError::Unavailable { what: what.into(), reason: "subscriber state poisoned".into() }
 }
 
-/// Where a topic lives: key style and ROS domain.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Graph {
-    pub style: KeyStyle,
-    pub domain_id: u32,
-}
+pub use super::ros2::Graph;
 
 /// A publisher of one ROS 2 topic: CDR payloads on the topic's key, with rmw_zenoh's
 /// attachment (sequence number, source time, GID) when the keys are rmw_zenoh's.
@@ -39,8 +34,8 @@ pub struct RosPublisher {
 }
 
 impl RosPublisher {
-    pub fn new(session: &zenoh::Session, graph: Graph, topic: &str, ty: RosType) -> Result<Self, IoError> {
-        let key = ros2::publish_key(graph.style, graph.domain_id, topic, ty);
+    pub fn new(session: &zenoh::Session, graph: &Graph, topic: &str, ty: RosType) -> Result<Self, IoError> {
+        let key = graph.publish_key(topic, ty);
         Self::on_key(session, key, graph.style == KeyStyle::RmwZenoh)
     }
 
@@ -73,6 +68,8 @@ const PAIR_QUEUE: usize = 6;
 /// A received image, checked against the calibration, waiting to be paired.
 struct Pending {
     stamp_s: f64,
+    /// The header stamp exactly (0 for a stamp before 1970), echoed on the outputs.
+    stamp_ns: u64,
     bytes: zenoh::bytes::ZBytes,
     /// An image of the other role within the tolerance has been seen (the pair may be
     /// superseded, but neither image is unpaired).
@@ -195,9 +192,9 @@ pub struct Ros2Camera {
 }
 
 impl Ros2Camera {
-    pub fn new(session: &zenoh::Session, graph: Graph, topics: Ros2CameraTopics) -> Result<Self, IoError> {
+    pub fn new(session: &zenoh::Session, graph: &Graph, topics: Ros2CameraTopics) -> Result<Self, IoError> {
         let shared = Arc::new(Shared { inbox: Mutex::new(Inbox::default()), arrived: Condvar::new() });
-        let key = |topic: &str, ty| ros2::subscribe_key(graph.style, graph.domain_id, topic, ty);
+        let key = |topic: &str, ty| graph.subscribe_key(topic, ty);
         let declare = |key: String, f: Box<dyn Fn(zenoh::sample::Sample) + Send + Sync>| {
             session
                 .declare_subscriber(key.clone())
@@ -227,12 +224,12 @@ impl Ros2Camera {
                             } else {
                                 ros2::check_colour(&img, w, h)?;
                             }
-                            Ok(img.stamp_s())
+                            Ok((img.stamp_s(), u64::try_from(ros2::stamp_ns(img.stamp)).unwrap_or(0)))
                         })
                     };
                     match checked {
-                        Ok(stamp_s) => {
-                            inbox.push(in_depth, Pending { stamp_s, bytes, partnered: false }, tolerance);
+                        Ok((stamp_s, stamp_ns)) => {
+                            inbox.push(in_depth, Pending { stamp_s, stamp_ns, bytes, partnered: false }, tolerance);
                             cb.arrived.notify_all();
                         }
                         Err(r) => inbox.counts.add(r),
@@ -241,6 +238,7 @@ impl Ros2Camera {
             )?);
         }
         let cb = Arc::clone(&shared);
+        let info_topic = topics.info.clone();
         subscribers.push(declare(
             key(&topics.info, ros2::CAMERA_INFO),
             Box::new(move |sample| {
@@ -248,11 +246,24 @@ impl Ros2Camera {
                 match wire::from_cdr::<ros2::CameraInfo>(&sample.payload().to_bytes()) {
                     // The first calibration is kept: a camera whose calibration changes while
                     // SLAM runs on it would silently corrupt the map.
-                    Ok(info) if inbox.info.is_none() => {
-                        inbox.info = Some(info);
-                        cb.arrived.notify_all();
-                    }
-                    Ok(_) => {}
+                    Ok(info) => match inbox.info.as_ref().map(|kept| (kept.same_calibration(&info), kept.width, kept.height, kept.k)) {
+                        None => {
+                            inbox.info = Some(info);
+                            cb.arrived.notify_all();
+                        }
+                        Some((false, width, height, k)) => {
+                            inbox.counts.calibration_changed += 1;
+                            if inbox.counts.calibration_changed == 1 {
+                                tracing::warn!(
+                                    topic = %info_topic,
+                                    kept = ?(width, height, k),
+                                    received = ?(info.width, info.height, info.k),
+                                    "camera calibration changed while running: ignored, SLAM keeps the first (restart to use the new one)"
+                                );
+                            }
+                        }
+                        Some((true, ..)) => {}
+                    },
                     Err(_) => inbox.counts.malformed += 1,
                 }
             }),
@@ -314,6 +325,7 @@ impl Ros2Camera {
         match converted {
             Ok(()) => {
                 frame.timestamp_s = colour.stamp_s;
+                frame.stamp_ns = colour.stamp_ns;
                 Ok(true)
             }
             Err(r) => {
@@ -369,8 +381,8 @@ pub struct Ros2Goals {
 }
 
 impl Ros2Goals {
-    pub fn new(session: &zenoh::Session, graph: Graph, topic: &str) -> Result<Self, IoError> {
-        let key = ros2::subscribe_key(graph.style, graph.domain_id, topic, ros2::POSE_STAMPED);
+    pub fn new(session: &zenoh::Session, graph: &Graph, topic: &str) -> Result<Self, IoError> {
+        let key = graph.subscribe_key(topic, ros2::POSE_STAMPED);
         let latest = Arc::new(Mutex::new(None));
         let cb = Arc::clone(&latest);
         let refused = Arc::new(std::sync::atomic::AtomicU64::new(0));
@@ -433,7 +445,12 @@ pub struct Ros2Telemetry {
 }
 
 impl Ros2Telemetry {
-    pub fn new(session: &zenoh::Session, graph: Graph, frames: PoseFrames, out: &Ros2Outputs) -> Result<Self, IoError> {
+    pub fn new(
+        session: &zenoh::Session,
+        graph: &Graph,
+        frames: PoseFrames,
+        out: &Ros2Outputs,
+    ) -> Result<Self, IoError> {
         let make = |topic: &Option<String>, ty| -> Result<Option<RosPublisher>, IoError> {
             topic.as_deref().map(|t| RosPublisher::new(session, graph, t, ty)).transpose()
         };
@@ -458,7 +475,7 @@ impl DriveSink for Ros2Telemetry {
         if let Some(p) = &mut self.status {
             p.put(wire::to_cdr(&ros2::RosString { data: beat.to_json() }).map_err(|e| unavailable("status", e))?)?;
         }
-        let (Some(pose), Some(stamp)) = (beat.pose, beat.frame_timestamp_s) else {
+        let (Some(pose), Some(stamp), Some(stamp_ns)) = (beat.pose, beat.frame_timestamp_s, beat.frame_stamp_ns) else {
             // No pose (lost): the next one may be far from these, so the fit starts afresh.
             self.velocity.clear();
             return Ok(());
@@ -471,6 +488,8 @@ impl DriveSink for Ros2Telemetry {
         let twist = self.velocity.velocity();
         self.last_stamp = Some(stamp);
         let cdr_error = |e| unavailable("pose messages", e);
+        // The image's own stamp, to the nanosecond: tf lookups and synchronisers match on it.
+        let stamp = ros2::time_of_ns(stamp_ns);
         if let Some(p) = &mut self.odom {
             p.put(wire::to_cdr(&ros2::odometry(&self.frames, stamp, pose, twist)).map_err(cdr_error)?)?;
         }
@@ -489,7 +508,7 @@ mod tests {
     use super::*;
 
     fn pending(stamp_s: f64) -> Pending {
-        Pending { stamp_s, bytes: zenoh::bytes::ZBytes::from(vec![0u8]), partnered: false }
+        Pending { stamp_s, stamp_ns: 0, bytes: zenoh::bytes::ZBytes::from(vec![0u8]), partnered: false }
     }
 
     /// One pair stamped a day ahead, then normal pairs: the outlier is used once (the loop

@@ -269,6 +269,7 @@ impl Runner<'_> {
                 tracked_points: self.pipeline.tracker().tracked_points().count(),
                 pose: state.last_pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]),
                 frame_timestamp_s: state.last_frame_at.map(|_| frame.timestamp_s),
+                frame_stamp_ns: state.last_frame_at.map(|_| frame.stamp_ns),
                 goal: goal.map(|g| [g.x, g.y]),
                 goals_refused: self.goals_refused(),
                 frames_rejected: self.camera.rejects(),

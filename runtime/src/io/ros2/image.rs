@@ -63,16 +63,22 @@ impl ImageView<'_> {
     }
 }
 
-/// Reads CDR (little-endian, alignment counted from the body after the encapsulation header)
-/// with a bounds check on every read.
+/// Reads CDR in the byte order its encapsulation header names (alignment counted from the
+/// body after the header) with a bounds check on every read.
 pub(super) struct CdrReader<'a> {
     pub(super) body: &'a [u8],
     pub(super) at: usize,
+    big_endian: bool,
 }
 
 impl<'a> CdrReader<'a> {
     fn new(bytes: &'a [u8]) -> Option<Self> {
-        (bytes.len() >= 4 && bytes[..4] == wire::CDR_LE_HEADER).then(|| Self { body: &bytes[4..], at: 0 })
+        let big_endian = match bytes.get(..4)? {
+            h if h == wire::CDR_LE_HEADER => false,
+            h if h == wire::CDR_BE_HEADER => true,
+            _ => return None,
+        };
+        Some(Self { body: &bytes[4..], at: 0, big_endian })
     }
 
     fn take(&mut self, n: usize, align: usize) -> Option<&'a [u8]> {
@@ -84,7 +90,11 @@ impl<'a> CdrReader<'a> {
     }
 
     fn u32(&mut self) -> Option<u32> {
-        self.take(4, 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        let big_endian = self.big_endian;
+        self.take(4, 4).map(|b| {
+            let b = [b[0], b[1], b[2], b[3]];
+            if big_endian { u32::from_be_bytes(b) } else { u32::from_le_bytes(b) }
+        })
     }
 
     fn i32(&mut self) -> Option<i32> {
@@ -323,6 +333,14 @@ pub struct CameraInfo {
 }
 
 impl CameraInfo {
+    /// Whether two messages describe the same calibration (everything but the header, which
+    /// changes with every message).
+    pub fn same_calibration(&self, other: &CameraInfo) -> bool {
+        (self.height, self.width, &self.distortion_model, &self.d, self.k, self.r, self.p)
+            == (other.height, other.width, &other.distortion_model, &other.d, other.k, other.r, other.p)
+            && (self.binning_x, self.binning_y, self.roi) == (other.binning_x, other.binning_y, other.roi)
+    }
+
     /// The camera as SLAM uses it, or what in the message makes it unusable. `baseline_m` is
     /// the depth sensor's projector–camera baseline (CameraInfo has no field for it).
     pub fn pinhole(&self, baseline_m: f64) -> Result<slamnav_slam::PinholeCamera, String> {

@@ -122,29 +122,26 @@ pub(super) fn pose_of(x: f64, y: f64, yaw: f64) -> Pose {
     Pose { position: Point { x, y, z: 0.0 }, orientation: Quaternion::from_yaw(yaw) }
 }
 
-/// `nav_msgs/Odometry` for SLAM's pose [x, y, yaw] at `stamp_s`, with the body-frame velocity
+/// `nav_msgs/Odometry` for SLAM's pose [x, y, yaw] at `stamp`, with the body-frame velocity
 /// `twist` (forward m/s, turn rad/s). Covariances are all zero: unknown (SLAM gives none).
-pub fn odometry(frames: &PoseFrames, stamp_s: f64, pose: [f64; 3], twist: (f64, f64)) -> Odometry {
+pub fn odometry(frames: &PoseFrames, stamp: Time, pose: [f64; 3], twist: (f64, f64)) -> Odometry {
     Odometry {
-        header: Header { stamp: time_of(stamp_s), frame_id: frames.map.clone() },
+        header: Header { stamp, frame_id: frames.map.clone() },
         child_frame_id: frames.base.clone(),
         pose: PoseWithCovariance { pose: pose_of(pose[0], pose[1], pose[2]), covariance: [[0.0; 6]; 6] },
         twist: TwistWithCovariance { twist: wire::twist(twist.0, twist.1), covariance: [[0.0; 6]; 6] },
     }
 }
 
-pub fn pose_stamped(frames: &PoseFrames, stamp_s: f64, pose: [f64; 3]) -> PoseStamped {
-    PoseStamped {
-        header: Header { stamp: time_of(stamp_s), frame_id: frames.map.clone() },
-        pose: pose_of(pose[0], pose[1], pose[2]),
-    }
+pub fn pose_stamped(frames: &PoseFrames, stamp: Time, pose: [f64; 3]) -> PoseStamped {
+    PoseStamped { header: Header { stamp, frame_id: frames.map.clone() }, pose: pose_of(pose[0], pose[1], pose[2]) }
 }
 
 /// The `map → base` transform for tf.
-pub fn transform(frames: &PoseFrames, stamp_s: f64, pose: [f64; 3]) -> TfMessage {
+pub fn transform(frames: &PoseFrames, stamp: Time, pose: [f64; 3]) -> TfMessage {
     TfMessage {
         transforms: vec![TransformStamped {
-            header: Header { stamp: time_of(stamp_s), frame_id: frames.map.clone() },
+            header: Header { stamp, frame_id: frames.map.clone() },
             child_frame_id: frames.base.clone(),
             transform: Transform {
                 translation: wire::Vector3 { x: pose[0], y: pose[1], z: 0.0 },

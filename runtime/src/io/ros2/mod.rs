@@ -21,7 +21,8 @@ pub use messages::*;
 pub struct RosType {
     /// `package::msg::dds_::Name_`.
     pub dds_name: &'static str,
-    /// RIHS01 type hash (the same for every distribution since Iron).
+    /// RIHS01 type hash (the same for every distribution since Iron; Humble keys carry
+    /// [`HUMBLE_TYPE_HASH`] instead).
     pub hash: &'static str,
 }
 
@@ -62,24 +63,107 @@ pub enum KeyStyle {
     RmwZenoh,
 }
 
-/// The key a topic's messages are published on.
-pub fn publish_key(style: KeyStyle, domain_id: u32, topic: &str, ty: RosType) -> String {
-    let topic = topic.trim_matches('/');
-    match style {
-        KeyStyle::Bridge => topic.to_string(),
-        KeyStyle::RmwZenoh => format!("{domain_id}/{topic}/{}/{}", ty.dds_name, ty.hash),
+pub const TWIST: RosType = RosType {
+    dds_name: "geometry_msgs::msg::dds_::Twist_",
+    hash: "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a",
+};
+pub const TWIST_STAMPED: RosType = RosType {
+    dds_name: "geometry_msgs::msg::dds_::TwistStamped_",
+    hash: "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
+};
+
+/// What rmw_zenoh on Humble puts in a key's type-hash chunk: Humble has no type hashes.
+pub const HUMBLE_TYPE_HASH: &str = "TypeHashNotSupported";
+
+/// The ROS 2 distribution of the robot's graph, where it changes the keys: rmw_zenoh on Humble
+/// keys every topic with [`HUMBLE_TYPE_HASH`], later distributions with the RIHS01 hash.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RosDistro {
+    Humble,
+    Iron,
+    #[default]
+    Jazzy,
+    Kilted,
+    Rolling,
+}
+
+impl RosDistro {
+    /// The type-hash chunk of `ty`'s keys on this distribution.
+    pub fn type_hash(self, ty: RosType) -> &'static str {
+        match self {
+            RosDistro::Humble => HUMBLE_TYPE_HASH,
+            RosDistro::Iron | RosDistro::Jazzy | RosDistro::Kilted | RosDistro::Rolling => ty.hash,
+        }
     }
 }
 
-/// The key expression a topic is subscribed on. With rmw_zenoh the hash chunk is a wildcard,
-/// so that publishers of distributions that put another hash there (Humble's
-/// `TypeHashNotSupported`) are heard too; the type name still has to match.
-pub fn subscribe_key(style: KeyStyle, domain_id: u32, topic: &str, ty: RosType) -> String {
-    let topic = topic.trim_matches('/');
-    match style {
-        KeyStyle::Bridge => topic.to_string(),
-        KeyStyle::RmwZenoh => format!("{domain_id}/{topic}/{}/*", ty.dds_name),
+/// Where the node's topics live: how they map to zenoh keys, the ROS domain, the distribution
+/// and the namespace. One value, taken by every topic the runtime subscribes or publishes
+/// (camera, goals, pose, status, tf, cmd_vel), so they cannot disagree.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Graph {
+    pub style: KeyStyle,
+    pub domain_id: u32,
+    pub distro: RosDistro,
+    /// Without slashes at either end; empty: the root namespace.
+    pub namespace: String,
+}
+
+impl Graph {
+    /// A topic's full name without the leading slash, as ROS resolves it: a relative name
+    /// (`cmd_vel`) goes under the namespace (`robot1/cmd_vel`), an absolute one (`/cmd_vel`)
+    /// does not.
+    pub fn resolve(&self, topic: &str) -> String {
+        match topic.strip_prefix('/') {
+            Some(absolute) => absolute.trim_end_matches('/').to_string(),
+            None if self.namespace.is_empty() => topic.trim_end_matches('/').to_string(),
+            None => format!("{}/{}", self.namespace, topic.trim_end_matches('/')),
+        }
     }
+
+    /// The key a topic's messages are published on.
+    pub fn publish_key(&self, topic: &str, ty: RosType) -> String {
+        let topic = self.resolve(topic);
+        match self.style {
+            KeyStyle::Bridge => topic,
+            KeyStyle::RmwZenoh => format!("{}/{topic}/{}/{}", self.domain_id, ty.dds_name, self.distro.type_hash(ty)),
+        }
+    }
+
+    /// The key expression a topic is subscribed on. With rmw_zenoh the hash chunk is a
+    /// wildcard, so that publishers of any distribution are heard (Humble's
+    /// `TypeHashNotSupported` or a RIHS01 hash); the type name still has to match.
+    pub fn subscribe_key(&self, topic: &str, ty: RosType) -> String {
+        let topic = self.resolve(topic);
+        match self.style {
+            KeyStyle::Bridge => topic,
+            KeyStyle::RmwZenoh => format!("{}/{topic}/{}/*", self.domain_id, ty.dds_name),
+        }
+    }
+}
+
+/// Checks a ROS namespace (`robot1`, `/fleet/tb4_2`): tokens of letters, digits and
+/// underscores, none starting with a digit, separated by single slashes. Returns it without
+/// its outer slashes.
+pub fn check_namespace(namespace: &str) -> Result<String, String> {
+    let inner = namespace.trim_matches('/');
+    if inner.is_empty() {
+        return Ok(String::new());
+    }
+    for token in inner.split('/') {
+        let first = token.chars().next();
+        if first.is_none() {
+            return Err(format!("{namespace:?} has an empty token (\"//\")"));
+        }
+        if first.is_some_and(|c| c.is_ascii_digit()) {
+            return Err(format!("{namespace:?}: token {token:?} starts with a digit"));
+        }
+        if let Some(c) = token.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_')) {
+            return Err(format!("{namespace:?}: {c:?} is not a letter, digit or underscore"));
+        }
+    }
+    Ok(inner.to_string())
 }
 
 const NS_PER_S: i64 = 1_000_000_000;
@@ -101,12 +185,6 @@ pub fn time_of_ns(ns: u64) -> Time {
     let per_s = NS_PER_S as u64;
     let sec = i32::try_from(ns / per_s).unwrap_or(i32::MAX);
     Time { sec, nanosec: (ns % per_s) as u32 }
-}
-
-pub fn time_of(seconds: f64) -> Time {
-    let sec = seconds.floor();
-    let nanosec = ((seconds - sec) * 1e9).round().min(999_999_999.0) as u32;
-    Time { sec: sec as i32, nanosec }
 }
 
 /// A 6×6 row-major covariance (`float64[36]` on the wire: rows of 6, because serde's arrays
@@ -141,17 +219,108 @@ mod tests {
         wire::to_cdr(&m).unwrap()
     }
 
+    /// The same message with a big-endian body, as a big-endian machine's publisher writes it.
+    fn big_endian<T: Serialize>(message: &T) -> Vec<u8> {
+        let mut out = wire::CDR_BE_HEADER.to_vec();
+        out.extend(cdr_encoding::to_vec::<T, byteorder::BigEndian>(message).unwrap());
+        out
+    }
+
+    /// A valid big-endian message is read as the little-endian one, not refused as malformed:
+    /// an image (hand-parsed) and a goal (serde).
+    #[test]
+    fn big_endian_cdr_decodes_as_little_endian_does() {
+        let t = Time { sec: 1_766_000_000, nanosec: 123_456_789 };
+        let data: Vec<u8> = (0..2 * 3 * 3).map(|i| i as u8).collect();
+        let le = image_cdr(t, 3, 2, "rgb8", 9, &data);
+        #[derive(Serialize)]
+        struct Image<'a> {
+            header: Header,
+            height: u32,
+            width: u32,
+            encoding: String,
+            is_bigendian: u8,
+            step: u32,
+            data: &'a [u8],
+        }
+        let header = Header { stamp: t, frame_id: "camera_color_optical_frame".into() };
+        let be = big_endian(&Image {
+            header,
+            height: 2,
+            width: 3,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 9,
+            data: &data,
+        });
+        assert_ne!(le, be);
+        let (a, b) = (parse_image(&le).unwrap(), parse_image(&be).unwrap());
+        assert_eq!(
+            (a.stamp, a.width, a.height, a.encoding, a.step, a.data),
+            (b.stamp, b.width, b.height, b.encoding, b.step, b.data)
+        );
+        let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
+        let goal = pose_stamped(&frames, t, [2.0, -1.0, 0.3]);
+        assert_eq!(parse_goal(&big_endian(&goal)).unwrap(), parse_goal(&wire::to_cdr(&goal).unwrap()).unwrap());
+        // Neither header: refused.
+        let mut other = le.clone();
+        other[1] = 0x02;
+        assert_eq!(parse_image(&other).err(), Some(ImageReject::Malformed));
+    }
+
     #[test]
     fn keys_for_both_styles() {
-        assert_eq!(publish_key(KeyStyle::Bridge, 0, "/slamnav/odom", ODOMETRY), "slamnav/odom");
+        let bridge = Graph::default();
+        assert_eq!(bridge.publish_key("/slamnav/odom", ODOMETRY), "slamnav/odom");
+        let rmw = Graph { style: KeyStyle::RmwZenoh, domain_id: 3, ..Graph::default() };
         assert_eq!(
-            publish_key(KeyStyle::RmwZenoh, 3, "/slamnav/odom", ODOMETRY),
+            rmw.publish_key("/slamnav/odom", ODOMETRY),
             format!("3/slamnav/odom/nav_msgs::msg::dds_::Odometry_/{}", ODOMETRY.hash)
         );
         assert_eq!(
-            subscribe_key(KeyStyle::RmwZenoh, 0, "camera/color/image_raw", IMAGE),
+            Graph { domain_id: 0, ..rmw }.subscribe_key("camera/color/image_raw", IMAGE),
             "0/camera/color/image_raw/sensor_msgs::msg::dds_::Image_/*"
         );
+    }
+
+    /// Humble's rmw_zenoh keys carry no type hash; every later distribution's carry RIHS01.
+    #[test]
+    fn humble_and_jazzy_keys_differ_only_in_the_hash_chunk() {
+        let graph = |distro| Graph { style: KeyStyle::RmwZenoh, domain_id: 0, distro, namespace: String::new() };
+        assert_eq!(
+            graph(RosDistro::Humble).publish_key("cmd_vel", TWIST),
+            "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported"
+        );
+        assert_eq!(
+            graph(RosDistro::Jazzy).publish_key("cmd_vel", TWIST),
+            "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
+        );
+        for distro in [RosDistro::Iron, RosDistro::Kilted, RosDistro::Rolling] {
+            assert_eq!(
+                graph(distro).publish_key("tf", TF_MESSAGE),
+                graph(RosDistro::Jazzy).publish_key("tf", TF_MESSAGE)
+            );
+        }
+        // One subscription hears both.
+        assert_eq!(
+            graph(RosDistro::Humble).subscribe_key("goal_pose", POSE_STAMPED),
+            graph(RosDistro::Jazzy).subscribe_key("goal_pose", POSE_STAMPED)
+        );
+    }
+
+    #[test]
+    fn relative_topics_go_under_the_namespace_and_absolute_ones_do_not() {
+        let g = Graph { style: KeyStyle::RmwZenoh, domain_id: 5, distro: RosDistro::Jazzy, namespace: "robot1".into() };
+        assert_eq!(g.resolve("cmd_vel"), "robot1/cmd_vel");
+        assert_eq!(g.resolve("camera/color/image_raw"), "robot1/camera/color/image_raw");
+        assert_eq!(g.resolve("/tf"), "tf");
+        assert!(g.publish_key("tf", TF_MESSAGE).starts_with("5/robot1/tf/tf2_msgs::msg::dds_::TFMessage_/RIHS01_"));
+        assert_eq!(Graph { style: KeyStyle::Bridge, ..g }.subscribe_key("goal_pose", POSE_STAMPED), "robot1/goal_pose");
+        assert_eq!(check_namespace("/fleet/tb4_2/"), Ok("fleet/tb4_2".into()));
+        assert_eq!(check_namespace(""), Ok(String::new()));
+        for bad in ["robot 1", "2robot", "a//b", "ros-1"] {
+            assert!(check_namespace(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
@@ -233,18 +402,17 @@ mod tests {
     #[test]
     fn goals_decode_and_poses_encode() {
         let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
-        let goal = pose_stamped(&frames, 12.5, [2.0, -1.0, 0.3]);
+        let goal = pose_stamped(&frames, time_of_ns(12_500_000_000), [2.0, -1.0, 0.3]);
         let g = parse_goal(&wire::to_cdr(&goal).unwrap()).unwrap();
         assert_eq!(g, GoalMessage { frame_id: "map".into(), x_m: 2.0, y_m: -1.0 });
         let mut bad = goal.clone();
         bad.pose.position.x = f64::NAN;
         assert!(parse_goal(&wire::to_cdr(&bad).unwrap()).is_err());
         assert!(parse_goal(&[0, 1, 0, 0, 1]).is_err());
-        let odom = odometry(&frames, 12.5, [2.0, -1.0, 0.3], (0.05, 0.1));
+        let odom = odometry(&frames, time_of_ns(12_500_000_000), [2.0, -1.0, 0.3], (0.05, 0.1));
         let back: Odometry = wire::from_cdr(&wire::to_cdr(&odom).unwrap()).unwrap();
         assert_eq!(back, odom);
         assert!((back.pose.pose.orientation.z - 0.15f64.sin()).abs() < 1e-12);
-        assert_eq!(time_of(12.5), Time { sec: 12, nanosec: 500_000_000 });
         // Nanoseconds travel exactly, and give the seconds an RgbdFrame's stamp gives.
         for ns in [0u64, 1, 300_000_000, 1_300_000_000, 10_300_000_001, 1_766_000_000_123_456_789] {
             let t = time_of_ns(ns);

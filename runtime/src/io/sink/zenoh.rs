@@ -8,16 +8,6 @@ use crate::io::zenoh::unavailable;
 use crate::messages::StopReason;
 use zenoh::Wait;
 
-/// Where drive commands go.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum DriveKey {
-    /// zenoh-bridge-ros2dds: the key is the topic (`cmd_vel`).
-    Bridge(String),
-    /// ROS 2 nodes on rmw_zenoh_cpp: the typed key of [`wire::rmw_zenoh_key`], and every
-    /// message carries the attachment rmw_zenoh reads (see [`crate::io::zenoh::rmw_zenoh_attachment`]).
-    RmwZenoh { domain_id: u32, topic: String },
-}
-
 /// Publishes the governed command as `geometry_msgs/Twist` (or `TwistStamped`) in CDR.
 pub struct ZenohDrive {
     publisher: crate::io::zenoh_ros2::RosPublisher,
@@ -27,20 +17,17 @@ pub struct ZenohDrive {
 }
 
 impl ZenohDrive {
+    /// Publishes on `topic` of `graph` (zenoh-bridge-ros2dds: the key is the resolved topic;
+    /// rmw_zenoh: the typed key, and every message carries the attachment rmw_zenoh reads).
     pub fn new(
         session: &zenoh::Session,
-        key: DriveKey,
+        graph: &crate::io::ros2::Graph,
+        topic: &str,
         stamped: bool,
         status_key: Option<&str>,
     ) -> Result<Self, IoError> {
-        let publisher = match key {
-            DriveKey::Bridge(k) => crate::io::zenoh_ros2::RosPublisher::on_key(session, k, false)?,
-            DriveKey::RmwZenoh { domain_id, topic } => crate::io::zenoh_ros2::RosPublisher::on_key(
-                session,
-                wire::rmw_zenoh_key(domain_id, &topic, stamped),
-                true,
-            )?,
-        };
+        let ty = if stamped { crate::io::ros2::TWIST_STAMPED } else { crate::io::ros2::TWIST };
+        let publisher = crate::io::zenoh_ros2::RosPublisher::new(session, graph, topic, ty)?;
         let status = match status_key {
             Some(k) => Some(
                 session

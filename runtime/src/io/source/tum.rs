@@ -38,7 +38,7 @@ impl CameraSource for TumSource {
             .load(self.next, self.camera.width, self.camera.height)
             .map_err(|e| IoError::Unavailable { what: "dataset".into(), reason: e.to_string() })?;
         self.next += 1;
-        frame.timestamp_s = f.timestamp;
+        frame.set_stamp_s(f.timestamp);
         frame.gray = gray;
         frame.depth_m = depth;
         Ok(true)

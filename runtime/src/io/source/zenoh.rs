@@ -105,7 +105,7 @@ impl ZenohCamera {
             Ok(h) if Some(h.timestamp_ns) != self.last_timestamp_ns => {
                 self.last_timestamp_ns = Some(h.timestamp_ns);
                 frame.gray.data.copy_from_slice(&self.gray);
-                frame.timestamp_s = h.timestamp_ns as f64 * 1e-9;
+                frame.set_stamp_ns(h.timestamp_ns);
                 true
             }
             Ok(_) => false,

@@ -76,7 +76,8 @@ impl Link {
         let camera_keys = match &cfg.ros2 {
             None => vec![cfg.keys.camera.clone()],
             Some(r) => {
-                let key = |topic: &str, ty| ros2::publish_key(r.key_style, r.domain_id, topic, ty);
+                let graph = ros2::Graph { style: r.key_style, domain_id: r.domain_id, ..ros2::Graph::default() };
+                let key = |topic: &str, ty| graph.publish_key(topic, ty);
                 vec![
                     key(&r.color_topic, ros2::IMAGE),
                     key(&r.depth_topic, ros2::IMAGE),
