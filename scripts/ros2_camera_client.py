@@ -9,6 +9,9 @@ runtime (configs/turtlebot4.toml) answers:
   rigid alignment);
 - odometry, pose and tf carry the stamp of the image they were computed from, to the nanosecond
   (the images are stamped with nanoseconds that seconds as f64 cannot hold);
+- playing the base too, it publishes nav_msgs/Odometry `odom -> base_link` (the ground truth
+  seen from an odometry frame 0.5 m and 0.3 rad away from the start): tf carries `map -> odom`
+  (REP 105), and `map -> odom` chained with that odometry gives the runtime's own SLAM pose;
 - a batch of malformed images (wrong encoding, truncated data) is counted by reason in its
   status, and tracking goes on;
 - a goal far beyond the trained range, and a truncated message, are refused and counted (the
@@ -21,6 +24,7 @@ non-zero, naming the check, when one fails.
 """
 import argparse
 import json
+import math
 import queue
 import sys
 import time
@@ -89,6 +93,50 @@ def goal(t: int, x: float, y: float):
                                      "geometry_msgs/msg/PoseStamped"))
 
 
+def odometry(t: int, pose):
+    """The base's nav_msgs/Odometry, odom -> base_link, for a planar pose (x, y, yaw)."""
+    x, y, yaw = pose
+    p = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
+    )
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    msg = T["nav_msgs/msg/Odometry"](
+        header=header(t, "odom"), child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=p, covariance=np.zeros(36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)),
+    )
+    return bytes(STORE.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
+
+
+def compose(a, b):
+    """a ∘ b for planar transforms (x, y, yaw): x_from_y ∘ y_from_z = x_from_z."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], math.remainder(a[2] + b[2], math.tau))
+
+
+def inverse(a):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2])
+
+
+def yaw_of(q) -> float:
+    """Heading (about z) of a planar pose's quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def base_yaw(q) -> float:
+    """The base's heading from the camera's optical-frame quaternion: where its z axis points."""
+    x, y, z, w = q
+    return math.atan2(2 * (y * z - w * x), 2 * (x * z + w * y))
+
+
+# The base's odometry frame, seen from the start pose: as if its odometry began elsewhere.
+ODOM_OFFSET = (0.5, -0.2, 0.3)
+
+
 def read_list(path: Path):
     rows = []
     for line in path.read_text().splitlines():
@@ -125,7 +173,11 @@ def main() -> int:
     k, factor = cam["intrinsics"], cam["depth_factor"]
     rgb = read_list(args.dataset / "rgb.txt")
     depth = read_list(args.dataset / "depth.txt")
-    truth = {round(float(r[0]), 6): np.array([float(r[1]), float(r[2])]) for r in read_list(args.dataset / "groundtruth.txt")}
+    gt_rows = read_list(args.dataset / "groundtruth.txt")
+    truth = {round(float(r[0]), 6): np.array([float(r[1]), float(r[2])]) for r in gt_rows}
+    # The base in the world (the mount has no forward offset), and as its odometry reports it.
+    base_world = {round(float(r[0]), 6): (float(r[1]), float(r[2]), base_yaw([float(v) for v in r[4:8]])) for r in gt_rows}
+    base0 = inverse(base_world[round(float(rgb[0][0]), 6)])
     style, dom = args.key_style, args.domain
     k_colour = key(style, dom, "camera/color/image_raw", "sensor_msgs/msg/Image")
     k_depth = key(style, dom, "camera/depth/image_raw", "sensor_msgs/msg/Image")
@@ -134,6 +186,7 @@ def main() -> int:
     k_odom = key(style, dom, "slamnav/odom", "nav_msgs/msg/Odometry")
     k_pose = key(style, dom, "slamnav/pose", "geometry_msgs/msg/PoseStamped")
     k_tf = key(style, dom, "tf", "tf2_msgs/msg/TFMessage")
+    k_base_odom = key(style, dom, "odom", "nav_msgs/msg/Odometry")
     k_status = key(style, dom, "slamnav/status", "std_msgs/msg/String")
     k_cmd = key(style, dom, "cmd_vel", "geometry_msgs/msg/Twist")
 
@@ -156,9 +209,11 @@ def main() -> int:
         # Blocking, as a camera driver on a reliable QoS: a drop in the transport would pass
         # for a message the runtime failed to count.
         pubs = {n: session.declare_publisher(kk, congestion_control=zenoh.CongestionControl.BLOCK) for n, kk in
-                [("colour", k_colour), ("depth", k_depth), ("info", k_info), ("goal", k_goal)]}
+                [("colour", k_colour), ("depth", k_depth), ("info", k_info), ("goal", k_goal),
+                 ("base_odom", k_base_odom)]}
         time.sleep(1.0)  # let the runtime's subscribers meet ours
         stamps = {}  # published stamp (ns) -> ground-truth time
+        base_odom = {}  # published stamp (ns) -> the base's odom -> base_link
         statuses = []  # (phase, status dict)
         moving = {"before": 0, "between": 0, "after": 0}
         n = min(len(rgb), len(depth))
@@ -192,6 +247,9 @@ def main() -> int:
                 dimg = image(now, "camera_color_optical_frame", np.round(dep * (1000.0 / factor)).astype("<u2"), "16UC1", 2)
             else:
                 dimg = image(now, "camera_color_optical_frame", (dep / factor).astype("<f4"), "32FC1", 4)
+            odom_from_base = compose(ODOM_OFFSET, compose(base0, base_world[round(float(rgb[i][0]), 6)]))
+            base_odom[now] = odom_from_base
+            pubs["base_odom"].put(odometry(now, odom_from_base))
             pubs["info"].put(camera_info(now, k))
             pubs["colour"].put(image(now, "camera_color_optical_frame", col, args.colour_encoding, 3))
             pubs["depth"].put(dimg)
@@ -221,8 +279,11 @@ def main() -> int:
 
     # Odometry against ground truth, matched by the exact stamp of the image it came from.
     est, ref, inexact = [], [], 0
+    slam_at = {}  # stamp (ns) -> the runtime's SLAM pose (x, y, yaw)
     while not odom.empty():
         m = STORE.deserialize_cdr(odom.get(), "nav_msgs/msg/Odometry")
+        p = m.pose.pose
+        slam_at[ns_of(m.header.stamp)] = (p.position.x, p.position.y, yaw_of((p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)))
         if m.header.frame_id != "map" or m.child_frame_id != "base_link":
             failures.append(f"odometry frames {m.header.frame_id} -> {m.child_frame_id}, expected map -> base_link")
             break
@@ -234,11 +295,13 @@ def main() -> int:
             ref.append(truth[gt_t])
     if inexact:
         failures.append(f"{inexact} odometry messages carry a stamp no image had (exact to the nanosecond)")
-    for name, q, msgtype, stamps_of in [
-        ("pose", poses, "geometry_msgs/msg/PoseStamped", lambda m: [m.header.stamp]),
-        ("tf", tfs, "tf2_msgs/msg/TFMessage", lambda m: [t.header.stamp for t in m.transforms]),
+    tf_msgs = [STORE.deserialize_cdr(tfs.get(), "tf2_msgs/msg/TFMessage") for _ in range(tfs.qsize())]
+    for name, msgs, stamps_of in [
+        ("pose", [STORE.deserialize_cdr(poses.get(), "geometry_msgs/msg/PoseStamped") for _ in range(poses.qsize())],
+         lambda m: [m.header.stamp]),
+        ("tf", tf_msgs, lambda m: [t.header.stamp for t in m.transforms]),
     ]:
-        got = [ns_of(t) for _ in range(q.qsize()) for t in stamps_of(STORE.deserialize_cdr(q.get(), msgtype))]
+        got = [ns_of(t) for m in msgs for t in stamps_of(m)]
         off = [t for t in got if t not in stamps]
         print(f"{name}: {len(got)} stamps, {len(got) - len(off)} equal to an image's")
         if len(got) < n // 2 or off:
@@ -250,6 +313,33 @@ def main() -> int:
         print(f"odometry: {len(est)} poses, ATE {100 * ate:.2f} cm against ground truth")
         if ate > args.max_ate:
             failures.append(f"odometry ATE {ate:.3f} m > {args.max_ate} m")
+
+    # REP 105: map -> odom, which chained with the base's odometry at the stamp is SLAM's pose.
+    chain_err, offsets = [], []
+    for m in tf_msgs:
+        for t in m.transforms:
+            if (t.header.frame_id, t.child_frame_id) != ("map", "odom"):
+                failures.append(f"tf {t.header.frame_id} -> {t.child_frame_id}, expected map -> odom (REP 105)")
+                break
+            ns = ns_of(t.header.stamp)
+            r = t.transform.rotation
+            map_from_odom = (t.transform.translation.x, t.transform.translation.y, yaw_of((r.x, r.y, r.z, r.w)))
+            offsets.append(map_from_odom)
+            if ns in slam_at and ns in base_odom:
+                chained = compose(map_from_odom, base_odom[ns])
+                slam = slam_at[ns]
+                chain_err.append(max(abs(chained[0] - slam[0]), abs(chained[1] - slam[1]),
+                                     abs(math.remainder(chained[2] - slam[2], math.tau))))
+    if len(chain_err) < n // 2:
+        failures.append(f"only {len(chain_err)} map -> odom transforms matched an odometry message and a base pose")
+    else:
+        spread = max(np.ptp(np.array(offsets), axis=0))
+        print(f"tf map -> odom: {len(chain_err)} transforms, chain to SLAM's pose within {max(chain_err):.1e}, "
+              f"map -> odom spread {100 * spread:.2f} cm/crad")
+        if max(chain_err) > 1e-6:
+            failures.append(f"map -> odom -> base_link is {max(chain_err):.3g} from SLAM's pose")
+        if spread > 0.05:
+            failures.append(f"map -> odom moves by {spread:.3f} while the base's odometry has no drift")
 
     before = [s for p, s in statuses if p == "before"]
     after = [s for p, s in statuses if p == "after"]

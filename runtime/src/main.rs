@@ -271,7 +271,7 @@ fn main() -> Result<()> {
                 twist: t,
             };
             use slamnav_runtime::io::ros2;
-            let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
+            let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
             let pose = [1.5, -0.25, 0.5];
             let pixels: Vec<u8> = (0..24u8).collect();
             let image = ros2::ImageView {
@@ -311,7 +311,7 @@ fn main() -> Result<()> {
                               "twist.twist.linear.x": 0.05, "twist.twist.angular.z": 0.1 } },
                 { "type": "geometry_msgs/msg/PoseStamped", "data": to_cdr(&ros2::pose_stamped(&frames, stamp, pose))?,
                   "fields": { "header.frame_id": "map", "pose.position.x": 1.5, "pose.orientation.w": (0.25f64).cos() } },
-                { "type": "tf2_msgs/msg/TFMessage", "data": to_cdr(&ros2::transform(&frames, stamp, pose))?,
+                { "type": "tf2_msgs/msg/TFMessage", "data": to_cdr(&ros2::transform(&frames.map, &frames.base, stamp, pose))?,
                   "fields": { "transforms.0.header.stamp.nanosec": 500_000_001, "transforms.0.child_frame_id": "base_link", "transforms.0.transform.translation.y": -0.25 } },
                 { "type": "std_msgs/msg/String", "data": to_cdr(&ros2::RosString { data: "{\"period\": 1}".into() })?,
                   "fields": { "data": "{\"period\": 1}" } },

@@ -394,8 +394,9 @@ fn ros2_node(net: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
         pose: r.pose_topic.clone(),
         status: r.status_topic.clone(),
         tf: r.tf,
+        base_odom: r.base_odom_topic.clone(),
     };
-    let frames = PoseFrames { map: r.map_frame.clone(), base: r.base_frame.clone() };
+    let frames = PoseFrames { map: r.map_frame.clone(), base: r.base_frame.clone(), odom: r.odom_frame.clone() };
     let telemetry = Box::new(Ros2Telemetry::new(session, &graph, frames, &outputs)?) as Box<dyn DriveSink>;
     Ok((goals, Some(telemetry)))
 }

@@ -57,6 +57,10 @@ fn bad_configs_name_the_key_and_reason() {
     assert!(m.contains("drive.domain_id: is 5 but ros2.domain_id is 0"), "{m}");
     let m = error_in("turtlebot4.toml", |t| t.replace("namespace = \"\"", "namespace = \"robot 1\""));
     assert!(m.contains("ros2.namespace") && m.contains("not a letter, digit or underscore"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("base_odom_topic = \"odom\"", ""));
+    assert!(m.contains("ros2.base_odom_topic") && m.contains("map-to-odom"), "{m}");
+    let m = error_in("turtlebot4.toml", |t| t.replace("tf = \"map-to-odom\"", "tf = true"));
+    assert!(m.contains("ros2.tf") && m.contains("map-to-odom"), "{m}");
     let m = error_in("turtlebot4.toml", |t| t.replace("distro = \"jazzy\"", "distro = \"foxy\""));
     assert!(m.contains("distro") && m.contains("foxy"), "{m}");
     let m = error_in("turtlebot.toml", |t| t.replace("key = \"cmd_vel\"", "key = \"cmd_*\""));

@@ -121,7 +121,7 @@ proptest! {
             width: 640, height: 480, fx: 577.3, fy: 577.3, cx: 319.5, cy: 239.5, distortion: [0.0; 5], bf: 0.0,
         };
         let info = wire::to_cdr(&ros2::camera_info_of(wire::Time::default(), &camera)).unwrap();
-        let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
+        let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
         let goal = wire::to_cdr(&ros2::pose_stamped(&frames, ros2::time_of_ns(1_000_000_000), [1.0, 2.0, 0.3])).unwrap();
         for bytes in [raw.clone(), mutate(info, &e, keep)] {
             if let Ok(i) = wire::from_cdr::<ros2::CameraInfo>(&bytes) {

@@ -51,6 +51,26 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
     (listener, robot)
 }
 
+/// A status of a tracked frame stamped `ns` with SLAM's pose `pose`.
+fn tracked_beat(period: u64, ns: u64, pose: [f64; 3]) -> slamnav_runtime::io::Heartbeat {
+    slamnav_runtime::io::Heartbeat {
+        period,
+        tracking: slamnav_slam::TrackingState::Ok,
+        tracked_points: 300,
+        pose: Some(pose),
+        frame_timestamp_s: Some(ns as f64 * 1e-9),
+        frame_stamp_ns: Some(ns),
+        goal: None,
+        goals_refused: 0,
+        frames_rejected: Default::default(),
+        command: DriveCommand::default(),
+        stop: None,
+        deadline_misses: 0,
+        slam_ms: 0.0,
+        overhead_ms: 0.0,
+    }
+}
+
 /// A payload beyond `zenoh.max_message_bytes` is dropped by the transport, not buffered: the
 /// subscriber sees the small messages around it and never the big one.
 #[test]
@@ -151,14 +171,18 @@ fn twist_arrives_byte_exact() {
 /// The stamps are ones that seconds as f64 would round (about 240 ns apart near 1.7e9 s).
 #[test]
 fn odometry_pose_and_tf_carry_the_frames_stamp_to_the_nanosecond() {
-    use slamnav_runtime::io::Heartbeat;
     use slamnav_runtime::io::ros2::{self, Odometry, PoseFrames, PoseStamped, TfMessage};
     use slamnav_runtime::io::zenoh_ros2::{Ros2Outputs, Ros2Telemetry};
     let (listener, robot) = pair();
     let graph = Graph { style: KeyStyle::RmwZenoh, ..Graph::default() };
-    let out =
-        Ros2Outputs { odom: Some("slamnav/odom".into()), pose: Some("slamnav/pose".into()), status: None, tf: true };
-    let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
+    let out = Ros2Outputs {
+        odom: Some("slamnav/odom".into()),
+        pose: Some("slamnav/pose".into()),
+        status: None,
+        tf: ros2::tf::TfMode::MapToBase,
+        base_odom: None,
+    };
+    let frames = PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
     let sub = |topic: &str, ty| listener.declare_subscriber(graph.subscribe_key(topic, ty)).wait().unwrap();
     let (odom, pose, tf) =
         (sub("slamnav/odom", ros2::ODOMETRY), sub("slamnav/pose", ros2::POSE_STAMPED), sub("tf", ros2::TF_MESSAGE));
@@ -166,22 +190,7 @@ fn odometry_pose_and_tf_carry_the_frames_stamp_to_the_nanosecond() {
     std::thread::sleep(Duration::from_millis(500));
     let stamps: Vec<u64> = (0..5).map(|i| 1_766_000_000_123_456_789 + i * 33_333_337).collect();
     for (i, &ns) in stamps.iter().enumerate() {
-        let beat = Heartbeat {
-            period: i as u64 + 1,
-            tracking: slamnav_slam::TrackingState::Ok,
-            tracked_points: 300,
-            pose: Some([0.01 * i as f64, 0.0, 0.0]),
-            frame_timestamp_s: Some(ns as f64 * 1e-9),
-            frame_stamp_ns: Some(ns),
-            goal: None,
-            goals_refused: 0,
-            frames_rejected: Default::default(),
-            command: DriveCommand::default(),
-            stop: None,
-            deadline_misses: 0,
-            slam_ms: 0.0,
-            overhead_ms: 0.0,
-        };
+        let beat = tracked_beat(i as u64 + 1, ns, [0.01 * i as f64, 0.0, 0.0]);
         telemetry.heartbeat(&beat).unwrap();
     }
     let next = |s: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>| {
@@ -217,7 +226,7 @@ fn on_humble_keys_carry_no_type_hash_and_goals_from_humble_are_heard() {
     let mut goals = Ros2Goals::new(&robot, &humble, "goal_pose").unwrap();
     let rviz = listener.declare_publisher(humble.publish_key("goal_pose", POSE_STAMPED)).wait().unwrap();
     assert!(rviz.key_expr().as_str().ends_with("/TypeHashNotSupported"));
-    let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into() };
+    let frames = ros2::PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
     let goal = to_cdr(&ros2::pose_stamped(&frames, ros2::time_of_ns(1), [1.5, -0.5, 0.0])).unwrap();
     let deadline = Instant::now() + Duration::from_secs(10);
     let (mut commands, mut heard) = (0, None);
@@ -287,4 +296,76 @@ fn a_changed_camera_info_is_counted_and_the_first_calibration_kept() {
     assert_eq!(rejects.total(), 2, "re-sent calibrations are not refusals: {rejects:?}");
     let again = camera.wait_calibration(Duration::from_secs(1), Duration::from_millis(50), || Ok(())).unwrap();
     assert_eq!((again.width, again.height), (640, 480), "the first calibration is kept");
+}
+
+/// REP 105: with the base publishing `odom → base_link` (its odometry, offset and drifting from
+/// SLAM's map), the runtime publishes `map → odom` such that tf's chain `map → odom →
+/// base_link` is SLAM's pose at the image's stamp, also for stamps between odometry samples.
+#[test]
+fn map_to_odom_chains_with_the_bases_odometry_to_slams_pose() {
+    use slamnav_runtime::io::ros2::tf::{TfMode, compose, inverse};
+    use slamnav_runtime::io::ros2::{self, ODOMETRY, PoseFrames, TfMessage};
+    use slamnav_runtime::io::zenoh_ros2::{Ros2Outputs, Ros2Telemetry};
+    let (listener, robot) = pair();
+    let graph = Graph { style: KeyStyle::RmwZenoh, ..Graph::default() };
+    let out = Ros2Outputs { tf: TfMode::MapToOdom, base_odom: Some("odom".into()), ..Ros2Outputs::default() };
+    let frames = PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
+    // The base's odometry message: odom -> base_link.
+    let base_frames = PoseFrames { map: "odom".into(), ..frames.clone() };
+    let tf = listener.declare_subscriber(graph.subscribe_key("tf", ros2::TF_MESSAGE)).wait().unwrap();
+    let base = listener.declare_publisher(graph.publish_key("odom", ODOMETRY)).wait().unwrap();
+    let mut telemetry = Ros2Telemetry::new(&robot, &graph, frames.clone(), &out).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // The robot drives an arc; SLAM sees it from the start pose, the base's odometry from a
+    // frame 0.5 m and 0.3 rad away, drifting 0.01 rad per sample.
+    const T0: u64 = 1_766_000_000_000_000_000;
+    const ODOM_PERIOD: u64 = 20_000_000;
+    let truth = |t: f64| [0.2 * t.sin() * 2.0, 0.4 * (1.0 - t.cos()), 0.2 * t];
+    let odom_frame = |k: u64| [0.5, -0.2, 0.3 + 0.01 * k as f64];
+    let base_odom = |k: u64| compose(odom_frame(k), truth(k as f64 * 0.02));
+    for k in 0..=50u64 {
+        let m = ros2::odometry(&base_frames, ros2::time_of_ns(T0 + k * ODOM_PERIOD), base_odom(k), (0.0, 0.0));
+        base.put(to_cdr(&m).unwrap()).wait().unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // Images at odometry samples (k = 10, 30) and between two (k = 20.5): the odometry there
+    // is interpolated, so the chain holds to the interpolation's error.
+    for (i, k) in [10.0, 20.5, 30.0].into_iter().enumerate() {
+        let ns = T0 + (k * ODOM_PERIOD as f64) as u64;
+        let beat = tracked_beat(i as u64 + 1, ns, truth(k * 0.02));
+        telemetry.heartbeat(&beat).unwrap();
+        let s = tf.recv_timeout(Duration::from_secs(5)).unwrap().expect("a map -> odom transform");
+        let m: TfMessage = from_cdr(&s.payload().to_bytes()).unwrap();
+        let t = &m.transforms[0];
+        assert_eq!((t.header.frame_id.as_str(), t.child_frame_id.as_str()), ("map", "odom"));
+        assert_eq!(ros2::stamp_ns(t.header.stamp), ns as i64);
+        let q = t.transform.rotation;
+        let map_from_odom = [t.transform.translation.x, t.transform.translation.y, 2.0 * q.z.atan2(q.w)];
+        // What tf computes for map -> base_link: the map -> odom just sent, then the base's
+        // odometry at the stamp (the samples around it, interpolated as tf interpolates).
+        let (k0, k1) = (k.floor() as u64, k.ceil() as u64);
+        let f = k - k.floor();
+        let (a, b) = (base_odom(k0), base_odom(k1));
+        let odom_at = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])];
+        let chained = compose(map_from_odom, odom_at);
+        let slam = truth(k * 0.02);
+        for j in 0..3 {
+            assert!((chained[j] - slam[j]).abs() < 1e-9, "image at k = {k}: {chained:?} against SLAM's {slam:?}");
+        }
+        // And map -> odom is the odometry frame's offset, inverted.
+        let expected = inverse(odom_frame(k0));
+        if f == 0.0 {
+            for j in 0..3 {
+                assert!(
+                    (map_from_odom[j] - expected[j]).abs() < 1e-9,
+                    "k = {k}: {map_from_odom:?} against {expected:?}"
+                );
+            }
+        }
+    }
+    // An image after the base stopped publishing (0.1 s past its last sample) gets none.
+    let late = T0 + 50 * ODOM_PERIOD + 150_000_000;
+    let beat = tracked_beat(9, late, truth(1.3));
+    telemetry.heartbeat(&beat).unwrap();
+    assert!(tf.recv_timeout(Duration::from_millis(500)).unwrap().is_none(), "no map -> odom without odometry");
 }

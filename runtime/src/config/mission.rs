@@ -75,9 +75,17 @@ pub struct Ros2Config {
     /// `std_msgs/String` with the status JSON (docs/runtime.md).
     #[serde(default)]
     pub status_topic: Option<String>,
-    /// Publish `map → base_frame` on `/tf`.
+    /// What goes on `/tf`: `off`, `map-to-odom` (REP 105: SLAM's correction of the base's
+    /// odometry, `map → odom_frame`; needs `base_odom_topic`) or `map-to-base` (`map →
+    /// base_frame`, only where nothing else gives the base frame a parent).
     #[serde(default)]
-    pub tf: bool,
+    pub tf: crate::io::ros2::tf::TfMode,
+    /// The base's odometry frame (REP 105's `odom`).
+    #[serde(default = "default_odom_frame")]
+    pub odom_frame: String,
+    /// The base's `nav_msgs/Odometry` (`odom_frame → base_frame`), for `tf = "map-to-odom"`.
+    #[serde(default)]
+    pub base_odom_topic: Option<String>,
 }
 
 impl Ros2Config {
@@ -95,6 +103,10 @@ impl Ros2Config {
 
 pub(super) fn default_map_frame() -> String {
     "map".into()
+}
+
+pub(super) fn default_odom_frame() -> String {
+    "odom".into()
 }
 
 pub(super) fn default_base_frame() -> String {

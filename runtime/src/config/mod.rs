@@ -453,7 +453,16 @@ impl RuntimeConfig {
                     ),
                 ));
             }
+            if r.tf == crate::io::ros2::tf::TfMode::MapToOdom && r.base_odom_topic.is_none() {
+                return Err(bad(
+                    "ros2.base_odom_topic",
+                    "tf = \"map-to-odom\" needs the base's odometry topic (TurtleBots: \"odom\"); \
+                     or tf = \"map-to-base\" where nothing else publishes a parent of the base frame"
+                        .into(),
+                ));
+            }
             for (key, topic) in [
+                ("ros2.base_odom_topic", &r.base_odom_topic),
                 ("ros2.goal_topic", &r.goal_topic),
                 ("ros2.odom_topic", &r.odom_topic),
                 ("ros2.pose_topic", &r.pose_topic),
@@ -463,7 +472,11 @@ impl RuntimeConfig {
                     check_topic(t).map_err(|reason| bad(key, reason))?;
                 }
             }
-            for (key, frame) in [("ros2.map_frame", &r.map_frame), ("ros2.base_frame", &r.base_frame)] {
+            for (key, frame) in [
+                ("ros2.map_frame", &r.map_frame),
+                ("ros2.base_frame", &r.base_frame),
+                ("ros2.odom_frame", &r.odom_frame),
+            ] {
                 if frame.is_empty() || frame.contains(char::is_whitespace) {
                     return Err(bad(key, format!("\"{frame}\" is not a frame name")));
                 }

@@ -420,13 +420,68 @@ impl GoalInbox for Ros2Goals {
     }
 }
 
-/// Topics the pose and status go out on (each optional).
+/// Topics the pose and status go out on (each optional), and what goes on `/tf`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Ros2Outputs {
     pub odom: Option<String>,
     pub pose: Option<String>,
     pub status: Option<String>,
-    pub tf: bool,
+    pub tf: ros2::tf::TfMode,
+    /// The base's `nav_msgs/Odometry`, for `TfMode::MapToOdom`.
+    pub base_odom: Option<String>,
+}
+
+/// The base's odometry as it arrives, for `map → odom` at an image's stamp.
+struct BaseOdometry {
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    history: Arc<Mutex<ros2::tf::OdomHistory>>,
+    /// Images whose stamp the odometry did not cover (no `map → odom` for them).
+    uncovered: u64,
+}
+
+impl BaseOdometry {
+    fn new(session: &zenoh::Session, graph: &Graph, topic: &str) -> Result<Self, IoError> {
+        let key = graph.subscribe_key(topic, ros2::ODOMETRY);
+        let history = Arc::new(Mutex::new(ros2::tf::OdomHistory::default()));
+        let cb = Arc::clone(&history);
+        let refused = std::sync::atomic::AtomicU64::new(0);
+        let topic_name = topic.to_string();
+        let subscriber = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| match wire::from_cdr::<ros2::Odometry>(&sample.payload().to_bytes()) {
+                Ok(m) => {
+                    let p = m.pose.pose;
+                    let stamp_ns = u64::try_from(ros2::stamp_ns(m.header.stamp)).unwrap_or(0);
+                    if let Ok(mut h) = cb.lock() {
+                        h.push(stamp_ns, [p.position.x, p.position.y, p.orientation.yaw()]);
+                    }
+                }
+                Err(e) => {
+                    let n = refused.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    if n.is_power_of_two() {
+                        tracing::warn!(topic = %topic_name, error = %e, refused = n, "base odometry refused: not an Odometry");
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
+        Ok(Self { _subscriber: subscriber, history, uncovered: 0 })
+    }
+
+    /// `odom_from_base` at the stamp, counting (and now and then logging) a miss.
+    fn at(&mut self, stamp_ns: u64) -> Option<ros2::tf::Pose2> {
+        let found = self.history.lock().ok()?.at(stamp_ns);
+        if found.is_none() {
+            self.uncovered += 1;
+            if self.uncovered.is_power_of_two() {
+                tracing::warn!(
+                    uncovered = self.uncovered,
+                    "no base odometry at the image's stamp: map -> odom not published for it (is the base publishing odometry?)"
+                );
+            }
+        }
+        found
+    }
 }
 
 /// SLAM's pose as `nav_msgs/Odometry`, `geometry_msgs/PoseStamped` and `/tf`, and the status
@@ -437,6 +492,8 @@ pub struct Ros2Telemetry {
     pose: Option<RosPublisher>,
     status: Option<RosPublisher>,
     tf: Option<RosPublisher>,
+    tf_mode: ros2::tf::TfMode,
+    base_odom: Option<BaseOdometry>,
     /// The odometry's velocity: a least-squares slope over the last half second of poses, not
     /// one frame's difference, which turns the tracker's millimetre jitter into cm/s.
     velocity: VelocityEstimate,
@@ -458,7 +515,18 @@ impl Ros2Telemetry {
             odom: make(&out.odom, ros2::ODOMETRY)?,
             pose: make(&out.pose, ros2::POSE_STAMPED)?,
             status: make(&out.status, ros2::STRING)?,
-            tf: make(&out.tf.then(|| "tf".to_string()), ros2::TF_MESSAGE)?,
+            tf: make(&(out.tf != ros2::tf::TfMode::Off).then(|| "tf".to_string()), ros2::TF_MESSAGE)?,
+            tf_mode: out.tf,
+            base_odom: match (out.tf, &out.base_odom) {
+                (ros2::tf::TfMode::MapToOdom, Some(topic)) => Some(BaseOdometry::new(session, graph, topic)?),
+                (ros2::tf::TfMode::MapToOdom, None) => {
+                    return Err(IoError::Unavailable {
+                        what: "tf map -> odom".into(),
+                        reason: "needs the base's odometry topic".into(),
+                    });
+                }
+                _ => None,
+            },
             frames,
             velocity: VelocityEstimate::new(),
             last_stamp: None,
@@ -496,8 +564,16 @@ impl DriveSink for Ros2Telemetry {
         if let Some(p) = &mut self.pose {
             p.put(wire::to_cdr(&ros2::pose_stamped(&self.frames, stamp, pose)).map_err(cdr_error)?)?;
         }
-        if let Some(p) = &mut self.tf {
-            p.put(wire::to_cdr(&ros2::transform(&self.frames, stamp, pose)).map_err(cdr_error)?)?;
+        let f = &self.frames;
+        let tf = match (self.tf_mode, &mut self.base_odom) {
+            (ros2::tf::TfMode::MapToBase, _) => Some(ros2::transform(&f.map, &f.base, stamp, pose)),
+            (ros2::tf::TfMode::MapToOdom, Some(odom)) => odom.at(stamp_ns).map(|odom_from_base| {
+                ros2::transform(&f.map, &f.odom, stamp, ros2::tf::map_from_odom(pose, odom_from_base))
+            }),
+            _ => None,
+        };
+        if let (Some(p), Some(tf)) = (&mut self.tf, tf) {
+            p.put(wire::to_cdr(&tf).map_err(cdr_error)?)?;
         }
         Ok(())
     }

@@ -24,6 +24,12 @@ impl Quaternion {
     pub fn from_yaw(yaw: f64) -> Self {
         Self { x: 0.0, y: 0.0, z: (yaw / 2.0).sin(), w: (yaw / 2.0).cos() }
     }
+
+    /// The rotation about z (yaw of a Z-Y-X decomposition): a planar base's heading.
+    pub fn yaw(&self) -> f64 {
+        let Self { x, y, z, w } = *self;
+        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    }
 }
 
 /// geometry_msgs/Pose.
@@ -116,6 +122,8 @@ pub struct PoseFrames {
     pub map: String,
     /// The robot's frame.
     pub base: String,
+    /// The base's odometry frame (REP 105's `odom`), parent of `base` in the base's own tf.
+    pub odom: String,
 }
 
 pub(super) fn pose_of(x: f64, y: f64, yaw: f64) -> Pose {
@@ -137,12 +145,12 @@ pub fn pose_stamped(frames: &PoseFrames, stamp: Time, pose: [f64; 3]) -> PoseSta
     PoseStamped { header: Header { stamp, frame_id: frames.map.clone() }, pose: pose_of(pose[0], pose[1], pose[2]) }
 }
 
-/// The `map → base` transform for tf.
-pub fn transform(frames: &PoseFrames, stamp: Time, pose: [f64; 3]) -> TfMessage {
+/// A planar `parent → child` transform for tf (`pose` is `parent_from_child` [x, y, yaw]).
+pub fn transform(parent: &str, child: &str, stamp: Time, pose: [f64; 3]) -> TfMessage {
     TfMessage {
         transforms: vec![TransformStamped {
-            header: Header { stamp, frame_id: frames.map.clone() },
-            child_frame_id: frames.base.clone(),
+            header: Header { stamp, frame_id: parent.to_string() },
+            child_frame_id: child.to_string(),
             transform: Transform {
                 translation: wire::Vector3 { x: pose[0], y: pose[1], z: 0.0 },
                 rotation: Quaternion::from_yaw(pose[2]),

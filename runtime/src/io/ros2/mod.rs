@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 mod image;
 mod messages;
+pub mod tf;
 
 pub use image::*;
 pub use messages::*;
@@ -259,7 +260,7 @@ mod tests {
             (a.stamp, a.width, a.height, a.encoding, a.step, a.data),
             (b.stamp, b.width, b.height, b.encoding, b.step, b.data)
         );
-        let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
+        let frames = PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
         let goal = pose_stamped(&frames, t, [2.0, -1.0, 0.3]);
         assert_eq!(parse_goal(&big_endian(&goal)).unwrap(), parse_goal(&wire::to_cdr(&goal).unwrap()).unwrap());
         // Neither header: refused.
@@ -401,7 +402,7 @@ mod tests {
 
     #[test]
     fn goals_decode_and_poses_encode() {
-        let frames = PoseFrames { map: "map".into(), base: "base_link".into() };
+        let frames = PoseFrames { map: "map".into(), base: "base_link".into(), odom: "odom".into() };
         let goal = pose_stamped(&frames, time_of_ns(12_500_000_000), [2.0, -1.0, 0.3]);
         let g = parse_goal(&wire::to_cdr(&goal).unwrap()).unwrap();
         assert_eq!(g, GoalMessage { frame_id: "map".into(), x_m: 2.0, y_m: -1.0 });
