@@ -14,8 +14,9 @@ runtime (configs/turtlebot4.toml) answers:
   (REP 105), and `map -> odom` chained with that odometry gives the runtime's own SLAM pose;
 - a batch of malformed images (wrong encoding, truncated data) is counted by reason in its
   status, and tracking goes on;
-- a goal far beyond the trained range, and a truncated message, are refused and counted (the
-  status keeps the earlier goal and says `goals_refused`: 2).
+- a goal far beyond the trained range, a truncated message, a NaN goal and one in another frame
+  are refused and counted by reason (the status keeps the earlier goal, `goals_refused` 4, and
+  one of each in `goals_refused_by`).
 
     python3 scripts/ros2_camera_client.py --dataset SEQ --connect tcp/127.0.0.1:7450 --key-style rmw-zenoh
 
@@ -84,12 +85,12 @@ def camera_info(t: int, k: dict):
     return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/CameraInfo"))
 
 
-def goal(t: int, x: float, y: float):
+def goal(t: int, x: float, y: float, frame: str = "map"):
     pose = T["geometry_msgs/msg/Pose"](
         position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
         orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
     )
-    return bytes(STORE.serialize_cdr(T["geometry_msgs/msg/PoseStamped"](header=header(t, "map"), pose=pose),
+    return bytes(STORE.serialize_cdr(T["geometry_msgs/msg/PoseStamped"](header=header(t, frame), pose=pose),
                                      "geometry_msgs/msg/PoseStamped"))
 
 
@@ -269,6 +270,10 @@ def main() -> int:
                 pubs["goal"].put(goal(now, 40.0, 0.0))
             if i == far_at + 3:
                 pubs["goal"].put(b"\x00\x01\x00\x00 truncated")  # not a PoseStamped: refused and counted
+            if i == far_at + 5:
+                pubs["goal"].put(goal(now, float("nan"), 0.0))
+            if i == far_at + 7:
+                pubs["goal"].put(goal(now, 1.0, 0.0, frame="base_link"))  # no transforms here
             drain(phase)
             time.sleep(max(0.0, 1.0 / args.rate - (time.monotonic() - t0)))
         time.sleep(1.0)
@@ -361,8 +366,9 @@ def main() -> int:
             failures.append(f"tracking {last['tracking']} at the end")
         if last["goal"] is None or abs(last["goal"][0] - goal_xy[0]) > 1e-9 or abs(last["goal"][1] - goal_xy[1]) > 1e-9:
             failures.append(f"goal {last['goal']} at the end: expected {goal_xy} (the far goal refused)")
-        if last["goals_refused"] != 2:
-            failures.append(f"goals_refused {last['goals_refused']} in the status: expected 2 (the far goal, the truncated one)")
+        want = {"malformed": 1, "not_finite": 1, "frame": 1, "distance": 1}
+        if last["goals_refused"] != 4 or last["goals_refused_by"] != want:
+            failures.append(f"goals refused {last['goals_refused']}, by reason {last['goals_refused_by']}: expected 4, {want}")
     for f in failures:
         print(f"FAIL: {f}", file=sys.stderr)
     return 1 if failures else 0

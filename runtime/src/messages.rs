@@ -135,6 +135,37 @@ impl RejectCounts {
     }
 }
 
+/// Goals refused so far, by reason: the status shows why a goal someone sent did not change
+/// what the robot drives to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalRefusals {
+    /// Not a `geometry_msgs/PoseStamped` (truncated, wrong type on the topic).
+    pub malformed: u64,
+    /// A position that is NaN or infinite.
+    pub not_finite: u64,
+    /// In another frame than SLAM's map (no transforms here).
+    pub frame: u64,
+    /// Farther than `max_goal_distance_m` from the robot (beyond what the policy was trained on).
+    pub distance: u64,
+}
+
+impl GoalRefusals {
+    pub fn total(&self) -> u64 {
+        self.malformed + self.not_finite + self.frame + self.distance
+    }
+
+    /// Both counts together (the goal topic's and the mission's).
+    pub fn plus(self, other: GoalRefusals) -> GoalRefusals {
+        GoalRefusals {
+            malformed: self.malformed + other.malformed,
+            not_finite: self.not_finite + other.not_finite,
+            frame: self.frame + other.frame,
+            distance: self.distance + other.distance,
+        }
+    }
+}
+
 /// What a camera's frame stamps are measured on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -177,6 +208,8 @@ pub struct Heartbeat {
     pub goal: Option<[f64; 2]>,
     /// Goals refused so far, whatever the reason (frame, distance, not a goal message).
     pub goals_refused: u64,
+    /// The same by reason.
+    pub goals_refused_by: GoalRefusals,
     /// Camera messages refused so far, by reason.
     pub frames_rejected: RejectCounts,
     pub command: DriveCommand,
@@ -230,6 +263,7 @@ mod status_tests {
             frame_stamp_ns: Some(200_000_001),
             goal: Some([3.0, -1.0]),
             goals_refused: 2,
+            goals_refused_by: GoalRefusals { malformed: 1, distance: 1, ..GoalRefusals::default() },
             frames_rejected: RejectCounts { encoding: 2, ..RejectCounts::default() },
             command: DriveCommand { linear_mps: 0.05, angular_radps: -0.1 },
             stop: Some(StopReason::NotInitialised),
@@ -241,6 +275,7 @@ mod status_tests {
         let expected = serde_json::json!({
             "period": 3, "tracking": "not-initialised", "tracked_points": 0, "pose": null,
             "frame_timestamp_s": 0.2, "frame_stamp_ns": 200_000_001u64, "goal": [3.0, -1.0], "goals_refused": 2,
+            "goals_refused_by": { "malformed": 1, "not_finite": 0, "frame": 0, "distance": 1 },
             "frames_rejected": { "malformed": 0, "encoding": 2, "step": 0, "size": 0, "endianness": 0,
                                  "unpaired": 0, "stale": 0, "calibration_changed": 0 },
             "command": { "linear_mps": 0.05, "angular_radps": -0.1 },

@@ -62,6 +62,7 @@ fn tracked_beat(period: u64, ns: u64, pose: [f64; 3]) -> slamnav_runtime::io::He
         frame_stamp_ns: Some(ns),
         goal: None,
         goals_refused: 0,
+        goals_refused_by: Default::default(),
         frames_rejected: Default::default(),
         command: DriveCommand::default(),
         stop: None,

@@ -26,7 +26,8 @@ pub struct Mission {
     /// Goals may still arrive from outside (a goal topic), so an empty mission waits.
     listening: bool,
     pub reached: u64,
-    pub refused: u64,
+    /// Goals offered and refused, by reason (`malformed` stays 0: a mission is offered goals).
+    pub refused: crate::messages::GoalRefusals,
     /// Goals from outside that were accepted.
     pub accepted: u64,
 }
@@ -36,7 +37,7 @@ impl Mission {
     pub fn new(goals: Vec<Point2<f64>>, listening: bool, rules: MissionRules) -> Self {
         let mut queue: VecDeque<_> = goals.into();
         let current = queue.pop_front();
-        Self { rules, queue, current, listening, reached: 0, refused: 0, accepted: 0 }
+        Self { rules, queue, current, listening, reached: 0, refused: Default::default(), accepted: 0 }
     }
 
     pub fn current(&self) -> Option<Point2<f64>> {
@@ -52,8 +53,8 @@ impl Mission {
     /// replaces the current one (the queue stays); a refused one changes nothing and the
     /// reason says why.
     pub fn offer(&mut self, frame: &str, goal: Point2<f64>, robot: Point2<f64>) -> Result<(), String> {
-        let refuse = |m: &mut Self, reason: String| {
-            m.refused += 1;
+        let refuse = |m: &mut Self, count: fn(&mut crate::messages::GoalRefusals) -> &mut u64, reason: String| {
+            *count(&mut m.refused) += 1;
             Err(reason)
         };
         if frame != self.rules.map_frame {
@@ -62,6 +63,7 @@ impl Mission {
             let cut = if shown.len() < frame.len() { "…" } else { "" };
             return refuse(
                 self,
+                |r| &mut r.frame,
                 format!(
                     "goal in frame \"{shown}{cut}\": goals must be in \"{}\" (no transforms here)",
                     self.rules.map_frame
@@ -69,12 +71,13 @@ impl Mission {
             );
         }
         if !(goal.x.is_finite() && goal.y.is_finite()) {
-            return refuse(self, "goal is not finite".into());
+            return refuse(self, |r| &mut r.not_finite, "goal is not finite".into());
         }
         let d = (goal - robot).norm();
         if d > self.rules.max_goal_distance_m {
             return refuse(
                 self,
+                |r| &mut r.distance,
                 format!(
                     "goal ({:.2}, {:.2}) is {d:.2} m away, beyond {} m (the policy was trained on 1–5 m)",
                     goal.x, goal.y, self.rules.max_goal_distance_m
@@ -122,12 +125,14 @@ mod tests {
         assert!(m.offer("odom", Point2::new(2.0, 1.0), here).unwrap_err().contains("\"map\""));
         assert!(m.offer("map", Point2::new(20.0, 1.0), here).unwrap_err().contains("beyond 7.5 m"));
         assert!(m.offer("map", Point2::new(f64::NAN, 1.0), here).is_err());
-        assert_eq!((m.current(), m.refused), (None, 3));
+        let by =
+            |frame, not_finite, distance| crate::messages::GoalRefusals { malformed: 0, not_finite, frame, distance };
+        assert_eq!((m.current(), m.refused), (None, by(1, 1, 1)));
         // A frame name from outside is shown cut short (a 1 MB name would fill the log).
         let long = "x".repeat(1 << 20);
         let e = m.offer(&long, Point2::new(2.0, 1.0), here).unwrap_err();
         assert!(e.len() < 200 && e.contains("…"), "{} bytes", e.len());
-        assert_eq!((m.refused, m.accepted), (4, 0));
+        assert_eq!((m.refused, m.accepted), (by(2, 1, 1), 0));
         m.offer("map", Point2::new(4.0, -1.0), here).unwrap();
         assert_eq!(m.accepted, 1);
         assert_eq!(m.current(), Some(Point2::new(4.0, -1.0)));

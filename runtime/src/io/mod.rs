@@ -39,8 +39,8 @@ pub trait GoalInbox {
     /// The newest goal received since the last call, if any.
     fn take(&mut self) -> Option<ros2::GoalMessage>;
     /// Messages refused before they became goals (not a goal message, non-finite), so far.
-    fn refused(&self) -> u64 {
-        0
+    fn refused(&self) -> crate::messages::GoalRefusals {
+        crate::messages::GoalRefusals::default()
     }
 }
 

@@ -377,7 +377,7 @@ impl CameraSource for Ros2Camera {
 pub struct Ros2Goals {
     _subscriber: zenoh::pubsub::Subscriber<()>,
     latest: Arc<Mutex<Option<ros2::GoalMessage>>>,
-    refused: Arc<std::sync::atomic::AtomicU64>,
+    refused: Arc<Mutex<crate::messages::GoalRefusals>>,
 }
 
 impl Ros2Goals {
@@ -385,7 +385,7 @@ impl Ros2Goals {
         let key = graph.subscribe_key(topic, ros2::POSE_STAMPED);
         let latest = Arc::new(Mutex::new(None));
         let cb = Arc::clone(&latest);
-        let refused = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let refused = Arc::new(Mutex::new(crate::messages::GoalRefusals::default()));
         let count = Arc::clone(&refused);
         let topic_name = topic.to_string();
         let subscriber = session
@@ -397,10 +397,15 @@ impl Ros2Goals {
                     }
                 }
                 Err(e) => {
-                    let n = count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    let Ok(mut c) = count.lock() else { return };
+                    match e {
+                        ros2::GoalReject::Malformed(_) => c.malformed += 1,
+                        ros2::GoalReject::NotFinite { .. } => c.not_finite += 1,
+                    }
+                    let n = c.total();
                     // Counted always, logged at the 1st, 2nd, 4th, … (a flood stays a few lines).
                     if n.is_power_of_two() {
-                        tracing::warn!(topic = %topic_name, error = %e, refused = n, "goal refused: not a PoseStamped");
+                        tracing::warn!(topic = %topic_name, error = %e, refused = n, "goal refused");
                     }
                 }
             })
@@ -415,8 +420,8 @@ impl GoalInbox for Ros2Goals {
         self.latest.lock().ok()?.take()
     }
 
-    fn refused(&self) -> u64 {
-        self.refused.load(std::sync::atomic::Ordering::Relaxed)
+    fn refused(&self) -> crate::messages::GoalRefusals {
+        self.refused.lock().map(|c| *c).unwrap_or_default()
     }
 }
 

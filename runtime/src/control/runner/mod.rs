@@ -142,8 +142,8 @@ fn warn_about_clock(warning: Option<ClockWarning>) {
 impl Runner<'_> {
     /// Goals refused so far, whatever the reason: by the mission's rules, or before they were
     /// goals (not a goal message, non-finite).
-    fn goals_refused(&self) -> u64 {
-        self.mission.refused + self.goals.as_ref().map_or(0, |g| g.refused())
+    fn goals_refused(&self) -> crate::messages::GoalRefusals {
+        self.mission.refused.plus(self.goals.as_ref().map(|g| g.refused()).unwrap_or_default())
     }
 
     /// A goal from outside, checked against the mission's rules where the robot is now; true
@@ -159,8 +159,9 @@ impl Runner<'_> {
             }
             Err(reason) => {
                 // Counted always, logged at the 1st, 2nd, 4th, … refusal.
-                if self.mission.refused.is_power_of_two() {
-                    tracing::warn!(period = periods, %reason, refused = self.mission.refused, "goal refused");
+                let refused = self.mission.refused.total();
+                if refused.is_power_of_two() {
+                    tracing::warn!(period = periods, %reason, refused, "goal refused");
                 }
                 false
             }
@@ -271,7 +272,8 @@ impl Runner<'_> {
                 frame_timestamp_s: state.last_frame_at.map(|_| frame.timestamp_s),
                 frame_stamp_ns: state.last_frame_at.map(|_| frame.stamp_ns),
                 goal: goal.map(|g| [g.x, g.y]),
-                goals_refused: self.goals_refused(),
+                goals_refused: self.goals_refused().total(),
+                goals_refused_by: self.goals_refused(),
                 frames_rejected: self.camera.rejects(),
                 command: out,
                 stop,
@@ -449,7 +451,8 @@ impl Runner<'_> {
             frames_dropped: rejected.total(),
             frames_rejected: rejected,
             goals_reached: self.mission.reached,
-            goals_refused: self.goals_refused(),
+            goals_refused: self.goals_refused().total(),
+            goals_refused_by: self.goals_refused(),
             final_goal_distance_m,
             final_goal_distance_true_m: true_distance,
             final_loc_error_m: loc_error,

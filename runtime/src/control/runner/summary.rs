@@ -65,8 +65,10 @@ pub struct RunSummary {
     /// The same by reason.
     pub frames_rejected: RejectCounts,
     pub goals_reached: u64,
-    /// Goals refused (wrong frame, too far for the policy).
+    /// Goals refused (wrong frame, too far for the policy, not a goal message).
     pub goals_refused: u64,
+    /// The same by reason.
+    pub goals_refused_by: crate::messages::GoalRefusals,
     /// Distance to the last goal by SLAM's pose at the end, metres.
     pub final_goal_distance_m: Option<f64>,
     /// Ground truth, where known.

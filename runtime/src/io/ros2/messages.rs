@@ -106,13 +106,22 @@ pub struct GoalMessage {
 
 /// Decodes rviz's "2D Goal Pose" (`geometry_msgs/PoseStamped`); the orientation is not used
 /// (the paper's goal is a position).
-pub fn parse_goal(bytes: &[u8]) -> Result<GoalMessage, WireError> {
-    let m: PoseStamped = wire::from_cdr(bytes)?;
+pub fn parse_goal(bytes: &[u8]) -> Result<GoalMessage, GoalReject> {
+    let m: PoseStamped = wire::from_cdr(bytes).map_err(GoalReject::Malformed)?;
     let (x, y) = (m.pose.position.x, m.pose.position.y);
     if !(x.is_finite() && y.is_finite()) {
-        return Err(WireError::Cdr(format!("goal position ({x}, {y}) is not finite")));
+        return Err(GoalReject::NotFinite { x, y });
     }
     Ok(GoalMessage { frame_id: m.header.frame_id, x_m: x, y_m: y })
+}
+
+/// Why a goal message was refused before it became a goal.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GoalReject {
+    #[error("not a PoseStamped: {0}")]
+    Malformed(WireError),
+    #[error("goal position ({x}, {y}) is not finite")]
+    NotFinite { x: f64, y: f64 },
 }
 
 /// The frames the pose goes out in.
