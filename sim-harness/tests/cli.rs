@@ -209,3 +209,15 @@ fn eval_takes_the_pose_source_from_the_policy_s_method() {
     assert_eq!(run("np-slam.policy", &[]), "slam");
     assert_eq!(run("np-gt.policy", &["--pose-source", "slam"]), "slam", "an explicit choice wins");
 }
+
+/// The report lists every episode's outcome in the set's order, and the rates are theirs.
+#[test]
+fn eval_reports_each_episodes_outcome() {
+    let file = format!("{}/../configs/policies/np-gt.policy", env!("CARGO_MANIFEST_DIR"));
+    let v = last_json(&sim(&["eval", "--policy", &file, "--world", "gallery", "--episodes", "2", "--json"]));
+    let per = v["per_episode"].as_array().unwrap();
+    assert_eq!(per.iter().map(|e| e["index"].as_u64().unwrap()).collect::<Vec<_>>(), [0, 1]);
+    let successes = per.iter().filter(|e| e["outcome"] == "success").count() as f64;
+    assert_eq!(successes / 2.0, v["success_rate"].as_f64().unwrap());
+    assert!(per.iter().all(|e| e["steps"].as_u64().unwrap() > 0 && e["path_length_m"].as_f64().unwrap() >= 0.0));
+}

@@ -21,8 +21,33 @@ pub struct EvalReport {
     #[serde(flatten)]
     pub summary: Summary,
     pub wall_s: f64,
+    /// Each episode's outcome, in the set's order, so that two policies' results can be
+    /// compared episode by episode (which goals each reaches, where each fails).
+    pub per_episode: Vec<EpisodeOutcome>,
     #[serde(skip)]
     pub records: Vec<EpisodeRecord>,
+}
+
+/// One episode of a report: an [`EpisodeRecord`] without its trajectories.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeOutcome {
+    pub index: usize,
+    pub outcome: crate::mdp::env::Outcome,
+    pub steps: u32,
+    pub path_length_m: f64,
+    pub final_loc_error_m: Option<f64>,
+}
+
+impl From<&EpisodeRecord> for EpisodeOutcome {
+    fn from(r: &EpisodeRecord) -> Self {
+        Self {
+            index: r.index,
+            outcome: r.outcome,
+            steps: r.steps,
+            path_length_m: r.path_length_m,
+            final_loc_error_m: r.final_loc_error_m,
+        }
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -55,6 +80,7 @@ pub fn run(
         pose_source,
         summary: Summary::of(&records, episode.control_period_s),
         wall_s: t0.elapsed().as_secs_f64(),
+        per_episode: records.iter().map(EpisodeOutcome::from).collect(),
         records,
     })
 }
