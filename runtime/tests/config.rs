@@ -22,13 +22,17 @@ fn error_for(edit: impl Fn(String) -> String) -> String {
     error_in("sim.toml", edit)
 }
 
-fn error_in(config: &str, edit: impl Fn(String) -> String) -> String {
+/// A shipped config with `edit` applied, loaded from a temporary `bad.toml` (the name an error must show).
+fn load_edited(config: &str, edit: impl Fn(String) -> String) -> Result<RuntimeConfig, ConfigError> {
     let text = edit(std::fs::read_to_string(configs().join(config)).unwrap());
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, text).unwrap();
-    let e = RuntimeConfig::load(&path).unwrap_err();
-    let msg = e.to_string();
+    RuntimeConfig::load(&path)
+}
+
+fn error_in(config: &str, edit: impl Fn(String) -> String) -> String {
+    let msg = load_edited(config, edit).unwrap_err().to_string();
     assert!(msg.contains("bad.toml"), "names the file: {msg}");
     msg
 }
@@ -120,11 +124,7 @@ fn bad_configs_name_the_key_and_reason() {
     };
     let m = error_in("turtlebot.toml", with_tls("tcp/0.0.0.0:7450"));
     assert!(m.contains("zenoh.listen") && m.contains("past the robot's TLS"), "{m}");
-    let text = with_tls("tcp/127.0.0.1:7450")(std::fs::read_to_string(configs().join("turtlebot.toml")).unwrap());
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("turtlebot.toml");
-    std::fs::write(&path, text).unwrap();
-    RuntimeConfig::load(&path).expect("loopback beside TLS is fine");
+    load_edited("turtlebot.toml", with_tls("tcp/127.0.0.1:7450")).expect("loopback beside TLS is fine");
     // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
     let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
     assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");
@@ -180,11 +180,7 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
 #[test]
 fn implausible_ranges_are_refused() {
     let loads = |config: &str, edit: &dyn Fn(String) -> String| {
-        let text = edit(std::fs::read_to_string(configs().join(config)).unwrap());
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("plausible.toml");
-        std::fs::write(&path, text).unwrap();
-        RuntimeConfig::load(&path).map(|_| ()).map_err(|e| e.to_string())
+        load_edited(config, edit).map(|_| ()).map_err(|e| e.to_string())
     };
     let m = error_for(|t| t.replace("max_linear_accel_mps2 = 0.5", "max_linear_accel_mps2 = 1e9"));
     assert!(m.contains("limits.max_linear_accel_mps2") && m.contains("no ramp"), "{m}");
@@ -235,15 +231,12 @@ fn values_that_disable_safety_are_refused() {
 #[test]
 fn the_drive_takes_the_nodes_domain_distro_and_namespace() {
     use slamnav_runtime::io::ros2::TWIST;
-    let text = std::fs::read_to_string(configs().join("turtlebot4.toml")).unwrap();
-    let text = text
-        .replace("domain_id = 0 ", "domain_id = 5 ")
-        .replace("distro = \"jazzy\"", "distro = \"humble\"")
-        .replace("namespace = \"\"", "namespace = \"/robot1\"");
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("tb4.toml");
-    std::fs::write(&path, text).unwrap();
-    let cfg = RuntimeConfig::load(&path).unwrap();
+    let cfg = load_edited("turtlebot4.toml", |t| {
+        t.replace("domain_id = 0 ", "domain_id = 5 ")
+            .replace("distro = \"jazzy\"", "distro = \"humble\"")
+            .replace("namespace = \"\"", "namespace = \"/robot1\"")
+    })
+    .unwrap();
     let drive = cfg.drive_graph().unwrap();
     assert_eq!(drive, cfg.ros2.as_ref().unwrap().graph());
     assert_eq!(

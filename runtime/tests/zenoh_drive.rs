@@ -266,18 +266,8 @@ fn a_changed_camera_info_is_counted_and_the_first_calibration_kept() {
     };
     let mut camera = Ros2Camera::new(&robot, &graph, topics).unwrap();
     let driver = listener.declare_publisher(graph.publish_key("camera/color/camera_info", CAMERA_INFO)).wait().unwrap();
-    let vga = slamnav_slam::PinholeCamera {
-        width: 640,
-        height: 480,
-        fx: 577.3,
-        fy: 577.3,
-        cx: 319.5,
-        cy: 239.5,
-        distortion: [0.0; 5],
-        bf: 0.0,
-    };
-    let qvga =
-        slamnav_slam::PinholeCamera { width: 320, height: 240, fx: 288.65, fy: 288.65, cx: 159.5, cy: 119.5, ..vga };
+    let camera_at = |width, height| slamnav_slam::PinholeCamera::from_hfov(width, height, 58.0, 0.075);
+    let (vga, qvga) = (camera_at(640, 480), camera_at(320, 240));
     let info = |ns, c: &slamnav_slam::PinholeCamera| to_cdr(&ros2::camera_info_of(ros2::time_of_ns(ns), c)).unwrap();
     std::thread::sleep(Duration::from_millis(500));
     driver.put(info(1, &vga)).wait().unwrap();

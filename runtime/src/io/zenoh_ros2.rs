@@ -224,7 +224,7 @@ impl Ros2Camera {
                             } else {
                                 ros2::check_colour(&img, w, h)?;
                             }
-                            Ok((img.stamp_s(), u64::try_from(ros2::stamp_ns(img.stamp)).unwrap_or(0)))
+                            Ok((img.stamp_s(), ros2::stamp_ns_since_epoch(img.stamp)))
                         })
                     };
                     match checked {
@@ -246,23 +246,23 @@ impl Ros2Camera {
                 match wire::from_cdr::<ros2::CameraInfo>(&sample.payload().to_bytes()) {
                     // The first calibration is kept: a camera whose calibration changes while
                     // SLAM runs on it would silently corrupt the map.
-                    Ok(info) => match inbox.info.as_ref().map(|kept| (kept.same_calibration(&info), kept.width, kept.height, kept.k)) {
+                    Ok(info) => match &inbox.info {
                         None => {
                             inbox.info = Some(info);
                             cb.arrived.notify_all();
                         }
-                        Some((false, width, height, k)) => {
-                            inbox.counts.calibration_changed += 1;
-                            if inbox.counts.calibration_changed == 1 {
+                        Some(kept) if kept.same_calibration(&info) => {}
+                        Some(kept) => {
+                            if inbox.counts.calibration_changed == 0 {
                                 tracing::warn!(
                                     topic = %info_topic,
-                                    kept = ?(width, height, k),
+                                    kept = ?(kept.width, kept.height, kept.k),
                                     received = ?(info.width, info.height, info.k),
                                     "camera calibration changed while running: ignored, SLAM keeps the first (restart to use the new one)"
                                 );
                             }
+                            inbox.counts.calibration_changed += 1;
                         }
-                        Some((true, ..)) => {}
                     },
                     Err(_) => inbox.counts.malformed += 1,
                 }
@@ -456,7 +456,7 @@ impl BaseOdometry {
             .callback(move |sample| match wire::from_cdr::<ros2::Odometry>(&sample.payload().to_bytes()) {
                 Ok(m) => {
                     let p = m.pose.pose;
-                    let stamp_ns = u64::try_from(ros2::stamp_ns(m.header.stamp)).unwrap_or(0);
+                    let stamp_ns = ros2::stamp_ns_since_epoch(m.header.stamp);
                     if let Ok(mut h) = cb.lock() {
                         h.push(stamp_ns, [p.position.x, p.position.y, p.orientation.yaw()]);
                     }

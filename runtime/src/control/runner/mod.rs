@@ -264,6 +264,7 @@ impl Runner<'_> {
             self.drive.send(out, stop)?;
             let t_sent = Instant::now();
             state.max_map_points = state.max_map_points.max(self.pipeline.tracker().map().points().len());
+            let goals_refused = self.goals_refused();
             let beat = Heartbeat {
                 period: state.periods + 1,
                 tracking,
@@ -272,8 +273,8 @@ impl Runner<'_> {
                 frame_timestamp_s: state.last_frame_at.map(|_| frame.timestamp_s),
                 frame_stamp_ns: state.last_frame_at.map(|_| frame.stamp_ns),
                 goal: goal.map(|g| [g.x, g.y]),
-                goals_refused: self.goals_refused().total(),
-                goals_refused_by: self.goals_refused(),
+                goals_refused: goals_refused.total(),
+                goals_refused_by: goals_refused,
                 frames_rejected: self.camera.rejects(),
                 command: out,
                 stop,
@@ -439,6 +440,7 @@ impl Runner<'_> {
             None => (None, None, None),
         };
         let rejected = self.camera.rejects();
+        let goals_refused = self.goals_refused();
         let timing = state.timings.summary();
         RunSummary {
             outcome,
@@ -451,8 +453,8 @@ impl Runner<'_> {
             frames_dropped: rejected.total(),
             frames_rejected: rejected,
             goals_reached: self.mission.reached,
-            goals_refused: self.goals_refused().total(),
-            goals_refused_by: self.goals_refused(),
+            goals_refused: goals_refused.total(),
+            goals_refused_by: goals_refused,
             final_goal_distance_m,
             final_goal_distance_true_m: true_distance,
             final_loc_error_m: loc_error,

@@ -174,6 +174,11 @@ pub fn stamp_ns(t: Time) -> i64 {
     i64::from(t.sec) * NS_PER_S + i64::from(t.nanosec)
 }
 
+/// The same as the unsigned nanoseconds frames and outputs carry; 0 for a stamp before 1970.
+pub fn stamp_ns_since_epoch(t: Time) -> u64 {
+    u64::try_from(stamp_ns(t)).unwrap_or(0)
+}
+
 /// A stamp in seconds, computed from its nanoseconds as an `RgbdFrame`'s `timestamp_ns` is
 /// (`ns × 1e-9`): the same capture time gives the same seconds, to the bit, over either camera
 /// path, and SLAM's keyframe spacing (which compares stamps) sees the same frames.
@@ -196,19 +201,20 @@ pub type Covariance = [[f64; 6]; 6];
 mod tests {
     use super::*;
 
-    /// A CDR Image as a ROS 2 publisher writes it.
-    pub(crate) fn image_cdr(stamp: Time, w: u32, h: u32, encoding: &str, step: u32, data: &[u8]) -> Vec<u8> {
-        #[derive(Serialize)]
-        struct Image<'a> {
-            header: Header,
-            height: u32,
-            width: u32,
-            encoding: String,
-            is_bigendian: u8,
-            step: u32,
-            data: &'a [u8],
-        }
-        let m = Image {
+    /// `sensor_msgs/Image` as serde writes it, for building test messages in either byte order.
+    #[derive(Serialize)]
+    struct Image<'a> {
+        header: Header,
+        height: u32,
+        width: u32,
+        encoding: String,
+        is_bigendian: u8,
+        step: u32,
+        data: &'a [u8],
+    }
+
+    fn image<'a>(stamp: Time, w: u32, h: u32, encoding: &str, step: u32, data: &'a [u8]) -> Image<'a> {
+        Image {
             header: Header { stamp, frame_id: "camera_color_optical_frame".into() },
             height: h,
             width: w,
@@ -216,8 +222,12 @@ mod tests {
             is_bigendian: 0,
             step,
             data,
-        };
-        wire::to_cdr(&m).unwrap()
+        }
+    }
+
+    /// A CDR Image as a ROS 2 publisher writes it.
+    pub(crate) fn image_cdr(stamp: Time, w: u32, h: u32, encoding: &str, step: u32, data: &[u8]) -> Vec<u8> {
+        wire::to_cdr(&image(stamp, w, h, encoding, step, data)).unwrap()
     }
 
     /// The same message with a big-endian body, as a big-endian machine's publisher writes it.
@@ -234,26 +244,7 @@ mod tests {
         let t = Time { sec: 1_766_000_000, nanosec: 123_456_789 };
         let data: Vec<u8> = (0..2 * 3 * 3).map(|i| i as u8).collect();
         let le = image_cdr(t, 3, 2, "rgb8", 9, &data);
-        #[derive(Serialize)]
-        struct Image<'a> {
-            header: Header,
-            height: u32,
-            width: u32,
-            encoding: String,
-            is_bigendian: u8,
-            step: u32,
-            data: &'a [u8],
-        }
-        let header = Header { stamp: t, frame_id: "camera_color_optical_frame".into() };
-        let be = big_endian(&Image {
-            header,
-            height: 2,
-            width: 3,
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 9,
-            data: &data,
-        });
+        let be = big_endian(&image(t, 3, 2, "rgb8", 9, &data));
         assert_ne!(le, be);
         let (a, b) = (parse_image(&le).unwrap(), parse_image(&be).unwrap());
         assert_eq!(
