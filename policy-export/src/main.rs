@@ -66,6 +66,7 @@ fn summary(body: &PolicyBody) -> serde_json::Value {
         "action": body.action,
         "layers": body.layers.iter().map(|l| format!("{}→{} {:?}", l.inputs, l.outputs, l.activation)).collect::<Vec<_>>(),
         "parameters": body.layers.iter().map(|l| l.weight.len() + l.bias.len()).sum::<usize>(),
+        "training_image": body.training_image,
     })
 }
 
@@ -126,6 +127,14 @@ fn main() -> Result<()> {
                     body.observation.sectors,
                     body.observation.dims(),
                     body.observation_hash
+                );
+                println!(
+                    "  camera        {:.1}° across, trained on {}",
+                    body.observation.camera_hfov_deg,
+                    body.training_image.map_or("images of an unrecorded size (format before 4)".into(), |i| format!(
+                        "{}×{} images",
+                        i.width, i.height
+                    ))
                 );
                 println!(
                     "  action        v ≤ {} m/s, |ω| ≤ {} rad/s, period {} s, a decision every {} period(s)",

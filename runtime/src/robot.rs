@@ -10,6 +10,7 @@ use slamnav_runtime::control::mission::{Mission, MissionRules};
 use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::DriveCommand;
+use slamnav_runtime::io::source::crop::{CroppedCamera, FovCrop, hfov_deg};
 use slamnav_runtime::io::{CameraSource, DriveSink, GoalInbox, GroundTruth, Tee};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
@@ -222,8 +223,8 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
         telemetry,
     };
     let summary = match &cfg.camera {
-        CameraSourceConfig::Sim { world, start, width, height, noise_seed } => {
-            run_sim(&mut run, world, *start, (*width, *height), *noise_seed)?
+        CameraSourceConfig::Sim { world, start, width, height, hfov_deg, noise_seed } => {
+            run_sim(&mut run, world, *start, (*width, *height, *hfov_deg), *noise_seed)?
         }
         CameraSourceConfig::Tum { dataset, mount } => {
             let mut camera = slamnav_runtime::io::source::tum::TumSource::open(dataset)?;
@@ -443,8 +444,26 @@ fn not_built(what: &str, feature: &str) -> anyhow::Error {
 
 /// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
 /// cannot run on this camera.
-fn hfov_deg(camera: &PinholeCamera) -> f64 {
-    2.0 * ((camera.width as f64 / 2.0) / camera.fx).atan().to_degrees()
+/// The crop a camera wider than the policy's field of view needs (None for one that is not),
+/// or why it cannot be cropped.
+fn camera_crop(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<Option<FovCrop>> {
+    let policy_hfov = body.observation.camera_hfov_deg;
+    let size = body.training_image.map(|s| (s.width, s.height));
+    FovCrop::for_policy(camera_model, policy_hfov, size).with_context(|| {
+        format!(
+            "the camera ({:.1}° across, {}×{}) is wider than the policy's {policy_hfov:.1}° but cannot be cropped to it",
+            hfov_deg(camera_model),
+            camera_model.width,
+            camera_model.height
+        )
+    })
+}
+
+/// The camera SLAM and the encoder see (a wider camera's crop) and its encoder layout.
+fn fitted_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<(Option<FovCrop>, ObservationSpec)> {
+    let crop = camera_crop(body, camera_model)?;
+    let seen = crop.as_ref().map_or(*camera_model, |c| *c.output());
+    Ok((crop, runtime_spec(body, &seen)?))
 }
 
 fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<ObservationSpec> {
@@ -469,7 +488,9 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
         _ => {}
     }
     let camera_model = match &cfg.camera {
-        CameraSourceConfig::Sim { world, width, height, .. } => sim_camera_model(world, *width, *height)?,
+        CameraSourceConfig::Sim { world, width, height, hfov_deg, .. } => {
+            sim_camera_model(world, *width, *height, *hfov_deg)?
+        }
         CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::source::tum::TumSource::open(dataset)?.camera(),
         CameraSourceConfig::Zenoh { intrinsics, .. } => {
             if !cfg!(feature = "zenoh") {
@@ -490,7 +511,7 @@ fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
         return Err(not_built("[ros2]", "zenoh"));
     }
     check_zenoh(cfg)?;
-    runtime_spec(body, &camera_model)?;
+    fitted_spec(body, &camera_model)?;
     Ok(())
 }
 
@@ -510,13 +531,13 @@ fn check_zenoh(_cfg: &RuntimeConfig) -> Result<()> {
 }
 
 #[cfg(feature = "sim")]
-fn sim_camera_model(world: &str, width: u32, height: u32) -> Result<PinholeCamera> {
+fn sim_camera_model(world: &str, width: u32, height: u32, hfov_deg: f64) -> Result<PinholeCamera> {
     slamnav_world::load_world(world).with_context(|| format!("camera.world = \"{world}\""))?;
-    Ok(slamnav_runtime::io::sim::pinhole_of(&slamnav_world::CameraConfig::xtion(width, height)))
+    Ok(slamnav_runtime::io::sim::pinhole_of(&slamnav_world::CameraConfig::from_hfov(width, height, hfov_deg)))
 }
 
 #[cfg(not(feature = "sim"))]
-fn sim_camera_model(_world: &str, _width: u32, _height: u32) -> Result<PinholeCamera> {
+fn sim_camera_model(_world: &str, _width: u32, _height: u32, _hfov_deg: f64) -> Result<PinholeCamera> {
     bail!(SIM_NOT_BUILT)
 }
 
@@ -543,17 +564,40 @@ impl Run<'_> {
         drive: &mut dyn DriveSink,
         truth: Option<&dyn GroundTruth>,
     ) -> Result<RunSummary> {
-        // This runtime's encoder: the policy's layout on this camera. A camera with another field
-        // of view selects other T regions, so such a policy is refused, naming camera_hfov_deg.
-        // The field of view only matters through the T regions it selects, so a calibrated
-        // camera whose FOV differs slightly from the training camera's is accepted when it
-        // selects the same.
-        let runtime_spec = match runtime_spec(self.body, &camera_model) {
-            Ok(spec) => spec,
+        // This runtime's encoder: the policy's layout on this camera. A wider camera is cropped
+        // to the policy's field of view (and scaled to its training image size); a narrower one
+        // selects other T regions, so such a policy is refused, naming camera_hfov_deg. The
+        // field of view only matters through the T regions it selects, so a calibrated camera
+        // slightly narrower than the training camera is accepted when it selects the same.
+        let (crop, runtime_spec) = match fitted_spec(self.body, &camera_model) {
+            Ok(fitted) => fitted,
             Err(e) => {
                 let _ = drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown));
                 return Err(e);
             }
+        };
+        let mut cropped;
+        let (camera_model, camera): (PinholeCamera, &mut dyn CameraSource) = match crop {
+            Some(crop) => {
+                let seen = *crop.output();
+                note(format_args!(
+                    "camera cropped to the policy's view: {:.1}° {}×{} → {:.1}° {}×{}{}",
+                    hfov_deg(&camera_model),
+                    camera_model.width,
+                    camera_model.height,
+                    hfov_deg(&seen),
+                    seen.width,
+                    seen.height,
+                    if crop.rows_short() {
+                        " (the camera's vertical field of view is narrower than the policy image's: fewer rows)"
+                    } else {
+                        ""
+                    }
+                ));
+                cropped = CroppedCamera::new(camera, crop);
+                (seen, &mut cropped)
+            }
+            None => (camera_model, camera),
         };
         let mut pipeline = Pipeline::new(camera_model, runtime_spec, robot_from_camera)?;
         let first = self.mission.current().unwrap_or_default();
@@ -587,7 +631,7 @@ fn run_sim(
     run: &mut Run,
     world: &str,
     start: [f64; 3],
-    (width, height): (u32, u32),
+    (width, height, hfov_deg): (u32, u32, f64),
     noise_seed: u64,
 ) -> Result<RunSummary> {
     let w = slamnav_world::load_world(world)?;
@@ -597,16 +641,21 @@ fn run_sim(
         format!("({:.2}, {:.2})", g.x, g.y)
     });
     note(format_args!(
-        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal {goal} in the world, {width}×{height}",
+        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal {goal} in the world, {width}×{height} at {hfov_deg:.0}°",
         w.name, start[0], start[1], start[2]
     ));
-    let (mut camera, mut drive, truth, pinhole, robot_from_camera) =
-        slamnav_runtime::io::sim::SimPlatform::new(w, width, height, start, run.opts.period_s, noise_seed);
+    let (mut camera, mut drive, truth, pinhole, robot_from_camera) = slamnav_runtime::io::sim::SimPlatform::new(
+        w,
+        slamnav_world::CameraConfig::from_hfov(width, height, hfov_deg),
+        start,
+        run.opts.period_s,
+        noise_seed,
+    );
     run.drive(pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
 }
 
 #[cfg(not(feature = "sim"))]
-fn run_sim(_: &mut Run, _: &str, _: [f64; 3], _: (u32, u32), _: u64) -> Result<RunSummary> {
+fn run_sim(_: &mut Run, _: &str, _: [f64; 3], _: (u32, u32, f64), _: u64) -> Result<RunSummary> {
     bail!(SIM_NOT_BUILT)
 }
 

@@ -45,6 +45,40 @@ fn a_policy_trained_at_another_period_is_refused() {
     assert!(ok, "{err}");
 }
 
+/// A camera wider than the policy's field of view drives through the crop to the policy's view
+/// and training image size.
+#[test]
+fn a_wider_camera_is_cropped_to_the_policy_view_and_a_narrower_one_refused() {
+    let camera = |hfov: f64| {
+        sim_config_text()
+            .replace("width = 320\nheight = 240\n", &format!("width = 640\nheight = 480\nhfov_deg = {hfov}\n"))
+            .replace("max_duration_s = 300.0", "max_duration_s = 2.0")
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("wide.toml");
+    let summary = dir.path().join("summary.json");
+    std::fs::write(&config, camera(69.0)).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_slamnav-runtime"))
+        .args(["--config", config.to_str().unwrap(), "--summary-json", summary.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // The shipped policy records its 320 × 240 training images.
+    assert!(err.contains("camera cropped to the policy's view: 69.0° 640×480 → 58.0° 320×240"), "{err}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["periods"], 20, "{s}");
+    assert!(s["path_length_m"].as_f64().unwrap() > 0.01, "the robot drove: {s}");
+    let (ok, err) = check_config(&camera(87.0));
+    assert!(ok, "an 87° camera is cropped: {err}");
+    // A narrower camera selects the same T regions of ours-24's 30° sectors, so it runs as it
+    // is; the simulated camera's own range is checked.
+    let (ok, err) = check_config(&camera(50.0));
+    assert!(ok, "a 50° camera: {err}");
+    let (ok, err) = check_config(&camera(20.0));
+    assert!(!ok && err.contains("camera.hfov_deg"), "a 20° simulated camera: {err}");
+}
+
 /// `can-frames --candump` prints the same frames as its JSON, as candump log lines
 /// (`(seconds) interface ID#DATA`) that `canplayer -I` replays.
 #[test]

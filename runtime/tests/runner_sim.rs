@@ -183,7 +183,7 @@ fn run_setup_beats(
 ) -> (RunSummary, Sent, Vec<slamnav_runtime::io::Heartbeat>) {
     let world = slamnav_world::load_world("gallery").unwrap();
     let (camera, drive, truth, pinhole, robot_from_camera) =
-        SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
+        SimPlatform::new(world, slamnav_world::CameraConfig::xtion(320, 240), [1.2, 2.0, 0.0], PERIOD_S, 0);
     let mut body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
     body.action.action_repeat = setup.action_repeat;
     let mut actor = FrozenActor::new(&body, "synthetic").unwrap();
@@ -380,7 +380,7 @@ fn a_list_of_goals_is_driven_one_after_the_other() {
 fn a_panic_in_the_loop_still_ends_with_a_zero_command() {
     let world = slamnav_world::load_world("gallery").unwrap();
     let (camera, drive, _truth, pinhole, robot_from_camera) =
-        SimPlatform::new(world, 320, 240, [1.2, 2.0, 0.0], PERIOD_S, 0);
+        SimPlatform::new(world, slamnav_world::CameraConfig::xtion(320, 240), [1.2, 2.0, 0.0], PERIOD_S, 0);
     let body = synthetic_policy(ObservationSpec::paper(12), &[64, 64], 5);
     let mut actor = FrozenActor::new(&body, "synthetic").unwrap();
     let mut pipeline = Pipeline::new(pinhole, body.observation, robot_from_camera).unwrap();

@@ -88,8 +88,13 @@ fn training_and_the_runtime_decide_alike_and_send_the_same_commands() {
 
     // The runtime's side: the control loop on the embedded simulator, lock-step, with the
     // shipped limits and the same frame dropped.
-    let (mut camera, drive, truth, pinhole, robot_from_camera) =
-        SimPlatform::new(world.clone(), WIDTH, HEIGHT, spec.start, body.action.control_period_s, spec.seed);
+    let (mut camera, drive, truth, pinhole, robot_from_camera) = SimPlatform::new(
+        world.clone(),
+        CameraConfig::xtion(WIDTH, HEIGHT),
+        spec.start,
+        body.action.control_period_s,
+        spec.seed,
+    );
     camera.drop_frames([u64::from(DROPPED_FRAME)]);
     let [gx, gy] = spec.goal_in_start_frame();
     let goal = Point2::new(gx, gy);

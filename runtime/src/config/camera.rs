@@ -13,6 +13,10 @@ pub enum CameraSourceConfig {
         start: [f64; 3],
         width: u32,
         height: u32,
+        /// The simulated camera's horizontal field of view, degrees (the Xtion's 58° by
+        /// default; a wider one is cropped to the policy's view as a real camera would be).
+        #[serde(default = "default_sim_hfov_deg")]
+        hfov_deg: f64,
         #[serde(default)]
         noise_seed: u64,
     },
@@ -49,6 +53,15 @@ pub enum CameraSourceConfig {
 }
 
 pub use crate::messages::StampClock;
+
+/// The embedded simulator's default camera: the paper's Xtion PRO LIVE, 58° across, degrees.
+pub const SIM_DEFAULT_HFOV_DEG: f64 = 58.0;
+/// Fields of view the simulated camera may have, degrees: the RGB-D cameras of this class.
+pub const SIM_HFOV_RANGE_DEG: std::ops::RangeInclusive<f64> = 30.0..=120.0;
+
+fn default_sim_hfov_deg() -> f64 {
+    SIM_DEFAULT_HFOV_DEG
+}
 
 pub(super) fn default_pair_tolerance() -> f64 {
     0.02

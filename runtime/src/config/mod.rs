@@ -329,12 +329,22 @@ impl RuntimeConfig {
             check_key(k).map_err(|r| bad("telemetry.status_key", r))?;
         }
         match &self.camera {
-            CameraSourceConfig::Sim { width, height, start, .. } => {
+            CameraSourceConfig::Sim { width, height, start, hfov_deg, .. } => {
                 let sides = MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
                 if !sides.contains(width) || !sides.contains(height) {
                     return Err(bad(
                         "camera.width",
                         format!("{width}×{height}: each side must be {}–{} px", sides.start(), sides.end()),
+                    ));
+                }
+                if !camera::SIM_HFOV_RANGE_DEG.contains(hfov_deg) {
+                    return Err(bad(
+                        "camera.hfov_deg",
+                        format!(
+                            "{hfov_deg}: must be {}–{} degrees",
+                            camera::SIM_HFOV_RANGE_DEG.start(),
+                            camera::SIM_HFOV_RANGE_DEG.end()
+                        ),
                     ));
                 }
                 if !start.iter().all(|v| v.is_finite()) {

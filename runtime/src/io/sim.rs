@@ -68,15 +68,13 @@ impl SimPlatform {
     #[allow(clippy::new_ret_no_self)]
     pub fn new(
         world: World,
-        width: u32,
-        height: u32,
+        camera: CameraConfig,
         start: [f64; 3],
         period_s: f64,
         noise_seed: u64,
     ) -> (SimCamera, SimDrive, SimTruth, PinholeCamera, Isometry3<f64>) {
         // The noise seed picks the camera's noise stream as an episode's seed does in training
         // (`SimRobot`), so a run with an evaluation episode's seed sees that episode's frames.
-        let camera = CameraConfig::xtion(width, height);
         let robot_config = RobotConfig::default();
         let world_from_start = Isometry2::new(Vector2::new(start[0], start[1]), start[2]);
         let robot_from_camera = robot_config.robot_from_camera(world.camera_height_m);

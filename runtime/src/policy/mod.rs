@@ -24,9 +24,10 @@ use std::path::Path;
 pub const POLICY_MAGIC: [u8; 8] = *b"SLAMNAVP";
 /// Version of the file layout and body schema this build writes. Version 2 added
 /// [`ActionSpec::action_repeat`], version 3 the acceleration limits the policy was trained
-/// with; older files are still read (version 1 as one decision per period, both as trained
-/// without a ramp).
-pub const POLICY_FORMAT_VERSION: u32 = 3;
+/// with, version 4 the image size it was trained at ([`PolicyBody::training_image`]); older
+/// files are still read (version 1 as one decision per period, 1 and 2 as trained without a
+/// ramp, 1 to 3 without a known image size).
+pub const POLICY_FORMAT_VERSION: u32 = 4;
 /// Oldest format version this build reads.
 pub const POLICY_OLDEST_READABLE_VERSION: u32 = 1;
 /// Largest accepted [`ActionSpec::action_repeat`].
@@ -94,6 +95,29 @@ pub struct ActionSpec {
     pub max_angular_accel_radps2: f64,
 }
 
+/// Version-3 bodies: the same without the training image size.
+#[derive(Serialize, Deserialize)]
+struct PolicyBodyV3 {
+    observation: ObservationSpec,
+    observation_hash: u64,
+    action: ActionSpec,
+    layers: Vec<Layer>,
+    provenance: Provenance,
+}
+
+impl From<PolicyBodyV3> for PolicyBody {
+    fn from(v: PolicyBodyV3) -> Self {
+        Self {
+            observation: v.observation,
+            observation_hash: v.observation_hash,
+            action: v.action,
+            layers: v.layers,
+            provenance: v.provenance,
+            training_image: None,
+        }
+    }
+}
+
 /// Version-2 bodies: the same without the acceleration limits.
 #[derive(Serialize, Deserialize)]
 struct ActionSpecV2 {
@@ -127,6 +151,7 @@ impl From<PolicyBodyV2> for PolicyBody {
             },
             layers: v.layers,
             provenance: v.provenance,
+            training_image: None,
         }
     }
 }
@@ -163,6 +188,7 @@ impl From<PolicyBodyV1> for PolicyBody {
             },
             layers: v.layers,
             provenance: v.provenance,
+            training_image: None,
         }
     }
 }
@@ -208,6 +234,13 @@ pub struct Provenance {
     pub exporter_version: String,
 }
 
+/// An image size, pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ImageSize {
+    pub width: u32,
+    pub height: u32,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyBody {
     pub observation: ObservationSpec,
@@ -215,6 +248,10 @@ pub struct PolicyBody {
     pub action: ActionSpec,
     pub layers: Vec<Layer>,
     pub provenance: Provenance,
+    /// The camera image size SLAM ran at in training: a wider camera is cropped to the
+    /// policy's field of view and scaled to it, so that the tracker sees what it saw in
+    /// training (`io::source::crop`). `None` in files before format version 4.
+    pub training_image: Option<ImageSize>,
 }
 
 /// Serialises a policy into the file layout above.
@@ -287,9 +324,23 @@ pub fn decode_policy(bytes: &[u8], path: &str) -> Result<PolicyBody, PolicyError
         postcard::from_bytes::<PolicyBodyV1>(payload).map_err(malformed)?.into()
     } else if version == 2 {
         postcard::from_bytes::<PolicyBodyV2>(payload).map_err(malformed)?.into()
+    } else if version == 3 {
+        postcard::from_bytes::<PolicyBodyV3>(payload).map_err(malformed)?.into()
     } else {
         postcard::from_bytes(payload).map_err(malformed)?
     };
+    if let Some(image) = body.training_image {
+        let sides = slamnav_slam::camera::IMAGE_SIDE_PX;
+        for (field, side) in [("training_image.width", image.width), ("training_image.height", image.height)] {
+            if !sides.contains(&side) {
+                return Err(PolicyError::Invalid {
+                    path: p(),
+                    field: field.into(),
+                    reason: format!("{side} px: each side must be {}–{} px", sides.start(), sides.end()),
+                });
+            }
+        }
+    }
     if !(1..=MAX_ACTION_REPEAT).contains(&body.action.action_repeat) {
         return Err(PolicyError::Invalid {
             path: p(),
@@ -447,6 +498,7 @@ pub fn synthetic_policy(spec: ObservationSpec, hidden: &[usize], seed: u64) -> P
             source: "synthetic".into(),
             exporter_version: env!("CARGO_PKG_VERSION").into(),
         },
+        training_image: None,
     }
 }
 

@@ -82,13 +82,29 @@ fn version_2_file(b: &PolicyBody) -> Vec<u8> {
     framed(2, &postcard::to_stdvec(&v2).unwrap())
 }
 
+/// A file in the version-3 layout (no training image size).
+fn version_3_file(b: &PolicyBody) -> Vec<u8> {
+    let v3 = PolicyBodyV3 {
+        observation: b.observation,
+        observation_hash: b.observation_hash,
+        action: b.action,
+        layers: b.layers.clone(),
+        provenance: b.provenance.clone(),
+    };
+    framed(3, &postcard::to_stdvec(&v3).unwrap())
+}
+
 #[test]
 fn older_files_load_with_what_their_format_implied() {
     let mut b = body(ObservationSpec::paper(12), &[8], 3);
     b.action.action_repeat = 5;
     b.action.max_angular_accel_radps2 = 2.0;
-    let v3 = decode_policy(&encode_policy(&b).unwrap(), "v3.policy").unwrap();
+    b.training_image = Some(ImageSize { width: 320, height: 240 });
+    let v4 = decode_policy(&encode_policy(&b).unwrap(), "v4.policy").unwrap();
+    assert_eq!(v4.training_image, Some(ImageSize { width: 320, height: 240 }), "version 4 keeps the image size");
+    let v3 = decode_policy(&version_3_file(&b), "v3.policy").unwrap();
     assert_eq!(v3.action, b.action, "version 3 keeps the decision period and the ramp");
+    assert_eq!(v3.training_image, None, "version 3 did not record the image size");
     let v2 = decode_policy(&version_2_file(&b), "v2.policy").unwrap();
     assert_eq!(v2.action.action_repeat, 5, "version 2 keeps the decision period");
     assert_eq!(
@@ -100,6 +116,16 @@ fn older_files_load_with_what_their_format_implied() {
     assert_eq!(v1.action.action_repeat, 1, "version 1 had one decision per period");
     assert_eq!(v1.action.max_linear_accel_mps2, f64::INFINITY);
     assert_eq!((v1.layers, v1.provenance), (b.layers, b.provenance));
+}
+
+#[test]
+fn a_training_image_size_outside_the_camera_range_is_refused_naming_the_side() {
+    for (width, height, field) in [(0, 240, "training_image.width"), (320, 5000, "training_image.height")] {
+        let mut b = body(ObservationSpec::paper(12), &[8], 3);
+        b.training_image = Some(ImageSize { width, height });
+        let e = decode_policy(&encode_policy(&b).unwrap(), "x.policy").unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
 }
 
 #[test]

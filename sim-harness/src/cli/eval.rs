@@ -2,6 +2,7 @@
 //! lost, diverged, timeout, eq. 10).
 
 use super::*;
+use slamnav_sim::commands::evaluate::EvalCamera;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -11,13 +12,35 @@ pub struct Args {
     /// the one its method trained on (the shipped preset named in the policy file), else slam.
     #[arg(long, value_enum)]
     pub pose_source: Option<PoseArg>,
+    /// Render through a camera this wide (horizontal field of view, degrees) and crop each frame
+    /// to the policy's view and --width × --height, as the runtime does with a wider camera.
+    #[arg(long)]
+    pub wider_camera_hfov: Option<f64>,
+    /// The wider camera's image size, pixels.
+    #[arg(long, num_args = 2, value_names = ["WIDTH", "HEIGHT"], default_values_t = [640, 480])]
+    pub wider_camera_size: Vec<u32>,
     #[command(flatten)]
     pub run: EvalSetArgs,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let Args { policy, pose_source, run } = args;
+    let Args { policy, pose_source, wider_camera_hfov, wider_camera_size, run } = args;
     let EvalSet { world: w, camera, set, count: n, threads } = run.load()?;
+    let wider = match (wider_camera_hfov, wider_camera_size.as_slice()) {
+        (None, _) => None,
+        (Some(hfov), &[width, height]) => {
+            anyhow::ensure!(
+                (1.0..=179.0).contains(&hfov),
+                "--wider-camera-hfov {hfov}: must be a field of view in degrees (1–179)"
+            );
+            anyhow::ensure!(
+                (16..=4096).contains(&width) && (16..=4096).contains(&height),
+                "--wider-camera-size {width} {height}: each side must be 16–4096 pixels"
+            );
+            Some(CameraConfig::from_hfov(width, height, hfov))
+        }
+        (Some(_), other) => anyhow::bail!("--wider-camera-size takes WIDTH HEIGHT, got {other:?}"),
+    };
     let (plots, json) = (run.plots, run.json);
     let body = slamnav_runtime::policy::read_policy(&policy)?;
     let source = match pose_source {
@@ -27,8 +50,16 @@ pub fn run(args: Args) -> Result<()> {
             .map_or(PoseSource::Slam, |m| m.pose_source),
     };
     let name = policy.display().to_string();
-    let mut r =
-        commands::evaluate::run(&body, &name, w.clone(), camera, source, &set.episodes[..n], threads, plots.is_some())?;
+    let mut r = commands::evaluate::run(
+        &body,
+        &name,
+        w.clone(),
+        EvalCamera { policy: camera, wider },
+        source,
+        &set.episodes[..n],
+        threads,
+        plots.is_some(),
+    )?;
     r.split = set.split;
     if let Some(dir) = &plots {
         slamnav_sim::eval::plot_failures(dir, &w, &set.episodes, &r.records)?;

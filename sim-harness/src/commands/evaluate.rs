@@ -50,12 +50,21 @@ impl From<&EpisodeRecord> for EpisodeOutcome {
     }
 }
 
+/// The camera an evaluation renders: the policy's, or a wider one cropped to it.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalCamera {
+    /// The policy's camera (its field of view and training image size).
+    pub policy: CameraConfig,
+    /// A wider camera rendered instead and cropped to `policy` (`NavEnv::through_wider_camera`).
+    pub wider: Option<CameraConfig>,
+}
+
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     policy: &PolicyBody,
     policy_name: &str,
     world: World,
-    camera: CameraConfig,
+    camera: EvalCamera,
     pose_source: PoseSource,
     set: &[EpisodeSpec],
     threads: usize,
@@ -68,7 +77,13 @@ pub fn run(
         set,
         threads,
         keep_trajectories,
-        || eval::evaluation_env(&world, camera, episode, policy.observation, pose_source),
+        || {
+            let env = eval::evaluation_env(&world, camera.policy, episode, policy.observation, pose_source)?;
+            match camera.wider {
+                Some(wider) => env.through_wider_camera(wider),
+                None => Ok(env),
+            }
+        },
         || Box::new(PolicyController(actor.clone())) as Box<dyn Controller>,
     )?;
     Ok(EvalReport {

@@ -4,7 +4,7 @@ use crate::SimError;
 use crate::learn::mlp::DenseWeights;
 use crate::learn::normalize::ObsNormalizer;
 use crate::method::MethodConfig;
-use slamnav_runtime::policy::{Activation, Layer, PolicyBody, Provenance};
+use slamnav_runtime::policy::{Activation, ImageSize, Layer, PolicyBody, Provenance};
 
 /// The policy body for `weights` (hidden ReLU layers, tanh output) trained with `method`; a
 /// normaliser becomes a leading linear layer (see `learn::normalize`).
@@ -43,6 +43,7 @@ pub fn policy_body(
             source: source.into(),
             exporter_version: env!("CARGO_PKG_VERSION").into(),
         },
+        training_image: Some(ImageSize { width: method.camera_width, height: method.camera_height }),
     })
 }
 

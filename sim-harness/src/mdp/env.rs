@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use slamnav_runtime::control::decision::{DecisionStep, SpeedLimits};
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::DriveCommand;
+use slamnav_runtime::io::source::crop::{FovCrop, hfov_deg};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::ActionSpec;
 use slamnav_slam::image::GrayImage;
@@ -278,6 +279,15 @@ pub struct NavEnv {
     prev_policy_pose: Isometry3<f64>,
     /// The last decision, for hindsight relabelling.
     trace: DecisionTrace,
+    /// A camera wider than the policy's, cropped to its view each frame (`through_wider_camera`).
+    wider: Option<WiderCamera>,
+}
+
+/// The rendering camera's frame before the runtime's crop turns it into the policy's view.
+struct WiderCamera {
+    crop: FovCrop,
+    gray: GrayImage,
+    depth_m: Vec<f32>,
 }
 
 impl NavEnv {
@@ -333,7 +343,37 @@ impl NavEnv {
             prev_slam_xy: [0.0; 2],
             prev_policy_pose: Isometry3::identity(),
             trace: DecisionTrace::default(),
+            wider: None,
         })
+    }
+
+    /// The same environment seen through `camera`, wider than the policy's: each frame is
+    /// cropped to the policy's field of view and scaled to this environment's image size by the
+    /// runtime's own crop (`io::source::crop`), as on a robot with that camera. SLAM and the
+    /// encoder run on the crop's intrinsics.
+    pub fn through_wider_camera(mut self, camera: CameraConfig) -> Result<Self, crate::SimError> {
+        let policy = *self.pipeline.camera();
+        let spec = *self.pipeline.spec();
+        let wide = slamnav_runtime::io::sim::pinhole_of(&camera);
+        let crop = FovCrop::new(&wide, spec.camera_hfov_deg, Some((policy.width, policy.height))).map_err(|e| {
+            crate::SimError::Invalid(format!(
+                "a {:.1}° camera for a {:.1}° policy: {e}",
+                hfov_deg(&wide),
+                spec.camera_hfov_deg
+            ))
+        })?;
+        let robot = self.sim.base().config;
+        let robot_from_camera = robot.robot_from_camera(self.sim.world().camera_height_m);
+        self.pipeline = Pipeline::new(*crop.output(), spec, robot_from_camera)
+            .map_err(|e| crate::SimError::Invalid(e.to_string()))?;
+        self.sim = SimRobot::new(self.sim.world().clone(), camera, robot, Isometry2::identity(), 0);
+        let k = camera.intrinsics;
+        self.wider = Some(WiderCamera {
+            crop,
+            gray: GrayImage::new(k.width as usize, k.height as usize),
+            depth_m: vec![0.0; k.pixel_count()],
+        });
+        Ok(self)
     }
 
     pub fn observation(&self) -> &[f32] {
@@ -424,8 +464,17 @@ impl NavEnv {
     /// Renders, tracks, and returns the estimated robot pose in the world frame (None when
     /// SLAM has none).
     fn sense(&mut self) -> Option<Isometry3<f64>> {
-        self.gray.data.copy_from_slice(&self.sim.render().gray);
-        self.sim.depth_m(&mut self.depth_m);
+        match &mut self.wider {
+            Some(w) => {
+                w.gray.data.copy_from_slice(&self.sim.render().gray);
+                self.sim.depth_m(&mut w.depth_m);
+                w.crop.apply(&w.gray, &w.depth_m, &mut self.gray, &mut self.depth_m);
+            }
+            None => {
+                self.gray.data.copy_from_slice(&self.sim.render().gray);
+                self.sim.depth_m(&mut self.depth_m);
+            }
+        }
         let t = self.steps as f64 * self.episode.control_period_s;
         self.pipeline_pose = self.pipeline.sense(&self.gray, &self.depth_m, t);
         self.pipeline_pose.map(|start_from_robot| self.world_from_start * start_from_robot)

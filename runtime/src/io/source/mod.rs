@@ -1,6 +1,7 @@
 //! Camera sources: where frames come from (the embedded simulator, zenoh, ROS 2, a TUM folder).
 //! Each hands the loop the newest well-formed frame and counts what it refused.
 
+pub mod crop;
 pub mod tum;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
