@@ -85,6 +85,11 @@ pub enum StopReason {
     GoalReached,
     /// SIGINT/SIGTERM or the end of the run.
     Shutdown,
+    /// SLAM's motion over the last seconds disagrees with the commands the robot received
+    /// (standing still or jumping in place while driven, or moving farther than commanded): a
+    /// camera repeating itself or a confidently wrong pose (`control::motion`). Held until a new
+    /// goal is given.
+    MotionMismatch,
 }
 
 impl StopReason {
@@ -99,6 +104,7 @@ impl StopReason {
             Self::InvalidCommand => "invalid-command",
             Self::GoalReached => "goal-reached",
             Self::Shutdown => "shutdown",
+            Self::MotionMismatch => "motion-mismatch",
         }
     }
 }

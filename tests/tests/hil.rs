@@ -63,6 +63,63 @@ fn as_a_ros2_robot_the_sim_gives_the_same_episode_as_over_rgbd_frames() {
     assert_eq!(digests[0], digests[1], "the ROS 2 camera path sent other commands");
 }
 
+/// REP 105 with the simulator as the base: `serve` publishes the base's wheel odometry
+/// (`odom → base_link`) from an odometry frame 1.2 m and 0.5 rad away from the episode's start,
+/// as a base that booted elsewhere; the runtime (`tf = "map-to-odom"`) publishes the `map → odom`
+/// that puts the base where SLAM sees it, which is that transform within SLAM's error, and never
+/// a second parent of `base_link`.
+#[test]
+fn as_the_base_the_sim_gets_the_map_to_odom_transform_of_its_odometry() {
+    use slamnav_runtime::io::ros2::TfMessage;
+    const START_FROM_ODOM: [f64; 3] = [1.2, -0.4, 0.5];
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let mut hil = Hil::solved(Pacing::Lockstep);
+    hil.speak_ros2("rmw-zenoh");
+    let offset = toml::Value::Array(START_FROM_ODOM.iter().map(|&v| toml::Value::Float(v)).collect());
+    slamnav_tests::set(&mut hil.sim_config, "ros2.odom_topic", "odom".into());
+    slamnav_tests::set(&mut hil.sim_config, "ros2.start_from_odom", offset);
+    slamnav_tests::set(&mut hil.runtime_config, "ros2.tf", "map-to-odom".into());
+    slamnav_tests::set(&mut hil.runtime_config, "ros2.base_odom_topic", "odom".into());
+    let mut sim = hil.start_sim();
+    let mut rt = hil.start_runtime();
+    let listener = slamnav_tests::session_to(hil.runtime_port);
+    let tf = listener.declare_subscriber("0/tf/**").wait().expect("subscriber");
+    let mut transforms = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        while let Ok(Some(sample)) = tf.try_recv() {
+            let m: TfMessage = slamnav_runtime::io::wire::from_cdr(&sample.payload().to_bytes()).expect("a TFMessage");
+            transforms.extend(m.transforms);
+        }
+        if let Some(s) = sim.wait(Duration::from_millis(20)) {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "serve did not finish: {}", slamnav_tests::tail(&sim.log_text()));
+    };
+    assert!(status.success(), "{}", slamnav_tests::tail(&sim.log_text()));
+    assert!(rt.expect_exit(Duration::from_secs(20)).success(), "{}", rt.log_text());
+    let report = hil.sim_report();
+    assert_eq!(report["outcome"], "success", "{report}");
+    assert!(transforms.len() > 20, "{} transforms heard", transforms.len());
+    let mut errors: Vec<f64> = transforms
+        .iter()
+        .map(|t| {
+            assert_eq!((t.header.frame_id.as_str(), t.child_frame_id.as_str()), ("map", "odom"), "{t:?}");
+            let (p, yaw) = (t.transform.translation, t.transform.rotation.yaw());
+            let yaw_error = (yaw - START_FROM_ODOM[2]).sin().abs();
+            assert!(yaw_error < 0.05, "map → odom yaw {yaw}, expected {}", START_FROM_ODOM[2]);
+            (p.x - START_FROM_ODOM[0]).hypot(p.y - START_FROM_ODOM[1])
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+    println!("{} map → odom transforms: offset error median {median:.4} m, worst {worst:.4} m", errors.len());
+    assert!(
+        median < 0.03 && worst < 0.1,
+        "map → odom is off the base's odometry frame: median {median} m, worst {worst} m"
+    );
+}
+
 #[test]
 fn with_a_fifth_of_the_frames_dropped_it_still_reaches_the_goal() {
     let _one_at_a_time = slamnav_tests::exclusive();
@@ -142,6 +199,31 @@ fn a_frozen_camera_stops_the_robot_within_three_periods_and_it_resumes() {
     // Frames kept coming: this is not a stall.
     assert_eq!(report["frames_stalled"], 0, "{report}");
     assert!(summary["stops"]["camera-frozen"].as_u64().unwrap_or(0) >= 15, "stop reason: {summary}");
+}
+
+/// A camera that sends its last three images in turn, or its last with one pixel changing, is
+/// never `camera-frozen` (the content changes every frame), and SLAM tracks "Ok" on it while the
+/// robot would drive blind. The motion check stops it: SLAM's pose stands still (or jumps in
+/// place) while the robot is commanded to move. The first zero comes within the check's 2 s
+/// window of the freeze, and the stop holds for the rest of the run (no new goal came).
+#[test]
+fn a_camera_cycling_its_images_or_changing_one_pixel_is_stopped_by_the_motion_check() {
+    let _one_at_a_time = slamnav_tests::exclusive();
+    let window_s = slamnav_runtime::control::motion::WINDOW_S;
+    for kind in ["cycle", "one-pixel"] {
+        let mut hil = Hil::new(LONG_EPISODE, Pacing::Realtime);
+        hil.sim_flag("--max-duration", 9.0).sim_flag("--freeze-at", 4.0).sim_flag("--freeze-for", 4.0);
+        hil.sim_flag("--freeze-kind", kind);
+        let (report, summary) = run_then_interrupt(&hil);
+        let window = &report["faults"][0];
+        assert_eq!(window["fault"], "freeze", "{report}");
+        let first_zero = f(window, "first_zero_after_s");
+        println!("{kind}: first zero {first_zero:.2} s into the freeze; stops {}", summary["stops"]);
+        assert!(first_zero <= window_s + SLACK_S, "{kind}: first zero {first_zero} s into the freeze: {report}");
+        assert_eq!(window["moving_commands_after_stop"], 0, "{kind}: moved after the stop: {report}");
+        assert!(summary["stops"]["motion-mismatch"].as_u64().unwrap_or(0) >= 10, "{kind}: {summary}");
+        assert!(summary["stops"].get("camera-frozen").is_none(), "{kind}: the content check fired: {summary}");
+    }
 }
 
 /// Who may drive: the robot's side runs the deploy recipe (mutual TLS and zenoh access control,

@@ -24,6 +24,14 @@ pub struct GovernorConfig {
     pub frame_timeout_s: f64,
     /// Stop when a period's processing took longer than this, seconds.
     pub overrun_budget_s: f64,
+    /// Stop when SLAM's motion disagrees with the commands (`control::motion`, with its bounds).
+    /// On by default; off only to diagnose a base whose motion the check misjudges.
+    #[serde(default = "motion_check_on")]
+    pub motion_check: bool,
+}
+
+fn motion_check_on() -> bool {
+    true
 }
 
 impl GovernorConfig {
@@ -49,6 +57,7 @@ impl Default for GovernorConfig {
             max_angular_accel_radps2: 1.0,
             frame_timeout_s: 0.5,
             overrun_budget_s: 0.2,
+            motion_check: true,
         }
     }
 }
@@ -64,6 +73,9 @@ pub struct GovernorInput {
     pub frame_age_s: Option<f64>,
     /// The frames' content has not changed for longer than the frame timeout.
     pub camera_frozen: bool,
+    /// SLAM's motion disagrees with the commands (`control::motion`), or did and no new goal
+    /// has come since.
+    pub motion_mismatch: bool,
     /// How long this period's processing took, seconds.
     pub processing_s: f64,
     pub goal_reached: bool,
@@ -96,6 +108,8 @@ impl Governor {
             Some(StopReason::FrameTimeout)
         } else if input.camera_frozen {
             Some(StopReason::CameraFrozen)
+        } else if input.motion_mismatch && c.motion_check {
+            Some(StopReason::MotionMismatch)
         } else if input.processing_s.is_nan() || input.processing_s > c.overrun_budget_s {
             Some(StopReason::Overrun)
         } else if !input.initialised {
@@ -126,6 +140,7 @@ mod tests {
             initialised: true,
             frame_age_s: Some(0.01),
             camera_frozen: false,
+            motion_mismatch: false,
             processing_s: 0.01,
             goal_reached: false,
             no_goal: false,
@@ -138,12 +153,13 @@ mod tests {
     #[test]
     fn every_fault_stops_at_once_with_its_reason() {
         type Fault = fn(&mut GovernorInput);
-        let cases: [(&str, Fault, StopReason); 11] = [
+        let cases: [(&str, Fault, StopReason); 12] = [
             ("shutdown", |i| i.shutdown = true, StopReason::Shutdown),
             ("no frame yet", |i| i.frame_age_s = None, StopReason::FrameTimeout),
             ("stale frame", |i| i.frame_age_s = Some(0.51), StopReason::FrameTimeout),
             ("NaN frame age", |i| i.frame_age_s = Some(f64::NAN), StopReason::FrameTimeout),
             ("frozen camera", |i| i.camera_frozen = true, StopReason::CameraFrozen),
+            ("motion mismatch", |i| i.motion_mismatch = true, StopReason::MotionMismatch),
             ("overrun", |i| i.processing_s = 0.25, StopReason::Overrun),
             ("not initialised", |i| i.initialised = false, StopReason::NotInitialised),
             ("lost", |i| i.tracking_ok = false, StopReason::TrackingLost),
@@ -160,6 +176,12 @@ mod tests {
         }
         let nan = ok(DriveCommand { linear_mps: f64::NAN, angular_radps: 0.0 });
         assert_eq!(g.check(&nan), Some(StopReason::InvalidCommand));
+    }
+
+    #[test]
+    fn the_motion_check_can_be_switched_off() {
+        let g = Governor::new(GovernorConfig { motion_check: false, ..GovernorConfig::default() });
+        assert_eq!(g.check(&GovernorInput { motion_mismatch: true, ..ok(FAST) }), None);
     }
 
     #[test]

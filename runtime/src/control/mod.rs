@@ -6,4 +6,5 @@ pub mod decision;
 pub mod frame_age;
 pub mod governor;
 pub mod mission;
+pub mod motion;
 pub mod runner;

@@ -40,6 +40,10 @@ pub struct Args {
     freeze_at: Option<f64>,
     #[arg(long)]
     freeze_for: Option<f64>,
+    /// What the frozen camera sends: its last image (repeat), its last three in turn (cycle),
+    /// or its last with one pixel changing (one-pixel).
+    #[arg(long, value_enum)]
+    freeze_kind: Option<slamnav_sim::hil::faults::FreezeKind>,
     /// Send this many malformed messages in place of frames, from --malformed-at.
     #[arg(long)]
     malformed: Option<u32>,
@@ -83,6 +87,7 @@ impl Args {
         set!(f.jitter_s, self.jitter);
         set!(f.stall_s, self.stall_for);
         set!(f.freeze_s, self.freeze_for);
+        set!(f.freeze_kind, self.freeze_kind);
         set!(f.malformed_count, self.malformed);
         set!(f.malformed_kind, self.malformed_kind);
         set!(f.restart_down_s, self.restart_down);

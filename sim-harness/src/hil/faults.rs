@@ -18,6 +18,19 @@ pub enum MalformedKind {
     Mixed,
 }
 
+/// What a frozen camera sends while frozen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum FreezeKind {
+    /// The last image before the window, again and again (content unchanged).
+    #[default]
+    Repeat,
+    /// The last three images before the window in turn: the content changes every frame.
+    Cycle,
+    /// The last image with one pixel changing every frame.
+    OnePixel,
+}
+
 /// Faults of one run (all off by default). Times are sim seconds from the first frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -35,6 +48,8 @@ pub struct FaultConfig {
     /// last one before it, under a new stamp (a driver stuck on one frame).
     pub freeze_at_s: Option<f64>,
     pub freeze_s: f64,
+    /// What the frozen camera sends: content checks see through `repeat` only.
+    pub freeze_kind: FreezeKind,
     /// A burst of malformed messages in place of frames from `malformed_at_s`.
     pub malformed_at_s: Option<f64>,
     pub malformed_count: u32,
@@ -59,6 +74,7 @@ impl Default for FaultConfig {
             stall_s: 0.0,
             freeze_at_s: None,
             freeze_s: 0.0,
+            freeze_kind: FreezeKind::Repeat,
             malformed_at_s: None,
             malformed_count: 0,
             malformed_per_period: 50,

@@ -9,6 +9,7 @@ use crate::control::decision::DecisionStep;
 use crate::control::frame_age::{ClockWarning, FrameAge, MAX_CLOCK_OFFSET_S};
 use crate::control::governor::{Governor, GovernorInput, StopReason};
 use crate::control::mission::Mission;
+use crate::control::motion::MotionCheck;
 use crate::io::{CameraSource, DriveSink, Frame, GoalInbox, GroundTruth, Heartbeat, IoError};
 use crate::messages::DriveCommand;
 use crate::messages::StampClock;
@@ -228,8 +229,10 @@ impl Runner<'_> {
             // The period's own work: in lock-step the wait for a frame is the sim's time, not ours.
             let work_start = if opts.realtime { t0 } else { t_frame };
             if self.take_new_goal(state.periods, state.last_pose) {
-                // The new goal is decided on at once, not after the held action.
+                // The new goal is decided on at once, not after the held action; a motion
+                // mismatch's stop ends with it (an operator's decision to move).
                 self.decision.release();
+                state.motion.release();
             }
             let goal = self.mission.current();
             let sensed = if got { self.sense_and_decide(&frame, goal, &clock, &mut state) } else { Sensed::default() };
@@ -245,6 +248,17 @@ impl Runner<'_> {
             // whose frames come regularly but late is stale. A stamp from the future by more
             // than the timeout means the clocks disagree, and stops too.
             let capture_age = state.ages.age_s(crate::io::unix_now_s(), frame.timestamp_s);
+            let now_s = clock.at(state.periods);
+            let mismatch = if got {
+                let seen = state.motion.latched();
+                let m = state.motion.observe(now_s, sensed.pose.map(|p| [p.translation.x, p.translation.y, yaw(&p)]));
+                if let (None, Some(m)) = (seen, m) {
+                    tracing::warn!(period = state.periods, time_s, "SLAM's motion disagrees with the commands: {m}");
+                }
+                m
+            } else {
+                state.motion.latched()
+            };
             let input = GovernorInput {
                 command,
                 tracking_ok: sensed.pose.is_some() || (!got && tracking == TrackingState::Ok),
@@ -254,6 +268,7 @@ impl Runner<'_> {
                     capture_age.map_or(arrival, |c| arrival.max(c))
                 }),
                 camera_frozen: state.content.is_some_and(|(_, since)| clock.at(state.periods) - since > timeout),
+                motion_mismatch: mismatch.is_some(),
                 processing_s: work_start.elapsed().as_secs_f64(),
                 goal_reached,
                 no_goal: goal.is_none(),
@@ -262,6 +277,7 @@ impl Runner<'_> {
             let stop = self.governor.check(&input);
             let out = if stop.is_some() { self.decision.stop() } else { self.decision.drive() };
             self.drive.send(out, stop)?;
+            state.motion.commanded(now_s, out);
             let t_sent = Instant::now();
             state.max_map_points = state.max_map_points.max(self.pipeline.tracker().map().points().len());
             let goals_refused = self.goals_refused();
@@ -491,6 +507,8 @@ struct LoopState {
     /// When the frames' content last changed (loop clock), and its digest.
     content: Option<(u64, f64)>,
     ages: FrameAge,
+    /// SLAM's motion against the commands sent.
+    motion: MotionCheck,
     last_pose: Option<Isometry3<f64>>,
     last_stop: Option<StopReason>,
     lost_since: Option<f64>,
@@ -514,6 +532,7 @@ impl LoopState {
             last_frame_wall: Instant::now(),
             content: None,
             ages: FrameAge::new(stamps),
+            motion: MotionCheck::new(),
             last_pose: None,
             last_stop: None,
             lost_since: None,

@@ -36,6 +36,7 @@ pub fn reason_code(r: Option<StopReason>) -> u8 {
         Some(StopReason::Shutdown) => 7,
         Some(StopReason::CameraFrozen) => 8,
         Some(StopReason::NoGoal) => 9,
+        Some(StopReason::MotionMismatch) => 10,
     }
 }
 
@@ -51,6 +52,7 @@ fn reason_of(code: u8, id: u16) -> Result<Option<StopReason>, CanCodecError> {
         7 => Some(StopReason::Shutdown),
         8 => Some(StopReason::CameraFrozen),
         9 => Some(StopReason::NoGoal),
+        10 => Some(StopReason::MotionMismatch),
         _ => return Err(CanCodecError::Reason { id, code }),
     })
 }
@@ -212,6 +214,7 @@ mod tests {
             StopReason::Shutdown,
             StopReason::CameraFrozen,
             StopReason::NoGoal,
+            StopReason::MotionMismatch,
         ] {
             assert_eq!(decode_drive(&encode_drive(cmd, Some(r), 0)).unwrap().stop, Some(r));
         }

@@ -90,6 +90,16 @@ pub struct Ros2Camera {
     pub depth_topic: String,
     #[serde(default = "default_info_topic")]
     pub info_topic: String,
+    /// The base's wheel odometry (`nav_msgs/Odometry`, `odom → base_link`) on this topic, as a
+    /// TurtleBot's base publishes it, once per period and whatever the camera does; none when
+    /// absent. The runtime config `serve` prints then asks for REP 105's `map → odom`.
+    #[serde(default)]
+    pub odom_topic: Option<String>,
+    /// Where the base's odometry frame lies in the episode's start frame (SLAM's map frame),
+    /// [x m, y m, yaw rad]: a base counts from where it booted, not from where SLAM starts, so
+    /// the runtime's `map → odom` is this transform.
+    #[serde(default)]
+    pub start_from_odom: [f64; 3],
 }
 
 pub(super) fn default_color_topic() -> String {
@@ -180,6 +190,12 @@ impl ServeConfig {
             ] {
                 slamnav_runtime::config::check_topic(t).map_err(|reason| bad(k, reason))?;
             }
+            if let Some(t) = &r.odom_topic {
+                slamnav_runtime::config::check_topic(t).map_err(|reason| bad("ros2.odom_topic", reason))?;
+            }
+            if !r.start_from_odom.iter().all(|v| v.is_finite()) {
+                return Err(bad("ros2.start_from_odom", "must be three finite numbers".into()));
+            }
         }
         self.faults.validate(file).map_err(SimError::Invalid)
     }
@@ -204,8 +220,12 @@ pub fn runtime_camera_toml(cfg: &ServeConfig, world: &World) -> String {
     let robot = RobotConfig::default();
     if let Some(r) = &cfg.ros2 {
         // The intrinsics travel in CameraInfo; the runtime needs the topics and the mount.
+        let tf = r
+            .odom_topic
+            .as_ref()
+            .map_or(String::new(), |t| format!("tf = \"map-to-odom\"\nbase_odom_topic = \"{t}\"\n"));
         return format!(
-            "[camera]\nsource = \"ros2\"\ncolor_topic = \"{}\"\ndepth_topic = \"{}\"\ninfo_topic = \"{}\"\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n\n[ros2]\nkey_style = \"{}\"\ndomain_id = {}\n",
+            "[camera]\nsource = \"ros2\"\ncolor_topic = \"{}\"\ndepth_topic = \"{}\"\ninfo_topic = \"{}\"\nbaseline_m = {}\n\n[camera.mount]\nheight_m = {}\nforward_m = {}\n\n[ros2]\nkey_style = \"{}\"\ndomain_id = {}\n{tf}",
             r.color_topic,
             r.depth_topic,
             r.info_topic,

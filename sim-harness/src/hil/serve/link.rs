@@ -33,6 +33,8 @@ pub(super) struct Link {
     pub(super) camera: Option<Vec<zenoh::pubsub::Publisher<'static>>>,
     pub(super) camera_keys: Vec<String>,
     pub(super) truth: zenoh::pubsub::Publisher<'static>,
+    /// The base's wheel odometry and where its frame lies in the start frame (`ros2.odom_topic`).
+    pub(super) odom: Option<(zenoh::pubsub::Publisher<'static>, Isometry2<f64>)>,
     pub(super) _commands: zenoh::pubsub::Subscriber<()>,
     pub(super) _status: zenoh::pubsub::Subscriber<()>,
 }
@@ -85,7 +87,18 @@ impl Link {
                 ]
             }
         };
-        let mut link = Self { session, camera: None, camera_keys, truth, _commands: commands, _status: status_sub };
+        let odom = match cfg.ros2.as_ref().and_then(|r| r.odom_topic.as_ref().map(|t| (r, t))) {
+            None => None,
+            Some((r, topic)) => {
+                let graph = ros2::Graph { style: r.key_style, domain_id: r.domain_id, ..ros2::Graph::default() };
+                let key = graph.publish_key(topic, ros2::ODOMETRY);
+                let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| zerr(&key, e))?;
+                let [x, y, yaw] = r.start_from_odom;
+                Some((publisher, Isometry2::new(Vector2::new(x, y), yaw)))
+            }
+        };
+        let mut link =
+            Self { session, camera: None, camera_keys, truth, odom, _commands: commands, _status: status_sub };
         link.up()?;
         Ok(link)
     }
@@ -125,6 +138,21 @@ impl Link {
             "goal_distance_m": robot.goal_distance(),
         });
         self.truth.put(msg.to_string()).wait().map_err(|e| zerr("truth", e))
+    }
+
+    /// The base's odometry at `timestamp_ns` (`odom → base_link`, the true pose in the odometry
+    /// frame: a base whose wheels do not slip), when `ros2.odom_topic` asks for it. The twist is
+    /// left zero: the runtime reads only the pose.
+    pub(super) fn put_odom(&self, timestamp_ns: u64, robot: &Robot) -> Result<(), SimError> {
+        let Some((publisher, start_from_odom)) = &self.odom else {
+            return Ok(());
+        };
+        let odom_from_base = start_from_odom.inverse() * robot.true_in_start();
+        let frames = ros2::PoseFrames { map: "odom".into(), base: "base_link".into(), odom: "odom".into() };
+        let pose = [odom_from_base.translation.x, odom_from_base.translation.y, odom_from_base.rotation.angle()];
+        let message = ros2::odometry(&frames, ros2::time_of_ns(timestamp_ns), pose, (0.0, 0.0));
+        let bytes = wire::to_cdr(&message).map_err(|e| SimError::Invalid(e.to_string()))?;
+        publisher.put(bytes).wait().map_err(|e| zerr("odom", e))
     }
 
     /// Publishes one frame's messages, each on its channel.

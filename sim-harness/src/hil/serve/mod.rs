@@ -6,7 +6,7 @@
 //! pacing publishes on the wall clock and the robot keeps moving on its last command, stopping
 //! by itself when commands stop arriving (as real bases do).
 
-use super::faults::{FaultConfig, FaultPlan, FrameFate, malformed_message};
+use super::faults::{FaultConfig, FaultPlan, FrameFate, FreezeKind, malformed_message};
 use crate::SimError;
 use crate::episodes;
 use nalgebra::{Isometry2, Point2, Vector2};
@@ -41,7 +41,15 @@ struct Robot {
     /// Ground truth in the start frame by frame timestamp (ns), the most recent frames.
     truth: VecDeque<(u64, Isometry2<f64>)>,
     path_m: f64,
+    /// The last images taken, newest last, for a frozen camera that cycles them.
+    recent: VecDeque<slamnav_world::RgbdImage>,
+    /// Frames sent while frozen (which image a cycling camera sends, which value the changing
+    /// pixel takes).
+    frozen_frames: u64,
 }
+
+/// Images a cycling frozen camera sends in turn.
+const CYCLED_IMAGES: usize = 3;
 
 /// One frame's messages, each with the camera channel it goes out on.
 type Outgoing = Vec<(usize, Vec<u8>)>;
@@ -66,13 +74,39 @@ impl Robot {
         width: u32,
         height: u32,
         ros2: Option<&slamnav_slam::PinholeCamera>,
-        frozen: bool,
+        frozen: Option<FreezeKind>,
     ) -> Result<Outgoing, SimError> {
-        // A frozen camera sends the image it last took (its noise included) again.
-        if !(frozen && self.sim.frames_taken() > 0) {
-            self.sim.render();
-        }
-        let image = self.sim.image();
+        // A frozen camera sends what it last took (its noise included) again, in the manner of
+        // its kind; before its first frame there is nothing to repeat.
+        let frozen = frozen.filter(|_| self.sim.frames_taken() > 0);
+        let mut altered;
+        let image = match frozen {
+            None => {
+                let image = self.sim.render().clone();
+                self.recent.push_back(image);
+                if self.recent.len() > CYCLED_IMAGES {
+                    self.recent.pop_front();
+                }
+                self.sim.image()
+            }
+            Some(kind) => {
+                self.frozen_frames += 1;
+                match kind {
+                    FreezeKind::Repeat => self.sim.image(),
+                    FreezeKind::Cycle => {
+                        let k = self.frozen_frames as usize % self.recent.len().max(1);
+                        self.recent.get(k).unwrap_or(self.sim.image())
+                    }
+                    FreezeKind::OnePixel => {
+                        altered = self.sim.image().clone();
+                        if let Some(p) = altered.gray.first_mut() {
+                            *p = (self.frozen_frames % 256) as u8;
+                        }
+                        &altered
+                    }
+                }
+            }
+        };
         let pose = self.true_in_start();
         self.truth.push_back((timestamp_ns, pose));
         if self.truth.len() > TRUTH_HISTORY {
@@ -161,6 +195,8 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         goal_world,
         truth: VecDeque::new(),
         path_m: 0.0,
+        recent: VecDeque::new(),
+        frozen_frames: 0,
     };
     let (tx, commands) = channel();
     let (stx, statuses) = channel();
@@ -333,7 +369,10 @@ impl Episode<'_> {
                 return Ok(ServeOutcome::Timeout);
             }
             let timestamp_ns = counts.periods * (period * 1e9).round() as u64;
-            let frozen = plan.config().frozen(time_s);
+            let frozen = plan.config().frozen(time_s).then_some(plan.config().freeze_kind);
+            // The base's odometry of this instant goes out before the camera's frame, as a
+            // base publishing faster than the camera would have it there first.
+            link.put_odom(timestamp_ns, robot)?;
             let frame =
                 robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref(), frozen)?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
@@ -414,7 +453,10 @@ impl Episode<'_> {
             // Stamped at capture on the system clock, as a camera driver stamps its images: the
             // runtime ages frames from this, so a delayed link stops the robot.
             let timestamp_ns = unix_now_ns();
-            let frozen = plan.config().frozen(time_s);
+            let frozen = plan.config().frozen(time_s).then_some(plan.config().freeze_kind);
+            // The base's odometry of this instant goes out before the camera's frame, as a
+            // base publishing faster than the camera would have it there first.
+            link.put_odom(timestamp_ns, robot)?;
             let frame =
                 robot.frame(timestamp_ns, self.cfg.width, self.cfg.height, self.ros2_camera.as_ref(), frozen)?;
             link.put_truth(timestamp_ns as f64 * 1e-9, robot)?;
