@@ -122,9 +122,28 @@ fn bad_configs_name_the_key_and_reason() {
                 + "\n[zenoh.tls]\nroot_ca_certificate = \"ca.pem\"\ncertificate = \"c.pem\"\nprivate_key = \"c.key\"\n"
         }
     };
-    let m = error_in("turtlebot.toml", with_tls("tcp/0.0.0.0:7450"));
-    assert!(m.contains("zenoh.listen") && m.contains("past the robot's TLS"), "{m}");
-    load_edited("turtlebot.toml", with_tls("tcp/127.0.0.1:7450")).expect("loopback beside TLS is fine");
+    // With TLS the runtime listens on nothing: a loopback port or an operator's certificate on a
+    // tls/ one would publish through its session under its certificate.
+    for listen in ["tcp/0.0.0.0:7450", "tcp/127.0.0.1:7450", "tls/0.0.0.0:7450"] {
+        let m = error_in("turtlebot.toml", with_tls(listen));
+        assert!(m.contains("zenoh.listen") && m.contains(listen) && m.contains("connects out only"), "{listen}: {m}");
+    }
+    // Without TLS, a plain port open to the network only when asked for.
+    let open = |extra: &'static str| {
+        move |t: String| {
+            t.replace(
+                "multicast_scouting = false",
+                &format!("multicast_scouting = false\nlisten = [\"tcp/0.0.0.0:7450\"]{extra}"),
+            )
+        }
+    };
+    let m = error_in("turtlebot.toml", open(""));
+    assert!(m.contains("zenoh.listen") && m.contains("allow_insecure_listen"), "{m}");
+    load_edited("turtlebot.toml", open("\nallow_insecure_listen = true")).expect("asked for");
+    load_edited("turtlebot.toml", |t| {
+        t.replace("multicast_scouting = false", "multicast_scouting = false\nlisten = [\"tcp/127.0.0.1:7450\"]")
+    })
+    .expect("loopback without TLS is fine");
     // The ROS 2 robot's config: topics must be topic names, the camera needs [ros2].
     let m = error_in("turtlebot4.toml", |t| t.replace("camera/color/camera_info", "camera/color/camera info"));
     assert!(m.contains("camera.info_topic") && m.contains("not a ROS 2 topic name"), "{m}");

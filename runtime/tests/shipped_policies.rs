@@ -26,6 +26,9 @@ fn shipped_policies_load_and_act() {
         assert_eq!(&body.provenance.method, name, "{name}: the file is named after its method");
         assert!(body.provenance.training_steps > 0, "{name}: trained");
         assert!((1..=50).contains(&body.action.action_repeat), "{name}: action repeat");
+        // A wider camera is cropped to the policy's view and scaled to this (format 4).
+        let image = body.training_image.unwrap_or_else(|| panic!("{name}: no training image size"));
+        assert_eq!((image.width, image.height), (320, 240), "{name}: the presets train at 320 × 240");
         let dims = Encoder::new(spec).unwrap().dims();
         assert_eq!(actor.input_dims(), dims, "{name}: input size is the encoder's");
         for fill in [0.0f32, 0.5, -0.5, 1.0] {

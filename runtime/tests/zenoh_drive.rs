@@ -36,6 +36,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         max_message_bytes,
         tls: None,
         config_file: None,
+        allow_insecure_listen: false,
     })
     .unwrap();
     let robot = open_session(&ZenohConfig {
@@ -46,6 +47,7 @@ fn pair_capped(max_message_bytes: u64) -> (zenoh::Session, zenoh::Session) {
         max_message_bytes: 16 * 1024 * 1024,
         tls: None,
         config_file: None,
+        allow_insecure_listen: false,
     })
     .unwrap();
     (listener, robot)

@@ -50,6 +50,7 @@ fn session(
         max_message_bytes: 16 * 1024 * 1024,
         tls,
         config_file: None,
+        allow_insecure_listen: false,
     };
     open_session(&cfg).map_err(|e| e.to_string())
 }

@@ -191,6 +191,7 @@ fn test_config(mode: &str, endpoint: String, tls: Option<slamnav_runtime::config
         max_message_bytes: 16 * 1024 * 1024,
         tls,
         config_file: None,
+        allow_insecure_listen: false,
     }
 }
 
@@ -361,6 +362,8 @@ impl Hil {
         set(&mut self.sim_config, "zenoh.config_file", recipe.display().to_string().into());
         set(&mut self.sim_config, "zenoh.tls", tls_table(certs, "robot"));
         set(&mut self.runtime_config, "zenoh.connect", endpoint);
+        // A runtime with TLS listens on nothing (the config refuses it): it connects out only.
+        set(&mut self.runtime_config, "zenoh.listen", toml::Value::Array(vec![]));
         set(&mut self.runtime_config, "zenoh.tls", tls_table(certs, "slamnav-runtime"));
         self
     }

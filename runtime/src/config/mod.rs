@@ -508,12 +508,28 @@ impl RuntimeConfig {
             (Some(z), _) if z.tls.is_none() && z.listen.iter().chain(&z.connect).any(|e| e.starts_with("tls/")) => {
                 return Err(bad("zenoh.tls", "tls/ endpoints need a [zenoh.tls] section (certificates)".into()));
             }
-            (Some(z), _) if z.tls.is_some() && z.listen.iter().any(|e| open_plain_endpoint(e)) => {
+            (Some(z), _) if z.tls.is_some() && !z.listen.is_empty() => {
                 return Err(bad(
                     "zenoh.listen",
-                    "a plain tcp/ or udp/ endpoint off loopback beside [zenoh.tls]: a client connecting there could \
-                     publish through this session past the robot's TLS; listen on 127.0.0.1 or on tls/"
-                        .into(),
+                    format!(
+                        "{} beside [zenoh.tls]: whatever connects to this session (a process without a certificate \
+                         on a plain endpoint, even on loopback; an operator's certificate on a tls/ one) publishes \
+                         through it, and the robot's access control sees the runtime's certificate on that link, so \
+                         its cmd_vel would reach the robot; a runtime with TLS connects out only (connect = \
+                         [\"tls/…\"]), and other tools connect to the robot's bridge",
+                        z.listen.join(", ")
+                    ),
+                ));
+            }
+            (Some(z), _) if !z.allow_insecure_listen && z.listen.iter().any(|e| open_plain_endpoint(e)) => {
+                return Err(bad(
+                    "zenoh.listen",
+                    format!(
+                        "{}: a plain endpoint reachable from other computers lets anyone on the network connect and \
+                         publish cmd_vel through this session; listen on 127.0.0.1, or use [zenoh.tls] and connect \
+                         out, or set zenoh.allow_insecure_listen = true on a network you trust",
+                        z.listen.join(", ")
+                    ),
                 ));
             }
             (Some(z), _) if z.max_message_bytes < MIN_MESSAGE_BYTES => {
@@ -547,7 +563,7 @@ fn open_plain_endpoint(endpoint: &str) -> bool {
     let Some(address) = endpoint.strip_prefix("tcp/").or_else(|| endpoint.strip_prefix("udp/")) else {
         return false;
     };
-    let host = address.split('#').next().unwrap_or_default();
+    let host = address.split(['#', '?']).next().unwrap_or_default();
     let host = host.rsplit_once(':').map_or(host, |(h, _)| h);
     !(host.starts_with("127.") || host == "localhost" || host == "[::1]")
 }

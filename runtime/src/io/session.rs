@@ -31,6 +31,10 @@ pub struct ZenohConfig {
     /// the config file.
     #[serde(default)]
     pub config_file: Option<PathBuf>,
+    /// Accept a plain `tcp/`/`udp/` listener reachable from other computers (the runtime refuses
+    /// one otherwise: anyone on the network could publish through it). For a network you trust.
+    #[serde(default)]
+    pub allow_insecure_listen: bool,
 }
 
 impl ZenohConfig {
