@@ -229,7 +229,9 @@ fn a_camera_cycling_its_images_or_changing_one_pixel_is_stopped_by_the_motion_ch
 /// Who may drive: the robot's side runs the deploy recipe (mutual TLS and zenoh access control,
 /// `deploy/zenoh/zenoh-bridge-ros2dds-tls.json5`). A second client holding a certificate of the
 /// robot's own CA, so connected and able to read, publishes `cmd_vel` at 0.26 m/s all episode
-/// long (every 20 ms): none of it reaches the robot, whose lock-step episode is bit for bit the one without it.
+/// long (every 20 ms), and so does a local process without a certificate on the runtime's own
+/// port (where, with TLS, the runtime listens on nothing): none of it reaches the robot, whose
+/// lock-step episode is bit for bit the one without them.
 #[test]
 fn an_unauthorised_publisher_cannot_move_the_robot() {
     let _one_at_a_time = slamnav_tests::exclusive();
@@ -245,6 +247,10 @@ fn an_unauthorised_publisher_cannot_move_the_robot() {
     let cmd_vel = rogue.declare_publisher("cmd_vel").wait().expect("publisher");
     let twist = slamnav_runtime::io::wire::to_cdr(&slamnav_runtime::io::wire::twist(0.26, 0.0)).expect("cdr");
     let mut rt = hil.start_runtime();
+    // A local process without a certificate tries the runtime's own port: with TLS the runtime
+    // listens on nothing (the config refuses it), so there is nothing there to route through.
+    let local = slamnav_tests::session_to(hil.runtime_port);
+    let local_cmd_vel = local.declare_publisher("cmd_vel").wait().expect("publisher");
     let (mut sent, mut seen) = (0u64, 0u64);
     let deadline = Instant::now() + Duration::from_secs(120);
     let status = loop {
@@ -253,6 +259,7 @@ fn an_unauthorised_publisher_cannot_move_the_robot() {
         }
         assert!(Instant::now() < deadline, "serve did not finish: {}", slamnav_tests::tail(&sim.log_text()));
         cmd_vel.put(twist.clone()).wait().expect("put");
+        local_cmd_vel.put(twist.clone()).wait().expect("put");
         sent += 1;
         while let Ok(Some(_)) = truth.try_recv() {
             seen += 1;
