@@ -29,9 +29,12 @@ pub fn run(args: Args) -> Result<()> {
     let wider = match (wider_camera_hfov, wider_camera_size.as_slice()) {
         (None, _) => None,
         (Some(hfov), &[width, height]) => {
+            let range = slamnav_runtime::io::source::crop::CROP_HFOV_RANGE_DEG;
             anyhow::ensure!(
-                (1.0..=179.0).contains(&hfov),
-                "--wider-camera-hfov {hfov}: must be a field of view in degrees (1–179)"
+                range.contains(&hfov),
+                "--wider-camera-hfov {hfov}: must be a field of view in degrees ({}–{})",
+                range.start(),
+                range.end()
             );
             anyhow::ensure!(
                 (16..=4096).contains(&width) && (16..=4096).contains(&height),

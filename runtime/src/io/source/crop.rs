@@ -16,6 +16,10 @@ use slamnav_slam::image::GrayImage;
 /// camera is never exactly the training camera), degrees.
 pub const FOV_MATCH_TOLERANCE_DEG: f64 = 1.0;
 
+/// Fields of view a crop may be made to, degrees (a pinhole camera's horizontal view is below
+/// 180°).
+pub const CROP_HFOV_RANGE_DEG: std::ops::RangeInclusive<f64> = 1.0..=179.0;
+
 /// How far, in input pixels, the crop may reach past the image's edge (rounding of a camera
 /// whose field of view is barely wider than the policy's); samples there take the edge pixel.
 const EDGE_SLACK_PX: f64 = 0.5;
@@ -29,7 +33,11 @@ pub enum CropError {
     NotCovered { side: &'static str, have_deg: f64, need_deg: f64, cx: f64, width: u32 },
     #[error("output size {width}×{height}: {reason}")]
     Size { width: u32, height: u32, reason: String },
-    #[error("field of view {hfov_deg}°: must be between 1° and 179°")]
+    #[error(
+        "field of view {hfov_deg}°: must be between {}° and {}°",
+        CROP_HFOV_RANGE_DEG.start(),
+        CROP_HFOV_RANGE_DEG.end()
+    )]
     FieldOfView { hfov_deg: f64 },
 }
 
@@ -76,7 +84,7 @@ impl FovCrop {
     /// field of view is narrower than `size` asks, the output keeps every row the camera has
     /// about its axis (square pixels, fewer rows) and [`FovCrop::rows_short`] says so.
     pub fn new(camera: &PinholeCamera, hfov_deg: f64, size: Option<(u32, u32)>) -> Result<Self, CropError> {
-        if !(1.0..=179.0).contains(&hfov_deg) {
+        if !CROP_HFOV_RANGE_DEG.contains(&hfov_deg) {
             return Err(CropError::FieldOfView { hfov_deg });
         }
         let tan_half = (hfov_deg.to_radians() / 2.0).tan();
