@@ -442,8 +442,6 @@ fn not_built(what: &str, feature: &str) -> anyhow::Error {
     anyhow::anyhow!("{what} needs a runtime built with the `{feature}` feature")
 }
 
-/// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
-/// cannot run on this camera.
 /// The crop a camera wider than the policy's field of view needs (None for one that is not),
 /// or why it cannot be cropped.
 fn camera_crop(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<Option<FovCrop>> {
@@ -466,6 +464,8 @@ fn fitted_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<(Optio
     Ok((crop, runtime_spec(body, &seen)?))
 }
 
+/// The encoder layout this runtime uses for `body` on `camera_model`, or the reason the policy
+/// cannot run on this camera.
 fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<ObservationSpec> {
     let this_camera = ObservationSpec { camera_hfov_deg: hfov_deg(camera_model), ..body.observation };
     let spec = if this_camera.t_sectors() == body.observation.t_sectors() { body.observation } else { this_camera };

@@ -26,6 +26,14 @@ pub(super) fn zerr(what: &str, e: impl std::fmt::Display) -> SimError {
     SimError::Invalid(format!("zenoh {what}: {e}"))
 }
 
+/// The base's wheel odometry publisher, where its frame lies in the start frame, and the frames
+/// its messages name.
+pub(super) struct BaseOdometry {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    start_from_odom: Isometry2<f64>,
+    frames: ros2::PoseFrames,
+}
+
 /// The network side: session, frame publisher, and the two subscriptions.
 pub(super) struct Link {
     pub(super) session: zenoh::Session,
@@ -33,8 +41,8 @@ pub(super) struct Link {
     pub(super) camera: Option<Vec<zenoh::pubsub::Publisher<'static>>>,
     pub(super) camera_keys: Vec<String>,
     pub(super) truth: zenoh::pubsub::Publisher<'static>,
-    /// The base's wheel odometry and where its frame lies in the start frame (`ros2.odom_topic`).
-    pub(super) odom: Option<(zenoh::pubsub::Publisher<'static>, Isometry2<f64>)>,
+    /// The base's wheel odometry (`ros2.odom_topic`).
+    pub(super) odom: Option<BaseOdometry>,
     pub(super) _commands: zenoh::pubsub::Subscriber<()>,
     pub(super) _status: zenoh::pubsub::Subscriber<()>,
 }
@@ -75,26 +83,27 @@ impl Link {
             .wait()
             .map_err(|e| zerr(&cfg.keys.status, e))?;
         let truth = session.declare_publisher(cfg.keys.truth.clone()).wait().map_err(|e| zerr(&cfg.keys.truth, e))?;
-        let camera_keys = match &cfg.ros2 {
+        let graph = cfg
+            .ros2
+            .as_ref()
+            .map(|r| (r, ros2::Graph { style: r.key_style, domain_id: r.domain_id, ..ros2::Graph::default() }));
+        let camera_keys = match &graph {
             None => vec![cfg.keys.camera.clone()],
-            Some(r) => {
-                let graph = ros2::Graph { style: r.key_style, domain_id: r.domain_id, ..ros2::Graph::default() };
-                let key = |topic: &str, ty| graph.publish_key(topic, ty);
-                vec![
-                    key(&r.color_topic, ros2::IMAGE),
-                    key(&r.depth_topic, ros2::IMAGE),
-                    key(&r.info_topic, ros2::CAMERA_INFO),
-                ]
-            }
+            Some((r, graph)) => vec![
+                graph.publish_key(&r.color_topic, ros2::IMAGE),
+                graph.publish_key(&r.depth_topic, ros2::IMAGE),
+                graph.publish_key(&r.info_topic, ros2::CAMERA_INFO),
+            ],
         };
-        let odom = match cfg.ros2.as_ref().and_then(|r| r.odom_topic.as_ref().map(|t| (r, t))) {
+        let odom = match graph.as_ref().and_then(|(r, g)| r.odom_topic.as_ref().map(|t| (r, g, t))) {
             None => None,
-            Some((r, topic)) => {
-                let graph = ros2::Graph { style: r.key_style, domain_id: r.domain_id, ..ros2::Graph::default() };
+            Some((r, graph, topic)) => {
                 let key = graph.publish_key(topic, ros2::ODOMETRY);
                 let publisher = session.declare_publisher(key.clone()).wait().map_err(|e| zerr(&key, e))?;
                 let [x, y, yaw] = r.start_from_odom;
-                Some((publisher, Isometry2::new(Vector2::new(x, y), yaw)))
+                // `odometry` stamps its header with `map`: a base's odometry is in `odom`.
+                let frames = ros2::PoseFrames { map: "odom".into(), base: "base_link".into(), odom: "odom".into() };
+                Some(BaseOdometry { publisher, start_from_odom: Isometry2::new(Vector2::new(x, y), yaw), frames })
             }
         };
         let mut link =
@@ -144,15 +153,14 @@ impl Link {
     /// frame: a base whose wheels do not slip), when `ros2.odom_topic` asks for it. The twist is
     /// left zero: the runtime reads only the pose.
     pub(super) fn put_odom(&self, timestamp_ns: u64, robot: &Robot) -> Result<(), SimError> {
-        let Some((publisher, start_from_odom)) = &self.odom else {
+        let Some(odom) = &self.odom else {
             return Ok(());
         };
-        let odom_from_base = start_from_odom.inverse() * robot.true_in_start();
-        let frames = ros2::PoseFrames { map: "odom".into(), base: "base_link".into(), odom: "odom".into() };
+        let odom_from_base = odom.start_from_odom.inverse() * robot.true_in_start();
         let pose = [odom_from_base.translation.x, odom_from_base.translation.y, odom_from_base.rotation.angle()];
-        let message = ros2::odometry(&frames, ros2::time_of_ns(timestamp_ns), pose, (0.0, 0.0));
+        let message = ros2::odometry(&odom.frames, ros2::time_of_ns(timestamp_ns), pose, (0.0, 0.0));
         let bytes = wire::to_cdr(&message).map_err(|e| SimError::Invalid(e.to_string()))?;
-        publisher.put(bytes).wait().map_err(|e| zerr("odom", e))
+        odom.publisher.put(bytes).wait().map_err(|e| zerr("odom", e))
     }
 
     /// Publishes one frame's messages, each on its channel.

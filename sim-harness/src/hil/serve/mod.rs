@@ -43,6 +43,9 @@ struct Robot {
     path_m: f64,
     /// The last images taken, newest last, for a frozen camera that cycles them.
     recent: VecDeque<slamnav_world::RgbdImage>,
+    /// How many of them to keep: [`CYCLED_IMAGES`] with a cycling freeze configured, else none
+    /// (no copy of every frame for a fault that never comes).
+    recent_kept: usize,
     /// Frames sent while frozen (which image a cycling camera sends, which value the changing
     /// pixel takes).
     frozen_frames: u64,
@@ -82,10 +85,12 @@ impl Robot {
         let mut altered;
         let image = match frozen {
             None => {
-                let image = self.sim.render().clone();
-                self.recent.push_back(image);
-                if self.recent.len() > CYCLED_IMAGES {
-                    self.recent.pop_front();
+                let image = self.sim.render();
+                if self.recent_kept > 0 {
+                    if self.recent.len() == self.recent_kept {
+                        self.recent.pop_front();
+                    }
+                    self.recent.push_back(image.clone());
                 }
                 self.sim.image()
             }
@@ -196,6 +201,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         truth: VecDeque::new(),
         path_m: 0.0,
         recent: VecDeque::new(),
+        recent_kept: if cfg.faults.freeze_kind == FreezeKind::Cycle { CYCLED_IMAGES } else { 0 },
         frozen_frames: 0,
     };
     let (tx, commands) = channel();
