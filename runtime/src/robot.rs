@@ -1,9 +1,9 @@
 //! `slamnav-runtime --config FILE`: builds camera, drive, pipeline, actor and governor from
 //! the config and runs the control loop until the goal, a fault, a timeout or a signal.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use nalgebra::Isometry3;
-use slamnav_runtime::config::{CameraSourceConfig, DriveSinkConfig, Pacing, RuntimeConfig, StampClock};
+use slamnav_runtime::config::{Pacing, RuntimeConfig};
 use slamnav_runtime::control::decision::DecisionStep;
 use slamnav_runtime::control::governor::{Governor, StopReason};
 use slamnav_runtime::control::mission::{Mission, MissionRules};
@@ -11,13 +11,13 @@ use slamnav_runtime::control::runner::{RunOptions, RunSummary, Runner, Status};
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::source::crop::{CroppedCamera, FovCrop, hfov_deg};
-use slamnav_runtime::io::{CameraSource, DriveSink, GoalInbox, GroundTruth, Tee};
+use slamnav_runtime::io::{CameraSource, DriveSink, Edges, GoalInbox, GroundTruth, Net, Tee};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{self, FrozenActor, PolicyBody};
 use slamnav_slam::PinholeCamera;
 use std::path::Path;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// One line on stderr for the operator. A closed stderr (the terminal or the log reader gone)
 /// loses the line and nothing else: `eprintln!` would panic mid-run, before the final zero.
@@ -210,7 +210,7 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
         frame_wait_s: cfg.control.frame_wait_s,
         exit_without_frames_s: cfg.control.exit_without_frames_s,
     };
-    let mut net = Net::default();
+    let mut net = Net::new(cfg.zenoh.clone());
     let (goal_inbox, telemetry) = ros2_node(&mut net, &cfg)?;
     let mut run = Run {
         body: &body,
@@ -222,36 +222,45 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
         goals: goal_inbox,
         telemetry,
     };
-    let summary = match &cfg.camera {
-        CameraSourceConfig::Sim { world, start, width, height, hfov_deg, noise_seed } => {
-            run_sim(&mut run, world, *start, (*width, *height, *hfov_deg), *noise_seed)?
-        }
-        CameraSourceConfig::Tum { dataset, mount } => {
-            let mut camera = slamnav_runtime::io::source::tum::TumSource::open(dataset)?;
-            let pinhole = camera.camera();
-            let mut drive = make_drive(&mut net, &cfg)?;
-            run.drive(pinhole, mount.robot_from_camera(), &mut camera, drive.as_mut(), None)?
-        }
-        CameraSourceConfig::Zenoh { key, intrinsics, mount, clock } => {
-            let k = intrinsics;
-            let pinhole = k.pinhole();
-            let mut camera = zenoh_camera(&mut net, &cfg, key, k, *clock)?;
-            let mut drive = make_drive(&mut net, &cfg)?;
-            run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
-        }
-        CameraSourceConfig::Ros2 { mount, info_timeout_s, .. } => {
-            let mut drive = make_drive(&mut net, &cfg)?;
-            let (mut camera, pinhole) = ros2_camera(&mut net, &cfg, *info_timeout_s, drive.as_mut(), &shutdown)?;
-            tracing::info!(
-                width = pinhole.width,
-                height = pinhole.height,
-                fx = pinhole.fx,
-                hfov_deg = hfov_deg(&pinhole),
-                "camera calibration received"
-            );
-            run.drive(pinhole, mount.robot_from_camera(), camera.as_mut(), drive.as_mut(), None)?
+    let mut edges = Edges {
+        net: &mut net,
+        graph: cfg.ros2.as_ref().map(|r| r.graph()),
+        drive_graph: cfg.drive_graph(),
+        status_key: cfg.telemetry.status_key.clone(),
+        period_s: cfg.control.period_s,
+        realtime: cfg.control.pacing == Pacing::Realtime,
+        shutdown: &shutdown,
+    };
+    // The drive first, so that a camera that waits before the run (for its calibration)
+    // commands zero on it meanwhile; a camera that is a whole robot brings its own.
+    let (camera_kind, drive_kind) = (cfg.camera.kind(), cfg.drive.kind());
+    let mut sink = if drive_kind.comes_with_the_camera() { None } else { Some(drive_kind.open(&mut edges)?) };
+    let opened = match camera_kind.open(&mut edges, sink.as_mut().map(|d| d.as_mut() as &mut dyn DriveSink)) {
+        Ok(opened) => opened,
+        Err(e) => {
+            // The drive is open and the run will not start: it is told to stop before the error.
+            if let Some(d) = sink.as_mut()
+                && let Err(zero) = d.send(DriveCommand::ZERO, Some(StopReason::Shutdown))
+            {
+                note(format_args!("the zero command after the camera failed to open was not sent: {zero}"));
+            }
+            return Err(e.into());
         }
     };
+    let goal = match (&opened.truth, run.mission.current()) {
+        (Some(truth), Some(g)) => {
+            let g = truth.world_from_start() * g;
+            format!(", goal ({:.2}, {:.2}) in the world", g.x, g.y)
+        }
+        (Some(_), None) => ", goal none yet".to_string(),
+        (None, _) => String::new(),
+    };
+    note(format_args!("{}{goal}", opened.description));
+    let mut camera = opened.source;
+    // Validation pairs them: a drive from the camera exactly when the camera is a robot.
+    let mut drive = opened.drive.or(sink).context("drive.sink: nothing to drive")?;
+    let summary =
+        run.drive(opened.model, opened.robot_from_camera, camera.as_mut(), drive.as_mut(), opened.truth.as_deref())?;
     // Clean only once every output is written: a failed report leaves the state unclean, so a
     // restart does not drive the configured goals on the strength of it.
     report(&summary, summary_json)?;
@@ -268,114 +277,6 @@ pub fn run(path: &Path, check_only: bool, summary_json: Option<&Path>, state_fil
     Ok(())
 }
 
-/// The one zenoh session of the process, opened on first use and shared by camera, drive and
-/// status (a session dropped early would take its subscribers with it).
-#[derive(Default)]
-struct Net {
-    #[cfg(feature = "zenoh")]
-    session: Option<zenoh::Session>,
-}
-
-#[cfg(feature = "zenoh")]
-impl Net {
-    fn session(&mut self, cfg: &RuntimeConfig) -> Result<&zenoh::Session> {
-        if self.session.is_none() {
-            let z = cfg.zenoh.as_ref().context("a zenoh camera or drive needs a [zenoh] section")?;
-            self.session = Some(slamnav_runtime::io::zenoh::open_session(z)?);
-        }
-        self.session.as_ref().context("zenoh session")
-    }
-}
-
-#[cfg(feature = "zenoh")]
-fn zenoh_camera(
-    net: &mut Net,
-    cfg: &RuntimeConfig,
-    key: &str,
-    k: &slamnav_runtime::config::Intrinsics,
-    clock: StampClock,
-) -> Result<Box<dyn CameraSource>> {
-    let session = net.session(cfg)?;
-    let mut camera =
-        slamnav_runtime::io::source::zenoh::ZenohCamera::new(session, key, k.width, k.height, k.depth_units_per_m)?;
-    camera.set_stamp_clock(clock);
-    Ok(Box::new(camera))
-}
-
-#[cfg(not(feature = "zenoh"))]
-fn zenoh_camera(
-    _: &mut Net,
-    _: &RuntimeConfig,
-    _: &str,
-    _: &slamnav_runtime::config::Intrinsics,
-    _: StampClock,
-) -> Result<Box<dyn CameraSource>> {
-    Err(not_built("camera.source = \"zenoh\"", "zenoh"))
-}
-
-/// The ROS 2 camera, once its calibration has arrived (commanding zero while it waits).
-#[cfg(feature = "zenoh")]
-fn ros2_camera(
-    net: &mut Net,
-    cfg: &RuntimeConfig,
-    info_timeout_s: f64,
-    drive: &mut dyn DriveSink,
-    shutdown: &AtomicBool,
-) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
-    use slamnav_runtime::io::zenoh_ros2::{Ros2Camera, Ros2CameraTopics};
-    let CameraSourceConfig::Ros2 { color_topic, depth_topic, info_topic, pair_tolerance_s, baseline_m, clock, .. } =
-        &cfg.camera
-    else {
-        bail!("camera.source is not \"ros2\"")
-    };
-    let topics = Ros2CameraTopics {
-        colour: color_topic.clone(),
-        depth: depth_topic.clone(),
-        info: info_topic.clone(),
-        pair_tolerance_s: *pair_tolerance_s,
-        baseline_m: *baseline_m,
-        clock: *clock,
-    };
-    let graph = graph_of(cfg)?;
-    let mut camera = Ros2Camera::new(net.session(cfg)?, &graph, topics)?;
-    let tick = std::time::Duration::from_secs_f64(cfg.control.period_s);
-    // In real time a zero goes out every period while waiting. In lock-step a command advances
-    // the simulated robot by a period, so none is sent before the loop starts: the robot does
-    // not move without one, and the run stays the same as with any other camera source.
-    let realtime = cfg.control.pacing == Pacing::Realtime;
-    let pinhole = camera
-        .wait_calibration(std::time::Duration::from_secs_f64(info_timeout_s), tick, || {
-            // A signal ends the wait at once, with a zero, in either pacing.
-            if shutdown.load(Ordering::SeqCst) {
-                drive.send(DriveCommand::ZERO, Some(StopReason::Shutdown))?;
-                return Err(slamnav_runtime::io::IoError::Unavailable {
-                    what: "camera info".into(),
-                    reason: "stopped by a signal while waiting for it".into(),
-                });
-            }
-            if realtime { drive.send(DriveCommand::ZERO, Some(StopReason::NotInitialised)) } else { Ok(()) }
-        })
-        .with_context(|| format!("camera.info_topic = \"{info_topic}\""))?;
-    Ok((Box::new(camera), pinhole))
-}
-
-#[cfg(not(feature = "zenoh"))]
-fn ros2_camera(
-    _: &mut Net,
-    _: &RuntimeConfig,
-    _: f64,
-    _: &mut dyn DriveSink,
-    _: &AtomicBool,
-) -> Result<(Box<dyn CameraSource>, PinholeCamera)> {
-    Err(not_built("camera.source = \"ros2\"", "zenoh"))
-}
-
-#[cfg(feature = "zenoh")]
-fn graph_of(cfg: &RuntimeConfig) -> Result<slamnav_runtime::io::zenoh_ros2::Graph> {
-    let r = cfg.ros2.as_ref().context("camera.source = \"ros2\" needs a [ros2] section")?;
-    Ok(r.graph())
-}
-
 /// What `[ros2]` adds besides the camera: the goal topic, and the pose and status publishers.
 type Ros2Node = (Option<Box<dyn GoalInbox>>, Option<Box<dyn DriveSink>>);
 
@@ -384,8 +285,8 @@ fn ros2_node(net: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
     use slamnav_runtime::io::ros2::PoseFrames;
     use slamnav_runtime::io::zenoh_ros2::{Ros2Goals, Ros2Outputs, Ros2Telemetry};
     let Some(r) = &cfg.ros2 else { return Ok((None, None)) };
-    let graph = graph_of(cfg)?;
-    let session = net.session(cfg)?;
+    let graph = r.graph();
+    let session = net.session()?;
     let goals = match &r.goal_topic {
         Some(t) => Some(Box::new(Ros2Goals::new(session, &graph, t)?) as Box<dyn GoalInbox>),
         None => None,
@@ -409,32 +310,6 @@ fn ros2_node(_: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
         None => Ok((None, None)),
     }
 }
-
-fn make_drive(#[allow(unused_variables)] net: &mut Net, cfg: &RuntimeConfig) -> Result<Box<dyn DriveSink>> {
-    match &cfg.drive {
-        DriveSinkConfig::Log => Ok(Box::new(slamnav_runtime::io::sink::log::LogSink::new(std::io::stdout()))),
-        DriveSinkConfig::Sim => bail!("drive.sink = \"sim\" needs camera.source = \"sim\""),
-        #[cfg(feature = "zenoh")]
-        DriveSinkConfig::Zenoh { key, stamped, .. } => {
-            use slamnav_runtime::io::sink::zenoh::ZenohDrive;
-            let status_key = cfg.telemetry.status_key.as_deref();
-            let graph = cfg.drive_graph().unwrap_or_default();
-            Ok(Box::new(ZenohDrive::new(net.session(cfg)?, &graph, key, *stamped, status_key)?))
-        }
-        #[cfg(not(feature = "zenoh"))]
-        DriveSinkConfig::Zenoh { .. } => Err(not_built("drive.sink = \"zenoh\"", "zenoh")),
-        #[cfg(feature = "can")]
-        DriveSinkConfig::Can { interface } => Ok(Box::new(slamnav_runtime::io::sink::can::CanSink::open(interface)?)),
-        #[cfg(not(feature = "can"))]
-        DriveSinkConfig::Can { interface } => {
-            Err(not_built(&format!("drive.sink = \"can\" (interface {interface})"), "can"))
-        }
-    }
-}
-
-/// What a runtime without the embedded simulator says of a config that needs it.
-#[cfg(not(feature = "sim"))]
-const SIM_NOT_BUILT: &str = "camera.source = \"sim\" needs a runtime built with the `sim` feature (on by default)";
 
 /// The error for a config that needs a crate feature this binary was built without (one
 /// wording for the run and for `--check-config`).
@@ -478,40 +353,19 @@ fn runtime_spec(body: &PolicyBody, camera_model: &PinholeCamera) -> Result<Obser
 /// run for a reason it could have known (a world that does not load, a TUM folder that does not
 /// open, a sink whose crate feature is not built, a policy trained for another field of view).
 fn preflight(cfg: &RuntimeConfig, body: &PolicyBody) -> Result<()> {
-    match &cfg.drive {
-        DriveSinkConfig::Zenoh { .. } if !cfg!(feature = "zenoh") => {
-            return Err(not_built("drive.sink = \"zenoh\"", "zenoh"));
-        }
-        DriveSinkConfig::Can { interface } if !cfg!(feature = "can") => {
-            return Err(not_built(&format!("drive.sink = \"can\" (interface {interface})"), "can"));
-        }
-        _ => {}
+    if let Some(e) = cfg.drive.kind().not_built() {
+        return Err(e.into());
     }
-    let camera_model = match &cfg.camera {
-        CameraSourceConfig::Sim { world, width, height, hfov_deg, .. } => {
-            sim_camera_model(world, *width, *height, *hfov_deg)?
-        }
-        CameraSourceConfig::Tum { dataset, .. } => slamnav_runtime::io::source::tum::TumSource::open(dataset)?.camera(),
-        CameraSourceConfig::Zenoh { intrinsics, .. } => {
-            if !cfg!(feature = "zenoh") {
-                return Err(not_built("camera.source = \"zenoh\"", "zenoh"));
-            }
-            intrinsics.pinhole()
-        }
-        CameraSourceConfig::Ros2 { .. } => {
-            if !cfg!(feature = "zenoh") {
-                return Err(not_built("camera.source = \"ros2\"", "zenoh"));
-            }
-            // The intrinsics arrive with the first CameraInfo: the field of view is checked
-            // against the policy then, before the robot may move.
-            return check_zenoh(cfg);
-        }
-    };
     if cfg.ros2.is_some() && !cfg!(feature = "zenoh") {
         return Err(not_built("[ros2]", "zenoh"));
     }
+    let camera_model = cfg.camera.kind().model_before_opening()?;
     check_zenoh(cfg)?;
-    fitted_spec(body, &camera_model)?;
+    // A camera whose intrinsics arrive with its data (a ROS 2 CameraInfo) has its field of view
+    // checked against the policy then, before the robot may move.
+    if let Some(model) = camera_model {
+        fitted_spec(body, &model)?;
+    }
     Ok(())
 }
 
@@ -528,17 +382,6 @@ fn check_zenoh(cfg: &RuntimeConfig) -> Result<()> {
 #[cfg(not(feature = "zenoh"))]
 fn check_zenoh(_cfg: &RuntimeConfig) -> Result<()> {
     Ok(())
-}
-
-#[cfg(feature = "sim")]
-fn sim_camera_model(world: &str, width: u32, height: u32, hfov_deg: f64) -> Result<PinholeCamera> {
-    slamnav_world::load_world(world).with_context(|| format!("camera.world = \"{world}\""))?;
-    Ok(slamnav_runtime::io::sim::pinhole_of(&slamnav_world::CameraConfig::from_hfov(width, height, hfov_deg)))
-}
-
-#[cfg(not(feature = "sim"))]
-fn sim_camera_model(_world: &str, _width: u32, _height: u32, _hfov_deg: f64) -> Result<PinholeCamera> {
-    bail!(SIM_NOT_BUILT)
 }
 
 /// One run: the policy, the governor, the goals and the telemetry, on whichever camera and drive
@@ -624,39 +467,6 @@ impl Run<'_> {
         };
         Ok(runner.run(&self.opts, self.shutdown, print_status)?)
     }
-}
-
-#[cfg(feature = "sim")]
-fn run_sim(
-    run: &mut Run,
-    world: &str,
-    start: [f64; 3],
-    (width, height, hfov_deg): (u32, u32, f64),
-    noise_seed: u64,
-) -> Result<RunSummary> {
-    let w = slamnav_world::load_world(world)?;
-    let world_from_start = nalgebra::Isometry2::new(nalgebra::Vector2::new(start[0], start[1]), start[2]);
-    let goal = run.mission.current().map_or("none yet".to_string(), |g| {
-        let g = world_from_start * g;
-        format!("({:.2}, {:.2})", g.x, g.y)
-    });
-    note(format_args!(
-        "embedded simulator: '{}', start ({:.2}, {:.2}, {:.2}), goal {goal} in the world, {width}×{height} at {hfov_deg:.0}°",
-        w.name, start[0], start[1], start[2]
-    ));
-    let (mut camera, mut drive, truth, pinhole, robot_from_camera) = slamnav_runtime::io::sim::SimPlatform::new(
-        w,
-        slamnav_world::CameraConfig::from_hfov(width, height, hfov_deg),
-        start,
-        run.opts.period_s,
-        noise_seed,
-    );
-    run.drive(pinhole, robot_from_camera, &mut camera, &mut drive, Some(&truth))
-}
-
-#[cfg(not(feature = "sim"))]
-fn run_sim(_: &mut Run, _: &str, _: [f64; 3], _: (u32, u32, f64), _: u64) -> Result<RunSummary> {
-    bail!(SIM_NOT_BUILT)
 }
 
 fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {

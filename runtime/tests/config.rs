@@ -181,9 +181,8 @@ fn the_embedded_default_is_env1_s_first_evaluation_episode() {
     let number = |v: &serde_json::Value| v.as_f64().unwrap();
     let set_start: Vec<f64> = first["start"].as_array().unwrap().iter().map(number).collect();
     let (goal_x, goal_y) = (number(&first["goal"][0]), number(&first["goal"][1]));
-    let CameraSourceConfig::Sim { world, start, noise_seed, .. } = &cfg.camera else {
-        panic!("sim.toml's camera is not the simulator")
-    };
+    let CameraSourceConfig::Sim(sim) = &cfg.camera else { panic!("sim.toml's camera is not the simulator") };
+    let (world, start, noise_seed) = (&sim.world, &sim.start, &sim.noise_seed);
     assert_eq!(world, "env1");
     assert_eq!(*noise_seed, first["seed"].as_u64().unwrap(), "the episode's noise seed");
     assert_eq!(start.as_slice(), set_start.as_slice(), "start pose");

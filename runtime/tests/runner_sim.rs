@@ -14,8 +14,8 @@ use slamnav_runtime::control::runner::{RunOptions, RunOutcome, RunSummary, Runne
 use slamnav_runtime::encode::ObservationSpec;
 use slamnav_runtime::io::DriveCommand;
 use slamnav_runtime::io::ros2::GoalMessage;
-use slamnav_runtime::io::sim::{SimCamera, SimPlatform};
 use slamnav_runtime::io::sink::log::Recording;
+use slamnav_runtime::io::source::sim::{SimCamera, SimPlatform};
 use slamnav_runtime::io::{CameraSource, Frame, GoalInbox, IoError, StampClock};
 use slamnav_runtime::pipeline::Pipeline;
 use slamnav_runtime::policy::{FrozenActor, synthetic_policy};

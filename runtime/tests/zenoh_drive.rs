@@ -255,7 +255,7 @@ fn on_humble_keys_carry_no_type_hash_and_goals_from_humble_are_heard() {
 fn a_changed_camera_info_is_counted_and_the_first_calibration_kept() {
     use slamnav_runtime::io::CameraSource;
     use slamnav_runtime::io::ros2::{self, CAMERA_INFO};
-    use slamnav_runtime::io::zenoh_ros2::{Ros2Camera, Ros2CameraTopics};
+    use slamnav_runtime::io::source::ros2::{Ros2Camera, Ros2CameraTopics};
     let (listener, robot) = pair();
     let graph = Graph { style: KeyStyle::RmwZenoh, ..Graph::default() };
     let topics = Ros2CameraTopics {

@@ -13,8 +13,8 @@
 
 use nalgebra::{Isometry2, Point3, Vector2};
 use slamnav_runtime::encode::{Encoder, EncoderInput, ObservationSpec};
-use slamnav_runtime::io::sim::pinhole_of;
 use slamnav_runtime::io::source::crop::{FovCrop, hfov_deg};
+use slamnav_runtime::io::source::sim::pinhole_of;
 use slamnav_slam::image::GrayImage;
 use slamnav_world::{CameraConfig, DepthModel, RobotConfig, SimRobot, World, load_world};
 

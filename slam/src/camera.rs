@@ -62,19 +62,20 @@ impl PinholeCamera {
         None
     }
 
+    /// An RGB-D camera from its calibration: `[fx, fy, cx, cy]` in pixels, OpenCV-order
+    /// distortion (`None` for rectified images) and the depth sensor's projector–camera baseline
+    /// in metres, which ORB-SLAM2's virtual stereo pair uses as its own (`bf = baseline × fx`).
+    /// Every reader of a calibration (config, dataset, CameraInfo, the simulator) builds the
+    /// camera here, so they agree on what the baseline means.
+    pub fn rgbd(width: u32, height: u32, k: [f64; 4], distortion: Option<[f64; 5]>, baseline_m: f64) -> Self {
+        let [fx, fy, cx, cy] = k;
+        Self { width, height, fx, fy, cx, cy, distortion: distortion.unwrap_or([0.0; 5]), bf: baseline_m * fx }
+    }
+
     /// Square pixels, centred principal point, given horizontal field of view (no distortion).
     pub fn from_hfov(width: u32, height: u32, hfov_deg: f64, baseline_m: f64) -> Self {
         let f = (width as f64 / 2.0) / (hfov_deg.to_radians() / 2.0).tan();
-        Self {
-            width,
-            height,
-            fx: f,
-            fy: f,
-            cx: (width as f64 - 1.0) / 2.0,
-            cy: (height as f64 - 1.0) / 2.0,
-            distortion: [0.0; 5],
-            bf: baseline_m * f,
-        }
+        Self::rgbd(width, height, [f, f, (width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0], None, baseline_m)
     }
 
     #[inline]

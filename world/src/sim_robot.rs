@@ -103,6 +103,11 @@ impl SimRobot {
     pub fn camera(&self) -> &CameraConfig {
         self.renderer.camera()
     }
+
+    /// Where this episode started, in the world.
+    pub fn world_from_start(&self) -> Isometry2<f64> {
+        self.world_from_start
+    }
 }
 
 #[cfg(test)]

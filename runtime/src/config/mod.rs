@@ -6,9 +6,42 @@
 
 use crate::control::governor::GovernorConfig;
 use crate::io::session::{resolve, yes};
+use crate::io::source::SectionContext;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// A config section with one kind of edge per variant, tagged by `tag` (`source = "sim"`): the
+/// enum of the kinds, and the kind's trait object for the section, so that loading, checking and
+/// opening call the kind instead of matching on every kind. A new kind is one line here.
+macro_rules! edge_kinds {
+    (
+        $(#[$meta:meta])* $name:ident, tag = $tag:literal, trait = $kind:path;
+        $($(#[$vmeta:meta])* $variant:ident($config:ty),)+
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = $tag, rename_all = "kebab-case")]
+        pub enum $name {
+            $($(#[$vmeta])* $variant($config),)+
+        }
+
+        impl $name {
+            /// The section's kind: its checks and its opening.
+            pub fn kind(&self) -> &dyn $kind {
+                match self {
+                    $(Self::$variant(c) => c,)+
+                }
+            }
+
+            pub fn kind_mut(&mut self) -> &mut dyn $kind {
+                match self {
+                    $(Self::$variant(c) => c,)+
+                }
+            }
+        }
+    };
+}
 
 mod camera;
 mod mission;
@@ -76,37 +109,17 @@ fn default_frame_wait() -> f64 {
     1.0
 }
 
-/// The smallest camera side a config may give, pixels: below it no keypoint fits the
-/// extractor's border.
-pub const MIN_CAMERA_SIDE_PX: u32 = 16;
-
 /// The longest lock-step wait for a frame, seconds.
 pub const MAX_FRAME_WAIT_S: f64 = 10.0;
-
-/// The longest wait for the camera's first CameraInfo, seconds: a driver that has not
-/// published one in five minutes is not starting.
-pub const MAX_INFO_WAIT_S: f64 = 300.0;
 
 /// The largest zenoh message a frame needs, bytes: a 4096 × 4096 frame (the largest camera
 /// SLAM accepts) is 48 MiB of grey and depth; a bigger cap only lets a peer make the runtime
 /// buffer more.
 pub const MAX_MESSAGE_BYTES: u64 = 64 * 1024 * 1024;
 
-/// The coarsest depth step accepted, as depth units per metre (1 cm steps): ORB-SLAM2's
-/// virtual stereo turns depth into disparity, and coarser steps are larger than the sensor's
-/// own noise at the ranges it tracks.
-pub const MIN_DEPTH_UNITS_PER_M: f64 = 100.0;
-/// The depth a 16-bit depth image must still reach, metres: the far limit of the camera the
-/// policies were trained with (the simulated Xtion's 4 m). Units finer than 65535 / 4 m per
-/// metre cut every farther depth off.
-pub const MIN_DEPTH_REACH_M: f64 = 4.0;
-
 /// A TurtleBot3's own speed limits (m/s, rad/s).
 const TURTLEBOT_MAX_MPS: f64 = 0.26;
 const TURTLEBOT_MAX_RADPS: f64 = 1.82;
-
-/// ROS_DOMAIN_ID's range.
-pub const MAX_ROS_DOMAIN_ID: u32 = 232;
 
 /// Why configured goals are bounded like goals from the topic: beyond the training goals'
 /// band the policy's target input is out of its range, and a mistyped goal would be driven.
@@ -156,9 +169,7 @@ impl RuntimeConfig {
         if let Some(z) = cfg.zenoh.as_mut() {
             z.resolve_paths(base);
         }
-        if let CameraSourceConfig::Tum { dataset, .. } = &mut cfg.camera {
-            *dataset = resolve(base, dataset);
-        }
+        cfg.camera.kind_mut().resolve_paths(base);
         cfg.validate(&file)?;
         Ok(cfg)
     }
@@ -167,13 +178,6 @@ impl RuntimeConfig {
         let bad = |key: &str, reason: String| ConfigError::Invalid { file: file.into(), key: key.into(), reason };
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, format!("must be a positive number, got {v}"))) }
-        };
-        let check_mount = |mount: &Mount| {
-            positive("camera.mount.height_m", mount.height_m)?;
-            if !mount.forward_m.is_finite() {
-                return Err(bad("camera.mount.forward_m", format!("must be a finite number, got {}", mount.forward_m)));
-            }
-            Ok(())
         };
         let c = &self.control;
         positive("loop.period_s", c.period_s)?;
@@ -204,8 +208,8 @@ impl RuntimeConfig {
                 ),
             ));
         }
-        let offline = matches!(self.camera, CameraSourceConfig::Sim { .. } | CameraSourceConfig::Tum { .. });
-        if c.pacing == Pacing::Lockstep && !offline && !c.simulated_camera {
+        let (camera, drive) = (self.camera.kind(), self.drive.kind());
+        if c.pacing == Pacing::Lockstep && !camera.simulated() && !c.simulated_camera {
             return Err(bad(
                 "loop.pacing",
                 "\"lockstep\" waits for each frame and drives on it however old it is: only for a simulated camera \
@@ -328,120 +332,18 @@ impl RuntimeConfig {
         if let Some(k) = &self.telemetry.status_key {
             check_key(k).map_err(|r| bad("telemetry.status_key", r))?;
         }
-        match &self.camera {
-            CameraSourceConfig::Sim { width, height, start, hfov_deg, .. } => {
-                let sides = MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
-                if !sides.contains(width) || !sides.contains(height) {
-                    return Err(bad(
-                        "camera.width",
-                        format!("{width}×{height}: each side must be {}–{} px", sides.start(), sides.end()),
-                    ));
-                }
-                if !camera::SIM_HFOV_RANGE_DEG.contains(hfov_deg) {
-                    return Err(bad(
-                        "camera.hfov_deg",
-                        format!(
-                            "{hfov_deg}: must be {}–{} degrees",
-                            camera::SIM_HFOV_RANGE_DEG.start(),
-                            camera::SIM_HFOV_RANGE_DEG.end()
-                        ),
-                    ));
-                }
-                if !start.iter().all(|v| v.is_finite()) {
-                    return Err(bad("camera.start", "must be three finite numbers".into()));
-                }
-                if self.drive != DriveSinkConfig::Sim {
-                    return Err(bad(
-                        "drive.sink",
-                        "the embedded simulator drives its own robot: use sink = \"sim\"".into(),
-                    ));
-                }
-            }
-            CameraSourceConfig::Ros2 {
-                color_topic,
-                depth_topic,
-                info_topic,
-                pair_tolerance_s,
-                info_timeout_s,
-                baseline_m,
-                mount,
-                ..
-            } => {
-                for (key, topic) in [
-                    ("camera.color_topic", color_topic),
-                    ("camera.depth_topic", depth_topic),
-                    ("camera.info_topic", info_topic),
-                ] {
-                    check_topic(topic).map_err(|r| bad(key, r))?;
-                }
-                positive("camera.pair_tolerance_s", *pair_tolerance_s)?;
-                if *pair_tolerance_s > c.period_s {
-                    return Err(bad(
-                        "camera.pair_tolerance_s",
-                        format!(
-                            "{pair_tolerance_s} s pairs images more than a control period ({} s) apart",
-                            c.period_s
-                        ),
-                    ));
-                }
-                positive("camera.info_timeout_s", *info_timeout_s)?;
-                if *info_timeout_s > MAX_INFO_WAIT_S {
-                    return Err(bad(
-                        "camera.info_timeout_s",
-                        format!(
-                            "{info_timeout_s} s: at most {MAX_INFO_WAIT_S} s (a camera driver that has published no CameraInfo by then is not starting)"
-                        ),
-                    ));
-                }
-                positive("camera.baseline_m", *baseline_m)?;
-                check_mount(mount)?;
-                if self.ros2.is_none() {
-                    return Err(bad(
-                        "ros2",
-                        "camera.source = \"ros2\" needs a [ros2] section (key_style, domain_id)".into(),
-                    ));
-                }
-            }
-            CameraSourceConfig::Zenoh { intrinsics, mount, key, .. } => {
-                check_key(key).map_err(|r| bad("camera.key", r))?;
-                let k = intrinsics;
-                let sides = MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
-                if !sides.contains(&k.width) || !sides.contains(&k.height) {
-                    return Err(bad(
-                        "camera.intrinsics.width",
-                        format!("each side must be {}–{} px", sides.start(), sides.end()),
-                    ));
-                }
-                if let Some((field, reason)) = k.pinhole().intrinsics_problem() {
-                    return Err(bad(&format!("camera.intrinsics.{field}"), reason));
-                }
-                positive("camera.intrinsics.depth_units_per_m", k.depth_units_per_m)?;
-                let finest = f64::from(u16::MAX) / MIN_DEPTH_REACH_M;
-                if !(MIN_DEPTH_UNITS_PER_M..=finest).contains(&k.depth_units_per_m) {
-                    return Err(bad(
-                        "camera.intrinsics.depth_units_per_m",
-                        format!(
-                            "{} must be {MIN_DEPTH_UNITS_PER_M}–{finest:.0} (1000 for millimetres, 5000 for TUM): \
-                             coarser than 1 cm steps, or a 16-bit depth image that cannot reach {MIN_DEPTH_REACH_M} m",
-                            k.depth_units_per_m
-                        ),
-                    ));
-                }
-                positive("camera.intrinsics.baseline_m", k.baseline_m)?;
-                check_mount(mount)?;
-            }
-            CameraSourceConfig::Tum { mount, .. } => check_mount(mount)?,
+        camera
+            .validate(&SectionContext { period_s: c.period_s })
+            .map_err(|p| bad(&format!("camera.{}", p.key), p.reason))?;
+        drive.validate().map_err(|p| bad(&format!("drive.{}", p.key), p.reason))?;
+        if camera.brings_its_drive() && !drive.comes_with_the_camera() {
+            return Err(bad("drive.sink", "the embedded simulator drives its own robot: use sink = \"sim\"".into()));
         }
-        if self.drive == DriveSinkConfig::Sim && !matches!(self.camera, CameraSourceConfig::Sim { .. }) {
+        if drive.comes_with_the_camera() && !camera.brings_its_drive() {
             return Err(bad("drive.sink", "\"sim\" needs camera.source = \"sim\"".into()));
         }
-        if let DriveSinkConfig::Zenoh { key, domain_id, .. } = &self.drive {
-            check_topic(key).map_err(|r| bad("drive.key", r))?;
-            if let Some(domain_id) = domain_id
-                && *domain_id > MAX_ROS_DOMAIN_ID
-            {
-                return Err(bad("drive.domain_id", format!("must be 0–{MAX_ROS_DOMAIN_ID}, got {domain_id}")));
-            }
+        if matches!(self.camera, CameraSourceConfig::Ros2(_)) && self.ros2.is_none() {
+            return Err(bad("ros2", "camera.source = \"ros2\" needs a [ros2] section (key_style, domain_id)".into()));
         }
         if let Some(r) = &self.ros2 {
             if r.domain_id > MAX_ROS_DOMAIN_ID {
@@ -450,8 +352,11 @@ impl RuntimeConfig {
             // One ROS graph: with rmw_zenoh keys on both, cmd_vel in another domain than the
             // camera, goals and pose would reach no base.
             crate::io::ros2::check_namespace(&r.namespace).map_err(|reason| bad("ros2.namespace", reason))?;
-            if let DriveSinkConfig::Zenoh { key_style: ZenohKeyStyle::RmwZenoh, domain_id: Some(domain_id), .. } =
-                &self.drive
+            if let DriveSinkConfig::Zenoh(ZenohDriveConfig {
+                key_style: ZenohKeyStyle::RmwZenoh,
+                domain_id: Some(domain_id),
+                ..
+            }) = &self.drive
                 && r.key_style == crate::io::ros2::KeyStyle::RmwZenoh
                 && *domain_id != r.domain_id
             {
@@ -492,9 +397,7 @@ impl RuntimeConfig {
                 }
             }
         }
-        let needs_zenoh = matches!(self.camera, CameraSourceConfig::Zenoh { .. } | CameraSourceConfig::Ros2 { .. })
-            || matches!(self.drive, DriveSinkConfig::Zenoh { .. })
-            || self.ros2.is_some();
+        let needs_zenoh = camera.uses_zenoh() || drive.uses_zenoh() || self.ros2.is_some();
         match (&self.zenoh, needs_zenoh) {
             (None, true) => {
                 return Err(bad("zenoh", "a zenoh camera, drive or [ros2] section needs a [zenoh] section".into()));
@@ -549,11 +452,6 @@ impl RuntimeConfig {
             }
             _ => {}
         }
-        if let DriveSinkConfig::Can { interface } = &self.drive
-            && (interface.is_empty() || interface.len() > 15)
-        {
-            return Err(bad("drive.interface", format!("\"{interface}\" is not a network interface name")));
-        }
         Ok(())
     }
 }
@@ -568,27 +466,7 @@ fn open_plain_endpoint(endpoint: &str) -> bool {
     !(host.starts_with("127.") || host == "localhost" || host == "[::1]")
 }
 
-/// A zenoh key to publish or subscribe on without wildcards: non-empty `/`-separated chunks
-/// free of zenoh's special characters (`*`, `$`, `#`, `?`).
-fn check_key(key: &str) -> Result<(), String> {
-    if key.is_empty() || key.split('/').any(|c| c.is_empty() || c.contains(['*', '$', '#', '?'])) {
-        return Err(format!("\"{key}\" is not a zenoh key (non-empty chunks separated by /, no * $ # ?)"));
-    }
-    Ok(())
-}
-
-/// A ROS 2 topic name that is also a valid part of a zenoh key: non-empty chunks of letters,
-/// digits and `_`, separated by `/` (ROS 2's own rule, which keeps zenoh's wildcards and
-/// separators out).
-/// The one rule for topic names, used by the runtime's config and by `serve`'s.
-pub fn check_topic(topic: &str) -> Result<(), String> {
-    let t = topic.trim_start_matches('/');
-    let chunk_ok = |c: &str| !c.is_empty() && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_');
-    if t.is_empty() || !t.split('/').all(chunk_ok) || t.starts_with(|c: char| c.is_ascii_digit()) {
-        return Err(format!("\"{topic}\" is not a ROS 2 topic name (letters, digits and _ in chunks separated by /)"));
-    }
-    Ok(())
-}
+pub use crate::io::{check_key, check_topic};
 
 impl RuntimeConfig {
     /// The goals to drive and the arrival tolerance: `[goal]` as a mission of one.
@@ -608,9 +486,9 @@ impl RuntimeConfig {
     /// namespace) in the drive's key style, `drive.domain_id` where given (load refuses one
     /// that disagrees with `ros2.domain_id`). `None` for other sinks.
     pub fn drive_graph(&self) -> Option<crate::io::ros2::Graph> {
-        let DriveSinkConfig::Zenoh { key_style, domain_id, .. } = &self.drive else { return None };
+        let DriveSinkConfig::Zenoh(z) = &self.drive else { return None };
         let node = self.ros2.as_ref().map(|r| r.graph()).unwrap_or_default();
-        Some(crate::io::ros2::Graph { style: *key_style, domain_id: domain_id.unwrap_or(node.domain_id), ..node })
+        Some(crate::io::ros2::Graph { style: z.key_style, domain_id: z.domain_id.unwrap_or(node.domain_id), ..node })
     }
 }
 

@@ -179,16 +179,7 @@ impl DatasetCamera {
     pub fn pinhole(&self) -> slamnav_slam::PinholeCamera {
         let k = &self.intrinsics;
         let baseline = self.depth.as_ref().and_then(|d| d.baseline_m).unwrap_or(DEFAULT_BASELINE_M);
-        slamnav_slam::PinholeCamera {
-            width: k.width,
-            height: k.height,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            distortion: k.distortion.unwrap_or([0.0; 5]),
-            bf: baseline * k.fx,
-        }
+        slamnav_slam::PinholeCamera::rgbd(k.width, k.height, [k.fx, k.fy, k.cx, k.cy], k.distortion, baseline)
     }
 }
 

@@ -88,7 +88,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     camera.noise_seed = opts.seed;
     let mut renderer = Renderer::new(camera);
     let mut img = renderer.new_image();
-    let pinhole = slamnav_runtime::io::sim::pinhole_of(&camera);
+    let pinhole = slamnav_runtime::io::source::sim::pinhole_of(&camera);
     // The tour's speed is the robot's top speed (the relocalisation's reach).
     let config = opts.tracker.unwrap_or_else(|| TrackerConfig {
         max_speed_mps: opts.drive.linear_mps,

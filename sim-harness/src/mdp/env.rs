@@ -319,7 +319,7 @@ impl NavEnv {
     ) -> Result<Self, crate::SimError> {
         let k = camera.intrinsics;
         let robot_from_camera = robot.robot_from_camera(world.camera_height_m);
-        let pipeline = Pipeline::new(slamnav_runtime::io::sim::pinhole_of(&camera), spec, robot_from_camera)
+        let pipeline = Pipeline::new(slamnav_runtime::io::source::sim::pinhole_of(&camera), spec, robot_from_camera)
             .map_err(|e| crate::SimError::Invalid(e.to_string()))?;
         Ok(Self {
             sim: SimRobot::new(world, camera, robot, Isometry2::identity(), 0),
@@ -354,7 +354,7 @@ impl NavEnv {
     pub fn through_wider_camera(mut self, camera: CameraConfig) -> Result<Self, crate::SimError> {
         let policy = *self.pipeline.camera();
         let spec = *self.pipeline.spec();
-        let wide = slamnav_runtime::io::sim::pinhole_of(&camera);
+        let wide = slamnav_runtime::io::source::sim::pinhole_of(&camera);
         let crop = FovCrop::new(&wide, spec.camera_hfov_deg, Some((policy.width, policy.height))).map_err(|e| {
             crate::SimError::Invalid(format!(
                 "a {:.1}° camera for a {:.1}° policy: {e}",

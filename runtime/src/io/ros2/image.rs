@@ -363,16 +363,13 @@ impl CameraInfo {
             }
             other => return Err(format!("distortion model \"{other}\" is not supported (plumb_bob is)")),
         }
-        let camera = slamnav_slam::PinholeCamera {
-            width: self.width,
-            height: self.height,
-            fx: self.k[0],
-            fy: self.k[4],
-            cx: self.k[2],
-            cy: self.k[5],
-            distortion,
-            bf: baseline_m * self.k[0],
-        };
+        let camera = slamnav_slam::PinholeCamera::rgbd(
+            self.width,
+            self.height,
+            [self.k[0], self.k[4], self.k[2], self.k[5]],
+            Some(distortion),
+            baseline_m,
+        );
         if let Some((field, reason)) = camera.intrinsics_problem() {
             return Err(format!("the calibration's {field}: {reason}"));
         }

@@ -197,6 +197,17 @@ pub fn time_of_ns(ns: u64) -> Time {
 /// stop at 32 elements and CDR lays a nested fixed array out the same as a flat one).
 pub type Covariance = [[f64; 6]; 6];
 
+/// A stamp this far behind the last one used is not a late image but a new timeline: the last
+/// stamp was an outlier (one image stamped a day ahead) or the driver's clock restarted. Going
+/// on from it keeps one bad stamp from making every later image stale; the image's age is
+/// still judged by the loop from its own stamp.
+const STAMP_JUMP_BACK_S: f64 = 1.0;
+
+/// Whether `stamp_s` comes after `last_s` on the camera's timeline (see [`STAMP_JUMP_BACK_S`]).
+pub fn after_last(last_s: Option<f64>, stamp_s: f64) -> bool {
+    last_s.is_none_or(|t| stamp_s > t || t - stamp_s > STAMP_JUMP_BACK_S)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

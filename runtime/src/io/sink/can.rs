@@ -4,8 +4,52 @@
 //! `scripts/check_can.py` (cantools). The SocketCAN I/O lives behind the `can` feature; on a
 //! kernel without CAN sockets opening the interface fails with an error that names it.
 
+use super::SinkKind;
+use crate::io::{Edges, Invalid, IoError};
 use crate::messages::DriveCommand;
 use crate::messages::StopReason;
+use serde::{Deserialize, Serialize};
+
+/// The longest Linux network interface name, bytes (`IFNAMSIZ` − 1).
+const MAX_INTERFACE_NAME_BYTES: usize = 15;
+
+/// `[drive]` with `sink = "can"`: the frames of deploy/can/slamnav_drive.dbc via socketcan
+/// (crate feature `can`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanSinkConfig {
+    pub interface: String,
+}
+
+impl SinkKind for CanSinkConfig {
+    fn validate(&self) -> Result<(), Invalid> {
+        let name = &self.interface;
+        if name.is_empty() || name.len() > MAX_INTERFACE_NAME_BYTES {
+            return Err(Invalid::new("interface", format!("\"{name}\" is not a network interface name")));
+        }
+        Ok(())
+    }
+
+    fn not_built(&self) -> Option<IoError> {
+        (!cfg!(feature = "can")).then(|| self.needs_the_feature())
+    }
+
+    #[cfg(feature = "can")]
+    fn open(&self, _edges: &mut Edges) -> Result<Box<dyn super::DriveSink>, IoError> {
+        Ok(Box::new(CanSink::open(&self.interface)?))
+    }
+
+    #[cfg(not(feature = "can"))]
+    fn open(&self, _edges: &mut Edges) -> Result<Box<dyn super::DriveSink>, IoError> {
+        Err(self.needs_the_feature())
+    }
+}
+
+impl CanSinkConfig {
+    fn needs_the_feature(&self) -> IoError {
+        IoError::NotBuilt { what: format!("drive.sink = \"can\" (interface {})", self.interface), feature: "can" }
+    }
+}
 
 /// SLAMNAV_DRIVE_CMD.
 pub const DRIVE_COMMAND_ID: u16 = 0x101;

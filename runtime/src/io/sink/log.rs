@@ -2,10 +2,23 @@
 //! one keeps them in memory beside another sink (tests, and comparing two runs command by
 //! command).
 
-use super::{DriveSink, IoError};
+use super::{DriveSink, IoError, SinkKind};
+use crate::io::Edges;
 use crate::messages::DriveCommand;
 use crate::messages::StopReason;
+use serde::{Deserialize, Serialize};
 use std::io::Write;
+
+/// `[drive]` with `sink = "log"`: every command printed on stdout (dry runs).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogSinkConfig {}
+
+impl SinkKind for LogSinkConfig {
+    fn open(&self, _edges: &mut Edges) -> Result<Box<dyn DriveSink>, IoError> {
+        Ok(Box::new(LogSink::new(std::io::stdout())))
+    }
+}
 
 pub struct LogSink<W: Write> {
     out: W,

@@ -1,14 +1,111 @@
 //! Camera sources: where frames come from (the embedded simulator, zenoh, ROS 2, a TUM folder).
 //! Each hands the loop the newest well-formed frame and counts what it refused.
+//!
+//! Each kind is one module owning its `[camera]` section (a `…CameraConfig` read by
+//! `config::CameraSourceConfig`, where the kinds are listed), its checks, what
+//! `--check-config` can know without opening it, and its opening: [`SourceKind`].
 
 pub mod crop;
+pub mod ros2;
+pub mod sim;
 pub mod tum;
-#[cfg(feature = "zenoh")]
 pub mod zenoh;
 
-use super::IoError;
+use super::{DriveSink, Edges, GroundTruth, Invalid, IoError};
 pub use crate::messages::{RejectCounts, StampClock};
+use nalgebra::Isometry3;
+use slamnav_slam::PinholeCamera;
 use slamnav_slam::image::GrayImage;
+
+/// What the rest of the config says that a camera section's checks may depend on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionContext {
+    /// `loop.period_s`.
+    pub period_s: f64,
+}
+
+/// A kind of camera source, as its config section describes it.
+pub trait SourceKind {
+    /// The section's own checks; keys relative to `[camera]`.
+    fn validate(&self, ctx: &SectionContext) -> Result<(), Invalid>;
+    /// Resolves relative paths in the section against the config file's folder.
+    fn resolve_paths(&mut self, _base: &std::path::Path) {}
+    /// A simulated camera (the embedded simulator, a dataset): it waits for the loop, so
+    /// lock-step pacing may wait on it.
+    fn simulated(&self) -> bool {
+        false
+    }
+    /// It subscribes over zenoh (the config needs a `[zenoh]` section).
+    fn uses_zenoh(&self) -> bool {
+        false
+    }
+    /// It is a whole robot and drives its own (the embedded simulator: `drive.sink = "sim"`).
+    fn brings_its_drive(&self) -> bool {
+        false
+    }
+    /// The camera model, as far as it is known without opening the camera (what
+    /// `--check-config` checks the policy against): `None` when it arrives with the data (a
+    /// ROS 2 CameraInfo). An error for a source this binary cannot open (a crate feature not
+    /// built), a world that does not load, a dataset that does not open.
+    fn model_before_opening(&self) -> Result<Option<PinholeCamera>, IoError>;
+    /// Opens the source. `drive` is the sink the run will command: a source that waits before
+    /// the run (for a calibration) commands zero on it meanwhile.
+    fn open(&self, edges: &mut Edges, drive: Option<&mut dyn DriveSink>) -> Result<OpenedCamera, IoError>;
+}
+
+/// An opened camera source and what the run needs of it.
+pub struct OpenedCamera {
+    pub source: Box<dyn CameraSource>,
+    /// The camera as SLAM uses it.
+    pub model: PinholeCamera,
+    pub robot_from_camera: Isometry3<f64>,
+    /// The robot's own drive, for a source that is a whole robot (the embedded simulator).
+    pub drive: Option<Box<dyn DriveSink>>,
+    /// The true pose, where it is known (the simulator).
+    pub truth: Option<Box<dyn GroundTruth>>,
+    /// One line for the operator on what was opened.
+    pub description: String,
+}
+
+/// The image sides a configured camera may have, pixels: from the smallest on which a keypoint
+/// fits the extractor's border to the largest SLAM accepts.
+pub const CAMERA_SIDES_PX: std::ops::RangeInclusive<u32> =
+    MIN_CAMERA_SIDE_PX..=*slamnav_slam::camera::IMAGE_SIDE_PX.end();
+
+/// The smallest camera side a config may give, pixels: below it no keypoint fits the
+/// extractor's border.
+pub const MIN_CAMERA_SIDE_PX: u32 = 16;
+
+/// Checks the camera's mount keys.
+pub(crate) fn check_mount(mount: &Mount) -> Result<(), Invalid> {
+    super::positive("mount.height_m", mount.height_m)?;
+    if !mount.forward_m.is_finite() {
+        return Err(Invalid::new("mount.forward_m", format!("must be a finite number, got {}", mount.forward_m)));
+    }
+    Ok(())
+}
+
+/// Where the camera sits on the robot (level, looking forward).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Mount {
+    pub height_m: f64,
+    #[serde(default)]
+    pub forward_m: f64,
+}
+
+impl Mount {
+    /// `robot_from_camera` for an optical frame (x right, y down, z forward).
+    pub fn robot_from_camera(&self) -> Isometry3<f64> {
+        let r = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        Isometry3::from_parts(
+            nalgebra::Translation3::new(self.forward_m, 0.0, self.height_m),
+            nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+        )
+    }
+}
 
 /// One RGB-D frame in the form the pipeline takes (reused between periods).
 #[derive(Debug, Clone)]

@@ -1,10 +1,55 @@
-//! A TUM RGB-D dataset folder as a camera: one frame per call, in order (bench and debugging;
-//! the loop's pacing decides the rate).
+//! `camera.source = "tum"`: a TUM RGB-D dataset folder as a camera, one frame per call, in
+//! order (bench and debugging; the loop's pacing decides the rate).
 
-use super::{CameraSource, Frame, IoError};
+use super::{CameraSource, Frame, IoError, Mount, OpenedCamera, SectionContext, SourceKind, check_mount};
 use crate::dataset::tum::TumSequence;
+use crate::io::{DriveSink, Edges, Invalid};
+use serde::{Deserialize, Serialize};
 use slamnav_slam::PinholeCamera;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// `[camera]` with `source = "tum"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TumCameraConfig {
+    /// The folder (relative to the config file's).
+    pub dataset: PathBuf,
+    pub mount: Mount,
+}
+
+impl SourceKind for TumCameraConfig {
+    fn validate(&self, _ctx: &SectionContext) -> Result<(), Invalid> {
+        check_mount(&self.mount)
+    }
+
+    fn resolve_paths(&mut self, base: &Path) {
+        self.dataset = crate::io::session::resolve(base, &self.dataset);
+    }
+
+    fn simulated(&self) -> bool {
+        true
+    }
+
+    fn model_before_opening(&self) -> Result<Option<PinholeCamera>, IoError> {
+        Ok(Some(TumSource::open(&self.dataset).map_err(|e| unavailable(&self.dataset, e))?.camera()))
+    }
+
+    fn open(&self, _edges: &mut Edges, _drive: Option<&mut dyn DriveSink>) -> Result<OpenedCamera, IoError> {
+        let source = TumSource::open(&self.dataset).map_err(|e| unavailable(&self.dataset, e))?;
+        Ok(OpenedCamera {
+            model: source.camera(),
+            description: format!("TUM dataset {} ({} frames)", self.dataset.display(), source.seq.frames.len()),
+            source: Box::new(source),
+            robot_from_camera: self.mount.robot_from_camera(),
+            drive: None,
+            truth: None,
+        })
+    }
+}
+
+fn unavailable(dir: &Path, e: crate::Error) -> IoError {
+    IoError::Unavailable { what: format!("camera.dataset {}", dir.display()), reason: e.to_string() }
+}
 
 pub struct TumSource {
     seq: TumSequence,

@@ -217,7 +217,7 @@ pub fn serve(cfg: &ServeConfig, shutdown: &AtomicBool) -> Result<ServeReport, Si
         status_messages: 0,
     };
     let mut plan = FaultPlan::new(cfg.faults.clone(), cfg.period_s);
-    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::sim::pinhole_of(robot.sim.camera()));
+    let ros2_camera = cfg.ros2.as_ref().map(|_| slamnav_runtime::io::source::sim::pinhole_of(robot.sim.camera()));
     let run = Episode { cfg, shutdown, commands: &commands, statuses: &statuses, started: Instant::now(), ros2_camera };
     let mut counts = Counts::default();
     let outcome = match cfg.pacing {

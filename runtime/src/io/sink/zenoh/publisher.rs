@@ -1,10 +1,9 @@
-//! Drive commands over zenoh: the ROS 2 Twist on the key zenoh-bridge-ros2dds maps `/cmd_vel`
-//! to (or rmw_zenoh's), and the JSON status message.
+//! The zenoh drive's publishers: the Twist (or TwistStamped) in CDR, and the JSON status.
 
-use super::{DriveCommand, DriveSink, Heartbeat};
 use crate::io::IoError;
 use crate::io::wire::{self, Header, Time, TwistStamped};
 use crate::io::zenoh::unavailable;
+use crate::io::{DriveCommand, DriveSink, Heartbeat};
 use crate::messages::StopReason;
 use zenoh::Wait;
 

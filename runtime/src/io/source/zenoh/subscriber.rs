@@ -1,9 +1,9 @@
 //! `RgbdFrame`s over zenoh: the newest well-formed frame, malformed ones counted.
 
-use super::{CameraSource, Frame, StampClock};
 use crate::io::IoError;
 use crate::io::wire;
 use crate::io::zenoh::unavailable;
+use crate::io::{CameraSource, Frame, StampClock};
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};

@@ -1,5 +1,4 @@
-//! The embedded simulator as camera, robot and ground truth (crate feature `sim`): the default
-//! platform, so the runtime runs end to end on any machine.
+//! The embedded simulator as camera, robot and ground truth (crate feature `sim`).
 //!
 //! The drive latches each command; the camera first moves the robot through the control period
 //! the last command covered, then renders the pose it reached. Both share one state, so a
@@ -8,7 +7,7 @@
 //! time passes: on the robot a `send` is a message, and the simulator's physics (a collision
 //! query against the world per step) must not count as the loop's own work.
 
-use super::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
+use crate::io::{CameraSource, DriveSink, Frame, GroundTruth, IoError};
 use crate::messages::DriveCommand;
 use crate::messages::StopReason;
 use nalgebra::{Isometry2, Isometry3, Vector2};
@@ -22,16 +21,7 @@ use std::rc::Rc;
 /// nothing of the simulator.
 pub fn pinhole_of(camera: &CameraConfig) -> PinholeCamera {
     let k = camera.intrinsics;
-    PinholeCamera {
-        width: k.width,
-        height: k.height,
-        fx: k.fx,
-        fy: k.fy,
-        cx: k.cx,
-        cy: k.cy,
-        distortion: [0.0; 5],
-        bf: camera.depth.baseline_m * k.fx,
-    }
+    PinholeCamera::rgbd(k.width, k.height, [k.fx, k.fy, k.cx, k.cy], None, camera.depth.baseline_m)
 }
 
 struct State {
@@ -140,5 +130,9 @@ impl GroundTruth for SimTruth {
 
     fn collided(&self) -> bool {
         self.0.borrow().collided
+    }
+
+    fn world_from_start(&self) -> Isometry2<f64> {
+        self.0.borrow().robot.world_from_start()
     }
 }
