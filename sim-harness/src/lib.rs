@@ -26,6 +26,19 @@ pub enum SimError {
     Policy(#[from] slamnav_runtime::policy::PolicyError),
     #[error("{0}")]
     Invalid(String),
+    /// Another process trains this run folder (it holds `run.lock`): wait for it or stop it.
+    #[error("{dir} is being trained by {holder}: one trainer per run folder (wait for it, or stop it first)")]
+    RunLocked { dir: String, holder: String },
+    /// A new run was asked for in a folder that already holds one: resume it instead.
+    #[error("{dir} already holds a run: continue it with --resume {dir}")]
+    RunExists { dir: String },
+    /// An environment worker failed or stopped (its episode is lost; the others may go on).
+    #[error("environment {index}: {reason}")]
+    Environment { index: usize, reason: String },
+    /// A `VecEnv` call out of order (a receive with no step in flight, an index out of range):
+    /// a bug in the caller, not in the input.
+    #[error("{0}")]
+    Usage(String),
     #[error("{path}: {source}")]
     Io {
         path: String,

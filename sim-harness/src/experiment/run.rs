@@ -90,11 +90,7 @@ impl Run {
     /// A new run folder (refuses to overwrite one that has a checkpoint).
     pub fn create(dir: &Path, method: MethodConfig) -> Result<Self, SimError> {
         if dir.join("checkpoint").exists() {
-            return Err(SimError::Invalid(format!(
-                "{} already holds a run: continue it with --resume {}",
-                dir.display(),
-                dir.display()
-            )));
+            return Err(SimError::RunExists { dir: dir.display().to_string() });
         }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         // A trainer still in its warm-up has no checkpoint yet, but holds the lock.
@@ -259,10 +255,7 @@ pub fn lock(dir: &Path) -> Result<RunLock, SimError> {
             let _ = file.read_to_string(&mut holder);
             let holder = holder.trim();
             let who = if holder.is_empty() { "another process".to_string() } else { format!("process {holder}") };
-            return Err(SimError::Invalid(format!(
-                "{} is being trained by {who}: one trainer per run folder (wait for it, or stop it first)",
-                dir.display()
-            )));
+            return Err(SimError::RunLocked { dir: dir.display().to_string(), holder: who });
         }
         Err(TryLockError::Error(e)) => return Err(io_err(&path)(e)),
     }

@@ -229,107 +229,206 @@ pub fn train_locked(
     stop_after_steps: Option<u64>,
     reporter: &mut dyn Reporter,
 ) -> Result<Progress, SimError> {
-    let m = &run.method;
-    let tc = &m.training;
-    let file = run.dir.join("config.toml").display().to_string();
-    tc.validate(&file)?;
-    let obs_dims = m.observation_spec().dims();
-    let (mut progress, resumed) = open_session(run)?;
-    let (mut agent, mut replay) = load_learner(run, obs_dims, resumed)?;
-    if tc.normalize_observations && agent.normalizer().is_none() && agent.updates() > 0 {
-        return Err(SimError::Invalid(format!(
-            "{file}: training.normalize_observations is on, but this run has trained {} updates on raw \
-             observations: start a new run to train with it",
-            agent.updates()
-        )));
+    let mut s = Session::open(run, stop_after_steps)?;
+    if s.progress.steps == 0 && !s.resumed {
+        s.evaluate(reporter)?;
     }
-    let mut rng = SplitMix64::new(progress.rng_state);
-    // Each session draws fresh episode seeds (restarted episodes are new episodes).
-    let env_seed = tc.seed.wrapping_add(u64::from(progress.sessions).wrapping_mul(0x9E37_79B9));
-    let schedule: SamplerSchedule = match tc.goal_curriculum {
-        Some(c) => std::sync::Arc::new(move |step| c.sampler_at(step)),
-        None => fixed_schedule(),
-    };
-    let mut training_method = m.clone();
-    if let Some(limit) = tc.max_episode_steps {
-        training_method.episode.max_steps = limit;
-    }
-    let mut envs = VecEnv::new(tc.envs, env_seed, progress.steps, schedule, |_| training_method.environment())?;
-    let mut obs = envs.initial_observations();
-    let n = envs.len();
-    let mut batch = Batch::default();
-    let mut recent: VecDeque<bool> = VecDeque::with_capacity(RECENT_EPISODES);
-    let mut update_credit = 0.0f64;
-    // Updates due but not yet run (with `overlap_updates`: run during the next step).
-    let mut pending_updates = 0u32;
-    let mut log = UpdateLog::default();
-    let session_start = Instant::now();
-    let wall_before = progress.wall_s;
-    let session_first_step = progress.steps;
-    let mut next_ckpt = (progress.steps / tc.checkpoint_every_steps + 1) * tc.checkpoint_every_steps;
-    let mut next_eval = (progress.steps / tc.eval_every_steps + 1) * tc.eval_every_steps;
-    let session_limit = stop_after_steps.map(|s| progress.steps + s).unwrap_or(u64::MAX);
-    let mut flat = vec![0.0f32; n * obs_dims];
-    // Each environment's running episode (a resumed session starts fresh episodes); its
-    // `periods` is what the budget has counted of it so far.
-    let mut episode_rows: Vec<EpisodeRow> =
-        envs.initial_starts().into_iter().enumerate().map(|(i, start)| EpisodeRow::new(i, start)).collect();
-    // With hindsight relabelling: each environment's running episode, decision by decision.
-    let mut running: Vec<Vec<hindsight::Stored>> = vec![Vec::new(); n];
-    let spec = m.observation_spec();
-    let mut warmup = WarmupActor::new(tc.warmup_controller, &spec, n)?;
-    let wall = || wall_before + session_start.elapsed().as_secs_f64();
-
-    if progress.steps == 0 && !resumed {
-        let summary = evaluate_actor(m, &agent, tc.eval_episodes, n, 0, 0.0)?;
-        let row = EvalRow { step: 0, wall_s: 0.0, summary };
-        append_csv(&run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
-        reporter.evaluated(&row);
-        progress.last_eval = Some(row.summary);
-    }
-
-    let running_budget = |p: &Progress| p.steps < tc.total_steps && p.steps < session_limit;
+    let tc = &run.method.training;
+    let n = s.envs.len();
     let round_robin = tc.stepping == Stepping::RoundRobin;
     let every: Vec<usize> = (0..n).collect();
-    // The action each environment is stepping with, and the environments waiting for their
-    // next one: at first all of them; then those whose results were just stored (one in
-    // round-robin, all in lock-step).
-    let mut actions = vec![[0.0f32; ACTION_DIMS]; n];
+    // The environments waiting for their next action: at first all of them; then those whose
+    // results were just stored (one in round-robin, all in lock-step).
     let mut waiting = every.clone();
     let mut turn = 0usize;
-
-    while running_budget(&progress) {
+    while s.progress.steps < tc.total_steps && s.progress.steps < s.session_limit {
         // Act, and (with `overlap_updates`) learn from what is already stored while they step.
-        let chosen = if progress.steps < tc.warmup_steps {
-            warmup.act_for(&waiting, &obs, &mut rng)
-        } else {
-            explore(&agent, &waiting, &obs, &mut flat, tc.noise_at(progress.steps), &mut rng)
-        };
-        for (&i, a) in waiting.iter().zip(chosen) {
-            actions[i] = a;
-            envs.send(i, a, progress.steps)?;
-        }
-        if pending_updates > 0 {
-            let due = std::mem::take(&mut pending_updates);
-            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
-                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
-            })?;
+        s.act(&waiting)?;
+        if s.pending_updates > 0 {
+            s.run_pending_updates()?;
         }
         // Store what came back: environment `turn`'s result (round-robin) or every result.
         let group: Vec<usize> = if round_robin { vec![turn] } else { every.clone() };
         turn = (turn + 1) % n;
+        s.collect(&group)?;
+        s.credit_updates(group.len())?;
+        let interrupted = reporter.should_stop();
+        let done = s.progress.steps >= tc.total_steps;
+        let boundary = s.progress.steps >= s.next_eval
+            || s.progress.steps >= s.next_ckpt
+            || done
+            || s.progress.steps >= s.session_limit
+            || interrupted;
+        if s.pending_updates > 0 && (!tc.overlap_updates || boundary) {
+            s.run_pending_updates()?;
+        }
+        s.progress.updates = s.agent.updates();
+        let elapsed = s.session_start.elapsed().as_secs_f64().max(1e-9);
+        reporter.progress(
+            &s.progress,
+            recent_rate(&s.recent),
+            s.log.last_loss,
+            (s.progress.steps - s.session_first_step) as f64 / elapsed,
+        );
+        if s.progress.steps >= s.next_eval || done {
+            s.next_eval += tc.eval_every_steps;
+            s.evaluate(reporter)?;
+        }
+        if s.progress.steps >= s.next_ckpt || done || s.progress.steps >= s.session_limit || interrupted {
+            s.next_ckpt += tc.checkpoint_every_steps;
+            s.checkpoint(done)?;
+        }
+        if interrupted {
+            break;
+        }
+        waiting = group;
+    }
+    Ok(s.progress)
+}
+
+/// One training session on a run folder, in the phases of a step: opening the run
+/// ([`Session::open`]), acting and collecting what the environments return (episodes, their
+/// rows, hindsight copies), learning (update credit and updates), and evaluating and
+/// checkpointing at their boundaries.
+struct Session<'r> {
+    run: &'r Run,
+    progress: Progress,
+    /// Whether the session continues a checkpoint.
+    resumed: bool,
+    agent: Td3,
+    replay: ReplayBuffer,
+    rng: SplitMix64,
+    envs: VecEnv,
+    obs: Vec<Vec<f32>>,
+    /// The action each environment is stepping with.
+    actions: Vec<[f32; ACTION_DIMS]>,
+    /// Batch buffer of the actor's forward pass.
+    flat: Vec<f32>,
+    warmup: WarmupActor,
+    spec: ObservationSpec,
+    /// Each environment's running episode (a resumed session starts fresh episodes); its
+    /// `periods` is what the budget has counted of it so far.
+    episode_rows: Vec<EpisodeRow>,
+    /// With hindsight relabelling: each environment's running episode, decision by decision.
+    running: Vec<Vec<hindsight::Stored>>,
+    recent: VecDeque<bool>,
+    batch: Batch,
+    update_credit: f64,
+    /// Updates due but not yet run (with `overlap_updates`: run during the next step).
+    pending_updates: u32,
+    log: UpdateLog,
+    session_start: Instant,
+    wall_before: f64,
+    session_first_step: u64,
+    next_ckpt: u64,
+    next_eval: u64,
+    session_limit: u64,
+}
+
+impl<'r> Session<'r> {
+    /// Checks the run's settings, resumes or starts its counters, learner and replay, and
+    /// starts the environments.
+    fn open(run: &'r Run, stop_after_steps: Option<u64>) -> Result<Self, SimError> {
+        let m = &run.method;
+        let tc = &m.training;
+        let file = run.dir.join("config.toml").display().to_string();
+        tc.validate(&file)?;
+        let obs_dims = m.observation_spec().dims();
+        let (progress, resumed) = open_session(run)?;
+        let (agent, replay) = load_learner(run, obs_dims, resumed)?;
+        if tc.normalize_observations && agent.normalizer().is_none() && agent.updates() > 0 {
+            return Err(SimError::Invalid(format!(
+                "{file}: training.normalize_observations is on, but this run has trained {} updates on raw \
+                 observations: start a new run to train with it",
+                agent.updates()
+            )));
+        }
+        let rng = SplitMix64::new(progress.rng_state);
+        // Each session draws fresh episode seeds (restarted episodes are new episodes).
+        let env_seed = tc.seed.wrapping_add(u64::from(progress.sessions).wrapping_mul(0x9E37_79B9));
+        let schedule: SamplerSchedule = match tc.goal_curriculum {
+            Some(c) => std::sync::Arc::new(move |step| c.sampler_at(step)),
+            None => fixed_schedule(),
+        };
+        let mut training_method = m.clone();
+        if let Some(limit) = tc.max_episode_steps {
+            training_method.episode.max_steps = limit;
+        }
+        let envs = VecEnv::new(tc.envs, env_seed, progress.steps, schedule, |_| training_method.environment())?;
+        let obs = envs.initial_observations();
+        let n = envs.len();
+        let episode_rows =
+            envs.initial_starts().into_iter().enumerate().map(|(i, start)| EpisodeRow::new(i, start)).collect();
+        let spec = m.observation_spec();
+        let warmup = WarmupActor::new(tc.warmup_controller, &spec, n)?;
+        Ok(Self {
+            run,
+            resumed,
+            agent,
+            replay,
+            rng,
+            obs,
+            actions: vec![[0.0f32; ACTION_DIMS]; n],
+            flat: vec![0.0f32; n * obs_dims],
+            warmup,
+            spec,
+            episode_rows,
+            running: vec![Vec::new(); n],
+            recent: VecDeque::with_capacity(RECENT_EPISODES),
+            batch: Batch::default(),
+            update_credit: 0.0,
+            pending_updates: 0,
+            log: UpdateLog::default(),
+            session_start: Instant::now(),
+            wall_before: progress.wall_s,
+            session_first_step: progress.steps,
+            next_ckpt: (progress.steps / tc.checkpoint_every_steps + 1) * tc.checkpoint_every_steps,
+            next_eval: (progress.steps / tc.eval_every_steps + 1) * tc.eval_every_steps,
+            session_limit: stop_after_steps.map(|s| progress.steps + s).unwrap_or(u64::MAX),
+            envs,
+            progress,
+        })
+    }
+
+    /// The run's wall time so far, seconds: earlier sessions' and this one's.
+    fn wall(&self) -> f64 {
+        self.wall_before + self.session_start.elapsed().as_secs_f64()
+    }
+
+    /// Chooses and sends the next action of each of the `waiting` environments: the warm-up
+    /// actor's, then the actor's with exploration noise.
+    fn act(&mut self, waiting: &[usize]) -> Result<(), SimError> {
+        let tc = &self.run.method.training;
+        let chosen = if self.progress.steps < tc.warmup_steps {
+            self.warmup.act_for(waiting, &self.obs, &mut self.rng)
+        } else {
+            let sigma = tc.noise_at(self.progress.steps);
+            explore(&self.agent, waiting, &self.obs, &mut self.flat, sigma, &mut self.rng)
+        };
+        for (&i, a) in waiting.iter().zip(chosen) {
+            self.actions[i] = a;
+            self.envs.send(i, a, self.progress.steps)?;
+        }
+        Ok(())
+    }
+
+    /// Stores what the environments `group` returned: the transition, the episode's row, and at
+    /// an episode's end its log row and (with hindsight) its relabelled copies.
+    fn collect(&mut self, group: &[usize]) -> Result<(), SimError> {
+        let m = &self.run.method;
+        let tc = &m.training;
         let transitions: Vec<(usize, crate::mdp::vec_env::Transition)> =
-            group.iter().map(|&i| envs.receive_from(i).map(|t| (i, t))).collect::<Result<_, _>>()?;
+            group.iter().map(|&i| self.envs.receive_from(i).map(|t| (i, t))).collect::<Result<_, _>>()?;
         for (i, t) in transitions {
-            let row = &mut episode_rows[i];
+            let row = &mut self.episode_rows[i];
             // Budgets count control periods, whatever the decision period (action_repeat).
-            progress.steps += u64::from(t.result.info.step.saturating_sub(row.periods));
+            self.progress.steps += u64::from(t.result.info.step.saturating_sub(row.periods));
             let next = t.final_observation.as_deref().unwrap_or(&t.observation);
-            replay.push(&obs[i], &actions[i], t.result.reward as f32, next, t.result.terminated);
+            self.replay.push(&self.obs[i], &self.actions[i], t.result.reward as f32, next, t.result.terminated);
             if tc.hindsight.is_some() {
-                running[i].push(hindsight::Stored {
-                    observation: obs[i].clone(),
-                    action: actions[i],
+                self.running[i].push(hindsight::Stored {
+                    observation: self.obs[i].clone(),
+                    action: self.actions[i],
                     next_observation: next.to_vec(),
                     trace: t.trace,
                 });
@@ -339,98 +438,99 @@ pub fn train_locked(
             row.episode_return += t.result.reward;
             row.pose_penalties += u32::from(t.result.info.reward_case == RewardCase::Pose);
             if t.result.terminated || t.result.truncated {
-                row.episode = progress.episodes;
+                row.episode = self.progress.episodes;
                 row.outcome = t.result.info.outcome;
-                append_csv(&run.dir.join("episodes.csv"), EPISODES_CSV_HEADER, &*row)?;
+                append_csv(&self.run.dir.join("episodes.csv"), EPISODES_CSV_HEADER, &*row)?;
                 // A worker answers an ended episode with the next one's start, or with an error.
-                let start = t.started.ok_or_else(|| {
-                    SimError::Invalid(format!("environment {i} ended an episode without starting the next"))
+                let start = t.started.ok_or_else(|| SimError::Environment {
+                    index: i,
+                    reason: "ended an episode without starting the next".into(),
                 })?;
                 *row = EpisodeRow::new(i, start);
-                progress.episodes += 1;
-                warmup.episode_ended(i);
+                self.progress.episodes += 1;
+                self.warmup.episode_ended(i);
                 if let Some(h) = tc.hindsight {
-                    let episode = std::mem::take(&mut running[i]);
+                    let episode = std::mem::take(&mut self.running[i]);
                     let copies = hindsight::future_copies(
                         &episode,
                         h.relabelled_per_decision,
-                        &spec,
+                        &self.spec,
                         m.reward,
                         &m.reward_constants,
-                        &mut rng,
+                        &mut self.rng,
                     );
                     for c in &copies {
-                        replay.push(&c.observation, &c.action, c.reward, &c.next_observation, c.terminated);
-                        progress.relabelled += 1;
-                        progress.relabelled_arrivals += u64::from(c.case == RewardCase::Arrive);
+                        self.replay.push(&c.observation, &c.action, c.reward, &c.next_observation, c.terminated);
+                        self.progress.relabelled += 1;
+                        self.progress.relabelled_arrivals += u64::from(c.case == RewardCase::Arrive);
                     }
                 }
-                if recent.len() == RECENT_EPISODES {
-                    recent.pop_front();
+                if self.recent.len() == RECENT_EPISODES {
+                    self.recent.pop_front();
                 }
-                recent.push_back(t.result.info.outcome == Some(Outcome::Success));
+                self.recent.push_back(t.result.info.outcome == Some(Outcome::Success));
             }
-            obs[i] = t.observation;
+            self.obs[i] = t.observation;
         }
-        // Learn.
-        if progress.steps >= tc.warmup_steps && replay.len() >= tc.learner.batch_size {
-            if tc.normalize_observations && agent.normalizer().is_none() {
-                let fitted = ObsNormalizer::fit(replay.observations(), obs_dims, tc.observation_std_floor)?;
-                agent.set_normalizer(fitted)?;
-            }
-            update_credit += tc.updates_per_step * group.len() as f64;
-            let due = update_credit.floor();
-            update_credit -= due;
-            pending_updates += due as u32;
-        }
-        let interrupted = reporter.should_stop();
-        let done = progress.steps >= tc.total_steps;
-        let boundary = progress.steps >= next_eval
-            || progress.steps >= next_ckpt
-            || done
-            || progress.steps >= session_limit
-            || interrupted;
-        if pending_updates > 0 && (!tc.overlap_updates || boundary) {
-            let due = std::mem::take(&mut pending_updates);
-            run_updates(due, &mut agent, &replay, &mut rng, &mut batch, &mut log, |updates, l| {
-                train_row(&run.dir, &progress, updates, wall(), &recent, l, tc.noise_at(progress.steps))
-            })?;
-        }
-        progress.updates = agent.updates();
-        let elapsed = session_start.elapsed().as_secs_f64().max(1e-9);
-        reporter.progress(
-            &progress,
-            recent_rate(&recent),
-            log.last_loss,
-            (progress.steps - session_first_step) as f64 / elapsed,
-        );
-        // Evaluate and checkpoint.
-        if progress.steps >= next_eval || progress.steps >= tc.total_steps {
-            next_eval += tc.eval_every_steps;
-            let w = wall();
-            let summary = evaluate_actor(m, &agent, tc.eval_episodes, n, progress.steps, w)?;
-            let row = EvalRow { step: progress.steps, wall_s: w, summary };
-            append_csv(&run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
-            reporter.evaluated(&row);
-            progress.last_eval = Some(row.summary);
-            // The curves are a picture of eval.csv, which is written: training goes on without one.
-            if let Err(e) = crate::experiment::curves::draw_run(&run.dir) {
-                reporter.warn(&format!("learning curves not drawn: {e}"));
-            }
-        }
-        if progress.steps >= next_ckpt || done || progress.steps >= session_limit || interrupted {
-            next_ckpt += tc.checkpoint_every_steps;
-            progress.rng_state = rng.state();
-            progress.wall_s = wall();
-            progress.finished = done;
-            save_checkpoint(run, &agent, &replay, &progress)?;
-        }
-        if interrupted {
-            break;
-        }
-        waiting = group;
+        Ok(())
     }
-    Ok(progress)
+
+    /// Credits the updates `stored` results earn once the warm-up is over and a batch is in the
+    /// buffer (fitting the observation normaliser first, if asked).
+    fn credit_updates(&mut self, stored: usize) -> Result<(), SimError> {
+        let tc = &self.run.method.training;
+        if self.progress.steps >= tc.warmup_steps && self.replay.len() >= tc.learner.batch_size {
+            if tc.normalize_observations && self.agent.normalizer().is_none() {
+                let obs_dims = self.spec.dims();
+                let fitted = ObsNormalizer::fit(self.replay.observations(), obs_dims, tc.observation_std_floor)?;
+                self.agent.set_normalizer(fitted)?;
+            }
+            self.update_credit += tc.updates_per_step * stored as f64;
+            let due = self.update_credit.floor();
+            self.update_credit -= due;
+            self.pending_updates += due as u32;
+        }
+        Ok(())
+    }
+
+    /// Runs the updates due, writing `train.csv` rows as they fall due.
+    fn run_pending_updates(&mut self) -> Result<(), SimError> {
+        let due = std::mem::take(&mut self.pending_updates);
+        let (dir, progress, recent) = (&self.run.dir, &self.progress, &self.recent);
+        let noise = self.run.method.training.noise_at(progress.steps);
+        let (start, before) = (self.session_start, self.wall_before);
+        let wall = || before + start.elapsed().as_secs_f64();
+        run_updates(due, &mut self.agent, &self.replay, &mut self.rng, &mut self.batch, &mut self.log, |updates, l| {
+            train_row(dir, progress, updates, wall(), recent, l, noise)
+        })
+    }
+
+    /// Evaluates the actor on the validation set and logs it (`eval.csv`, the curves).
+    fn evaluate(&mut self, reporter: &mut dyn Reporter) -> Result<(), SimError> {
+        let (m, n) = (&self.run.method, self.envs.len());
+        let (step, w) =
+            if self.progress.steps == 0 && !self.resumed { (0, 0.0) } else { (self.progress.steps, self.wall()) };
+        let summary = evaluate_actor(m, &self.agent, m.training.eval_episodes, n, step, w)?;
+        let row = EvalRow { step, wall_s: w, summary };
+        append_csv(&self.run.dir.join("eval.csv"), EVAL_CSV_HEADER, &row)?;
+        reporter.evaluated(&row);
+        self.progress.last_eval = Some(row.summary);
+        // The curves are a picture of eval.csv, which is written: training goes on without one.
+        if step > 0
+            && let Err(e) = crate::experiment::curves::draw_run(&self.run.dir)
+        {
+            reporter.warn(&format!("learning curves not drawn: {e}"));
+        }
+        Ok(())
+    }
+
+    /// Writes the checkpoint with the counters as they stand.
+    fn checkpoint(&mut self, done: bool) -> Result<(), SimError> {
+        self.progress.rng_state = self.rng.state();
+        self.progress.wall_s = self.wall();
+        self.progress.finished = done;
+        save_checkpoint(self.run, &self.agent, &self.replay, &self.progress)
+    }
 }
 
 const GIB: f64 = 1024.0 * 1024.0 * 1024.0;

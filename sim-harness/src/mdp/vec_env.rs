@@ -144,7 +144,7 @@ impl VecEnv {
                         }
                     }
                 })
-                .map_err(|e| SimError::Invalid(format!("cannot start environment thread: {e}")))?;
+                .map_err(|e| SimError::Environment { index: i, reason: format!("cannot start its thread: {e}") })?;
             workers.push(Worker { tx, rx, handle: Some(handle), first_obs, first_start });
         }
         Ok(Self { in_flight: vec![false; workers.len()], workers })
@@ -181,14 +181,10 @@ impl VecEnv {
     /// [`VecEnv::receive`] collects the results.
     pub fn send_step(&mut self, actions: &[[f32; 2]], clock: u64) -> Result<(), SimError> {
         if actions.len() != self.workers.len() {
-            return Err(SimError::Invalid(format!(
-                "{} actions for {} environments",
-                actions.len(),
-                self.workers.len()
-            )));
+            return Err(SimError::Usage(format!("{} actions for {} environments", actions.len(), self.workers.len())));
         }
         if self.in_flight.iter().any(|&f| f) {
-            return Err(SimError::Invalid("a step is already in flight: receive its results first".into()));
+            return Err(SimError::Usage("a step is already in flight: receive its results first".into()));
         }
         for (i, a) in actions.iter().enumerate() {
             self.send(i, *a, clock)?;
@@ -199,7 +195,7 @@ impl VecEnv {
     /// The results of the step [`VecEnv::send_step`] started, in environment order.
     pub fn receive(&mut self) -> Result<Vec<Transition>, SimError> {
         if !self.in_flight.iter().all(|&f| f) {
-            return Err(SimError::Invalid("no step in flight: send one first".into()));
+            return Err(SimError::Usage("no step in flight: send one first".into()));
         }
         (0..self.workers.len()).map(|i| self.receive_from(i)).collect()
     }
@@ -209,13 +205,13 @@ impl VecEnv {
     pub fn send(&mut self, i: usize, action: [f32; 2], clock: u64) -> Result<(), SimError> {
         let n = self.workers.len();
         let (Some(w), Some(flight)) = (self.workers.get(i), self.in_flight.get_mut(i)) else {
-            return Err(SimError::Invalid(format!("environment {i} of {n} does not exist")));
+            return Err(SimError::Usage(format!("environment {i} of {n} does not exist")));
         };
         if *flight {
-            return Err(SimError::Invalid(format!("environment {i} already has a step in flight")));
+            return Err(SimError::Usage(format!("environment {i} already has a step in flight")));
         }
         w.tx.send(Request::Step(action, clock))
-            .map_err(|_| SimError::Invalid(format!("environment thread {i} has stopped")))?;
+            .map_err(|_| SimError::Environment { index: i, reason: "its thread has stopped".into() })?;
         *flight = true;
         Ok(())
     }
@@ -224,15 +220,15 @@ impl VecEnv {
     pub fn receive_from(&mut self, i: usize) -> Result<Transition, SimError> {
         let n = self.workers.len();
         let (Some(w), Some(flight)) = (self.workers.get(i), self.in_flight.get_mut(i)) else {
-            return Err(SimError::Invalid(format!("environment {i} of {n} does not exist")));
+            return Err(SimError::Usage(format!("environment {i} of {n} does not exist")));
         };
         if !*flight {
-            return Err(SimError::Invalid(format!("environment {i} has no step in flight: send one first")));
+            return Err(SimError::Usage(format!("environment {i} has no step in flight: send one first")));
         }
         *flight = false;
         w.rx.recv()
-            .map_err(|_| SimError::Invalid(format!("environment thread {i} has stopped")))?
-            .map_err(SimError::Invalid)
+            .map_err(|_| SimError::Environment { index: i, reason: "its thread has stopped".into() })?
+            .map_err(|reason| SimError::Environment { index: i, reason })
     }
 }
 
