@@ -53,6 +53,7 @@ fn options(runs: Vec<std::path::PathBuf>, out: std::path::PathBuf, episodes: usi
         notes: None,
         command: "slamnav-sim report …".into(),
         at_steps: None,
+        chosen: false,
     }
 }
 
@@ -140,4 +141,41 @@ fn at_steps_compares_runs_at_one_snapshot() {
     opts.at_steps = Some(1000);
     let err = run(&opts).unwrap_err().to_string();
     assert!(err.contains("no snapshot at or after 1000 steps"), "{err}");
+}
+
+#[test]
+fn chosen_reports_the_validation_choice_and_reads_its_eval_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let text =
+        tiny("ours-24", "full", "dynamic-rpe", 1).replace("checkpoint_every_steps = 60", "checkpoint_every_steps = 30");
+    let ours = train_tiny(dir.path(), "ours-s0", &text);
+    let snapshot = Run::open(&ours).unwrap().snapshots().unwrap().into_iter().find(|&s| s < 60).unwrap();
+    let opts = ReportOptions { chosen: true, ..options(vec![ours.clone()], dir.path().join("results.md"), 1) };
+    let err = run(&opts).unwrap_err().to_string();
+    assert!(err.contains("chosen-step.txt"), "without a choice the page says so: {err}");
+    std::fs::write(ours.join("chosen-step.txt"), format!("{snapshot}\n")).unwrap();
+    // An eval record of this snapshot (as `eval --json` writes it) is read, not re-measured: its
+    // doctored rate shows on the page and nothing is cached.
+    let record = |steps: u64, success: f64| {
+        serde_json::json!({
+            "world": "gallery", "world_version": 1, "split": "evaluation", "method": "ours-24",
+            "training_steps": steps, "pose_source": "slam", "episodes": 1, "success_rate": success,
+            "success_ci95": [0.2, 1.0], "collision_rate": 0.0, "slam_lost_rate": 1.0 - success,
+            "pose_diverged_rate": 0.0, "timeout_rate": 0.0, "mean_final_loc_error_m": 0.01,
+            "mean_success_loc_error_m": null, "mean_path_length_m": 1.0, "mean_time_s": 3.0, "wall_s": 1.0,
+            "per_episode": [{"index": 0, "outcome": "slam-lost", "steps": 30, "path_length_m": 1.0,
+                             "final_loc_error_m": 0.01}]
+        })
+        .to_string()
+    };
+    std::fs::write(ours.join("eval.json"), record(snapshot, 1.0)).unwrap();
+    let page = run(&opts).unwrap();
+    assert!(page.contains(&format!("| `ours-s0` | ours-24 | gallery | 0 | {snapshot} |")), "{page}");
+    assert!(page.contains("chosen on the validation set"), "the page says which snapshot");
+    assert!(page.contains("| Ours (24 regions) | 1 | 100 % |"), "the record is used:\n{page}");
+    assert!(!ours.join(format!("report-eval/gallery-1-step{snapshot}.json")).exists(), "nothing re-measured");
+    // A record of another snapshot is not this one's: the page measures afresh.
+    std::fs::write(ours.join("eval.json"), record(snapshot + 1, 1.0)).unwrap();
+    run(&opts).unwrap();
+    assert!(ours.join(format!("report-eval/gallery-1-step{snapshot}.json")).exists(), "measured and cached");
 }

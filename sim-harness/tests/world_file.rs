@@ -113,6 +113,29 @@ fn a_world_file_trains_evaluates_calibrates_and_maps() {
     let hazardous = h["hazardous_heading_share"].as_f64().unwrap();
     assert!(hazardous > 0.0 && hazardous < 0.6, "one plain wall of four: {hazardous}");
     assert_eq!(h["episodes"], 2);
+    assert_eq!(h["controller"], "greedy-slam");
+    // A policy's losses are judged the same way, on the pose its method sees.
+    let policy = format!("{}/../configs/policies/np-gt.policy", env!("CARGO_MANIFEST_DIR"));
+    let hp =
+        last_json(&sim(&[
+            &[
+                "hazards",
+                "--world",
+                path(&world),
+                "--set",
+                path(&eval),
+                "--episodes",
+                "1",
+                "--json",
+                "--policy",
+                &policy,
+            ][..],
+            &small,
+        ]
+        .concat()));
+    assert_eq!((hp["controller"].as_str(), hp["episodes"].as_u64()), (Some(policy.as_str()), Some(1)), "{hp}");
+    assert!(hp["controller_success"].as_f64().is_some_and(|s| (0.0..=1.0).contains(&s)), "{hp}");
+    assert_eq!(hp["hazardous_heading_share"], h["hazardous_heading_share"], "the same map");
 
     // Calibration needs the paper's ratio for a world that stands in for none of its scenes.
     let c = last_json(&sim(&[

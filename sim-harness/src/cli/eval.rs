@@ -36,10 +36,7 @@ pub fn run(args: Args) -> Result<()> {
                 range.start(),
                 range.end()
             );
-            anyhow::ensure!(
-                (16..=4096).contains(&width) && (16..=4096).contains(&height),
-                "--wider-camera-size {width} {height}: each side must be 16–4096 pixels"
-            );
+            check_camera_size("--wider-camera-size", width, height)?;
             Some(CameraConfig::from_hfov(width, height, hfov))
         }
         (Some(_), other) => anyhow::bail!("--wider-camera-size takes WIDTH HEIGHT, got {other:?}"),
@@ -49,8 +46,7 @@ pub fn run(args: Args) -> Result<()> {
     let source = match pose_source {
         Some(PoseArg::Slam) => PoseSource::Slam,
         Some(PoseArg::GroundTruth) => PoseSource::GroundTruth,
-        None => slamnav_sim::method::MethodConfig::shipped(&body.provenance.method)
-            .map_or(PoseSource::Slam, |m| m.pose_source),
+        None => method_pose_source(&body),
     };
     let name = policy.display().to_string();
     let mut r = commands::evaluate::run(

@@ -19,12 +19,25 @@ pub struct CameraArgs {
     height: u32,
 }
 
+/// The image sides a simulated camera may have, pixels (the runtime's config takes the same).
+const CAMERA_SIDE_PX: std::ops::RangeInclusive<u32> = 16..=4096;
+
 impl CameraArgs {
     fn camera(&self) -> Result<CameraConfig> {
-        anyhow::ensure!(self.width >= 16 && self.height >= 16, "--width/--height must be at least 16 pixels");
-        anyhow::ensure!(self.width <= 4096 && self.height <= 4096, "--width/--height must be at most 4096 pixels");
+        check_camera_size("--width/--height", self.width, self.height)?;
         Ok(CameraConfig::xtion(self.width, self.height))
     }
+}
+
+/// Refuses an image size outside [`CAMERA_SIDE_PX`], naming the flag.
+fn check_camera_size(flag: &str, width: u32, height: u32) -> Result<()> {
+    anyhow::ensure!(
+        CAMERA_SIDE_PX.contains(&width) && CAMERA_SIDE_PX.contains(&height),
+        "{flag} {width} {height}: each side must be {}–{} pixels",
+        CAMERA_SIDE_PX.start(),
+        CAMERA_SIDE_PX.end()
+    );
+    Ok(())
 }
 
 /// What `baseline` and `eval` share: which episodes of which world, at which camera size, on
@@ -77,6 +90,13 @@ impl EvalSetArgs {
         let threads = self.threads.unwrap_or_else(default_threads).max(1);
         Ok(EvalSet { world, camera, set, count, threads })
     }
+}
+
+/// The pose a policy's method trained on (the shipped preset named in the policy file), else
+/// SLAM's: what `eval` and `hazards` run a policy on unless told otherwise.
+fn method_pose_source(body: &slamnav_runtime::policy::PolicyBody) -> slamnav_sim::mdp::env::PoseSource {
+    slamnav_sim::method::MethodConfig::shipped(&body.provenance.method)
+        .map_or(slamnav_sim::mdp::env::PoseSource::Slam, |m| m.pose_source)
 }
 
 /// The pose a policy sees in `eval`.

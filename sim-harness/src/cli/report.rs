@@ -26,12 +26,16 @@ pub struct Args {
     #[arg(long)]
     pub notes: Option<PathBuf>,
     /// Compare every run at one budget: its first snapshot at or after this many steps.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "chosen")]
     pub at_steps: Option<u64>,
+    /// Evaluate every run at the snapshot its chosen-step.txt names (chosen on the validation
+    /// set by scripts/final_runs.sh); the run's own eval records of it are used as they are.
+    #[arg(long)]
+    pub chosen: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let Args { runs, out, images, worlds, episodes, threads, notes, at_steps } = args;
+    let Args { runs, out, images, worlds, episodes, threads, notes, at_steps, chosen } = args;
     anyhow::ensure!(episodes > 0, "--episodes must be at least 1");
     anyhow::ensure!(!worlds.is_empty(), "--worlds: give at least one world");
     let command =
@@ -46,6 +50,7 @@ pub fn run(args: Args) -> Result<()> {
         notes,
         command,
         at_steps,
+        chosen,
     };
     commands::report::run(&opts)?;
     println!("results -> {}", out.display());

@@ -217,7 +217,7 @@ pub fn run(
     }
     let t0 = std::time::Instant::now();
     let map = HazardMap::compute(&world, camera, slamnav_world::RobotConfig::default(), threads)?;
-    let hazards = hazards::figures(&world, camera, &map, set, Some(&details[1]), t0.elapsed().as_secs_f64())?;
+    let hazards = hazards::figures(&world, camera, &map, set, Some((&details[1]).into()), t0.elapsed().as_secs_f64())?;
     let outcomes = |r: &BaselineReport| r.episodes_detail.iter().map(|e| e.outcome).collect::<Vec<_>>();
     let figures =
         figures(&outcomes(&details[0]), &outcomes(&details[1]), &outcomes(&details[2]), hazards.avoidability, ratio)?;

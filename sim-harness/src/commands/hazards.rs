@@ -1,18 +1,21 @@
 //! `slamnav-sim hazards`: a world's SLAM-hazard map ([`crate::hazard`]), drawn over its floor
-//! plan, and how many of greedy-slam's losses on the evaluation set a different heading would
-//! have avoided.
+//! plan, and how many of a controller's losses on the evaluation set (greedy-slam's, or a
+//! trained policy's) a different heading would have avoided.
 
 use crate::SimError;
 use crate::commands::baseline::{self, BaselineKind, BaselineReport};
+use crate::eval::EpisodeRecord;
 use crate::hazard::{self, HazardMap, LossSite, ViewCounter};
 use crate::mapview::MapView;
 use crate::mdp::env::Outcome;
+use crate::mdp::env::PoseSource;
 use nalgebra::{Isometry2, Point2, Vector2};
 use serde::Serialize;
+use slamnav_runtime::policy::PolicyBody;
 use slamnav_world::{CameraConfig, EpisodeSpec, RobotConfig, World};
 use std::path::Path;
 
-/// A world's hazard figures, and avoidability when greedy-slam was run.
+/// A world's hazard figures, and avoidability when a controller was run.
 #[derive(Debug, Clone, Serialize)]
 pub struct HazardFigures {
     pub world: String,
@@ -26,10 +29,12 @@ pub struct HazardFigures {
     pub blind_floor_share: f64,
     /// Mean share of hazardous headings over the reachable floor.
     pub hazardous_heading_share: f64,
-    /// Greedy-slam episodes run (0: the map alone).
+    /// What drove the episodes: `greedy-slam`, or a policy file (None: the map alone).
+    pub controller: Option<String>,
+    /// Episodes run (0: the map alone).
     pub episodes: usize,
-    pub greedy_slam_success: Option<f64>,
-    /// Greedy-slam's losses (SLAM lost) and where they happened.
+    pub controller_success: Option<f64>,
+    /// The controller's losses (SLAM lost) and where they happened.
     pub losses: Vec<LossSite>,
     /// Share of the losses with a safe heading within ±90° of the goal at the last tracked pose.
     pub avoidability: Option<f64>,
@@ -38,39 +43,80 @@ pub struct HazardFigures {
     pub map_wall_s: f64,
 }
 
-/// The hazard map, and with `set` non-empty greedy-slam's losses on it.
+/// The hazard map, and with `set` non-empty the driver's losses on it.
 pub struct HazardRun {
     pub map: HazardMap,
     pub figures: HazardFigures,
-    /// Greedy-slam's episodes (with trajectories), when run.
-    pub greedy_slam: Option<BaselineReport>,
+    /// The driven episodes (with trajectories); empty for the map alone.
+    pub episodes: Vec<EpisodeRecord>,
 }
 
-pub fn run(world: &World, camera: CameraConfig, set: &[EpisodeSpec], threads: usize) -> Result<HazardRun, SimError> {
+/// What drives the episodes whose losses the map judges.
+pub enum Driver<'a> {
+    /// The hand-written controller that heads for the goal on SLAM's pose (calibration's).
+    GreedySlam,
+    /// A trained policy, with the pose its method sees.
+    Policy { body: &'a PolicyBody, name: &'a str, pose_source: PoseSource },
+}
+
+/// A controller's episodes on a set, as the figures read them.
+#[derive(Clone, Copy)]
+pub struct Driven<'a> {
+    pub controller: &'a str,
+    pub success_rate: f64,
+    /// With trajectories, in the set's order.
+    pub episodes: &'a [EpisodeRecord],
+}
+
+impl<'a> From<&'a BaselineReport> for Driven<'a> {
+    fn from(r: &'a BaselineReport) -> Self {
+        Self { controller: &r.controller, success_rate: r.summary.success_rate, episodes: &r.episodes_detail }
+    }
+}
+
+pub fn run(
+    world: &World,
+    camera: CameraConfig,
+    set: &[EpisodeSpec],
+    threads: usize,
+    driver: &Driver,
+) -> Result<HazardRun, SimError> {
     let robot = RobotConfig::default();
     let t0 = std::time::Instant::now();
     let map = HazardMap::compute(world, camera, robot, threads)?;
     let map_wall_s = t0.elapsed().as_secs_f64();
-    let greedy_slam = if set.is_empty() {
-        None
-    } else {
-        Some(baseline::run(world.clone(), camera, BaselineKind::GreedySlam, set, threads, true)?)
+    if set.is_empty() {
+        let figures = figures(world, camera, &map, set, None, map_wall_s)?;
+        return Ok(HazardRun { map, figures, episodes: Vec::new() });
+    }
+    let (controller, success_rate, episodes) = match driver {
+        Driver::GreedySlam => {
+            let r = baseline::run(world.clone(), camera, BaselineKind::GreedySlam, set, threads, true)?;
+            (r.controller, r.summary.success_rate, r.episodes_detail)
+        }
+        Driver::Policy { body, name, pose_source } => {
+            let cameras = crate::commands::evaluate::EvalCamera { policy: camera, wider: None };
+            let r =
+                crate::commands::evaluate::run(body, name, world.clone(), cameras, *pose_source, set, threads, true)?;
+            (name.to_string(), r.summary.success_rate, r.records)
+        }
     };
-    let figures = figures(world, camera, &map, set, greedy_slam.as_ref(), map_wall_s)?;
-    Ok(HazardRun { map, figures, greedy_slam })
+    let driven = Driven { controller: &controller, success_rate, episodes: &episodes };
+    let figures = figures(world, camera, &map, set, Some(driven), map_wall_s)?;
+    Ok(HazardRun { map, figures, episodes })
 }
 
-/// The figures of a map and, when given, greedy-slam's episodes on `set` (with trajectories).
+/// The figures of a map and, when given, a controller's episodes on `set` (with trajectories).
 pub fn figures(
     world: &World,
     camera: CameraConfig,
     map: &HazardMap,
     set: &[EpisodeSpec],
-    greedy_slam: Option<&BaselineReport>,
+    driven: Option<Driven>,
     map_wall_s: f64,
 ) -> Result<HazardFigures, SimError> {
-    let losses = match greedy_slam {
-        Some(r) => loss_sites(world, camera, map, set, r)?,
+    let losses = match driven {
+        Some(d) => loss_sites(world, camera, map, set, d.episodes)?,
         None => Vec::new(),
     };
     let mut views: Vec<f64> = losses.iter().map(|s| f64::from(s.view.with_depth)).collect();
@@ -85,8 +131,9 @@ pub fn figures(
         reachable_floor_m2: map.cells.len() as f64 * cell_area,
         blind_floor_share: map.blind_floor_share(),
         hazardous_heading_share: map.hazardous_heading_share(),
-        episodes: greedy_slam.map_or(0, |r| r.summary.episodes),
-        greedy_slam_success: greedy_slam.map(|r| r.summary.success_rate),
+        controller: driven.map(|d| d.controller.to_string()),
+        episodes: driven.map_or(0, |d| d.episodes.len()),
+        controller_success: driven.map(|d| d.success_rate),
         avoidability: hazard::avoidability(&losses),
         loss_view_with_depth_median: (!views.is_empty()).then(|| crate::commands::median(&mut views)),
         losses,
@@ -94,20 +141,20 @@ pub fn figures(
     })
 }
 
-/// Where each of greedy-slam's SLAM losses happened, and whether a heading towards the goal was
-/// safe there.
+/// Where each SLAM loss of a controller's episodes happened, and whether a heading towards the
+/// goal was safe there.
 pub fn loss_sites(
     world: &World,
     camera: CameraConfig,
     map: &HazardMap,
     set: &[EpisodeSpec],
-    greedy_slam: &BaselineReport,
+    episodes: &[EpisodeRecord],
 ) -> Result<Vec<LossSite>, SimError> {
     let mut counter = ViewCounter::new(camera, RobotConfig::default());
     let mut sites = Vec::new();
-    for e in greedy_slam.episodes_detail.iter().filter(|e| e.outcome == Outcome::SlamLost) {
+    for e in episodes.iter().filter(|e| e.outcome == Outcome::SlamLost) {
         let (Some(truth), Some(estimate)) = (&e.truth, &e.estimate) else {
-            return Err(SimError::Invalid("avoidability needs greedy-slam's trajectories".into()));
+            return Err(SimError::Invalid("avoidability needs the episodes' trajectories".into()));
         };
         let spec =
             set.get(e.index).ok_or_else(|| SimError::Invalid(format!("episode {} is not in the set", e.index)))?;
@@ -143,7 +190,7 @@ pub fn draw(world: &World, map: &HazardMap) -> Result<MapView, SimError> {
 /// Most loss episodes drawn by [`draw_losses`].
 const MAX_LOSS_PLOTS: usize = 8;
 
-/// Draws up to eight avoidable losses into `dir` as `loss-NNN.png`: greedy-slam's true path
+/// Draws up to eight avoidable losses into `dir` as `loss-NNN.png`: the controller's true path
 /// (red) over the hazard map, its last tracked pose, the goal, and the safe headings there
 /// within ±90° of the goal (blue rays). Returns the number drawn.
 pub fn draw_losses(dir: &Path, world: &World, run: &HazardRun, set: &[EpisodeSpec]) -> Result<usize, SimError> {
@@ -152,13 +199,12 @@ pub fn draw_losses(dir: &Path, world: &World, run: &HazardRun, set: &[EpisodeSpe
     const GOAL_RGBA: [u8; 4] = [20, 160, 60, 255];
     const GOAL_RADIUS_M: f64 = 0.5;
     const RAY_M: f64 = 0.8;
-    let Some(report) = &run.greedy_slam else { return Ok(0) };
     std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
     let robot = RobotConfig::default().radius_m;
     let hfov = slamnav_world::camera::XTION_HFOV_DEG.to_radians();
     let mut drawn = 0;
     for site in run.figures.losses.iter().filter(|s| s.avoidable).take(MAX_LOSS_PLOTS) {
-        let Some(record) = report.episodes_detail.iter().find(|e| e.index == site.episode) else { continue };
+        let Some(record) = run.episodes.iter().find(|e| e.index == site.episode) else { continue };
         let Some(spec) = set.get(site.episode) else { continue };
         let mut view = draw(world, &run.map)?;
         let goal = Point2::new(spec.goal[0], spec.goal[1]);
@@ -190,13 +236,13 @@ pub fn markdown(f: &HazardFigures) -> String {
     s += &format!("| reachable floor | {:.1} m² ({} cells) |\n", f.reachable_floor_m2, f.reachable_cells);
     s += &format!("| floor where every heading is hazardous | {} |\n", pct(f.blind_floor_share));
     s += &format!("| hazardous headings, mean over the floor | {} |\n", pct(f.hazardous_heading_share));
-    if f.episodes > 0 {
+    if let (Some(who), true) = (&f.controller, f.episodes > 0) {
         s += &format!(
-            "| greedy-slam success ({} episodes) | {} |\n",
+            "| {who} success ({} episodes) | {} |\n",
             f.episodes,
-            f.greedy_slam_success.map_or("n/a".into(), pct)
+            f.controller_success.map_or("n/a".into(), pct)
         );
-        s += &format!("| greedy-slam losses | {} |\n", f.losses.len());
+        s += &format!("| {who} losses | {} |\n", f.losses.len());
         s += &format!(
             "| avoidable losses (a safe heading within ±90° of the goal) | {} |\n",
             f.avoidability.map_or("n/a".into(), pct)

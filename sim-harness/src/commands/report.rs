@@ -2,11 +2,14 @@
 //! localisation-error table, the training curves of every run (Figure 5) and trajectories where
 //! NP-SLAM loses tracking and the method does not (Figure 6).
 //!
-//! Every number on the page is measured here: each run's latest checkpoint is frozen into the
-//! runtime's actor and evaluated on the worlds' committed evaluation sets with the run's own
-//! episode rules and pose source. Evaluations are cached in the run folder
-//! (`report-eval/<world>-<episodes>-step<N>.json`), keyed by the checkpoint's step, so a page is
-//! rebuilt cheaply until a run trains further.
+//! Every number on the page is measured: each run's latest checkpoint (or the snapshot named by
+//! `--at-steps` or `--chosen`) is frozen into the runtime's actor and evaluated on the worlds'
+//! committed evaluation sets with the run's own episode rules and pose source. Evaluations are
+//! cached in the run folder (`report-eval/<world>-<episodes>-step<N>.json`), keyed by the
+//! checkpoint's step, so a page is rebuilt cheaply until a run trains further; a run's own
+//! `slamnav-sim eval --json` records of the same snapshot (`eval.json` for its training world,
+//! `eval-<world>.json` for the others, as `scripts/final_runs.sh` writes them) are used as they
+//! are, so a page of final runs costs no evaluation already made.
 
 use crate::SimError;
 use crate::eval::{self, Summary};
@@ -21,6 +24,25 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// Goal-distance bands of the episode-class table, metres (the sets' goals lie 1–5 m away).
+const DISTANCE_BANDS_M: [(f64, f64); 4] = [(1.0, 2.0), (2.0, 3.0), (3.0, 4.0), (4.0, 5.5)];
+
+/// The straight-line distance from an episode's start to its goal, metres.
+fn goal_distance_m(e: &slamnav_world::EpisodeSpec) -> f64 {
+    (e.goal[0] - e.start[0]).hypot(e.goal[1] - e.start[1])
+}
+
+/// An outcome's column in the episode-class cells.
+fn outcome_column(o: Outcome) -> usize {
+    match o {
+        Outcome::Success => 0,
+        Outcome::SlamLost => 1,
+        Outcome::Collision => 2,
+        Outcome::PoseDiverged => 3,
+        Outcome::Timeout => 4,
+    }
+}
+
 /// Figure 6 draws at most this many episodes.
 const MAX_FIGURE6_EPISODES: usize = 3;
 /// Folder inside a run that caches its evaluations.
@@ -28,7 +50,8 @@ const CACHE_DIR: &str = "report-eval";
 
 /// The paper's margins (its §4: Table 2 and the localisation errors) that the page checks.
 const TARGET_OURS_OVER_NP_SLAM: f64 = 0.16;
-const TARGET_NP_GT_OVER_OURS: f64 = 0.05;
+/// NP-GT 61 % against the method's 49 % on Env 1 (Table 2).
+const TARGET_NP_GT_OVER_OURS: f64 = 0.12;
 const TARGET_LOC_ERROR_RATIO: f64 = 1.0 / 3.0;
 /// "Dynamic ≫ pre-set threshold", read as at least the paper's smallest margin between methods.
 const TARGET_DYNAMIC_OVER_FIXED: f64 = TARGET_OURS_OVER_NP_SLAM;
@@ -49,6 +72,50 @@ pub struct ReportOptions {
     /// runs trained for different lengths are compared at one budget (default: each run's latest
     /// checkpoint).
     pub at_steps: Option<u64>,
+    /// Evaluate every run at the snapshot its `chosen-step.txt` names (the one chosen on the
+    /// validation set by `scripts/final_runs.sh`).
+    pub chosen: bool,
+}
+
+/// Which snapshot of a run the page reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Snapshot {
+    Latest,
+    AtOrAfter(u64),
+    Chosen,
+}
+
+impl ReportOptions {
+    fn snapshot(&self) -> Result<Snapshot, SimError> {
+        match (self.at_steps, self.chosen) {
+            (Some(_), true) => Err(SimError::Invalid("give --at-steps or --chosen, not both".into())),
+            (Some(n), false) => Ok(Snapshot::AtOrAfter(n)),
+            (None, true) => Ok(Snapshot::Chosen),
+            (None, false) => Ok(Snapshot::Latest),
+        }
+    }
+}
+
+/// The file in a run folder that names its chosen snapshot.
+pub const CHOSEN_STEP_FILE: &str = "chosen-step.txt";
+
+/// What the page reads of an `eval --json` record.
+#[derive(Debug, Deserialize)]
+struct EvalRecord {
+    world: String,
+    split: crate::episodes::Split,
+    training_steps: u64,
+    pose_source: PoseSource,
+    #[serde(flatten)]
+    summary: Summary,
+    /// Absent in records written before `eval` listed episodes.
+    #[serde(default)]
+    per_episode: Vec<RecordedEpisode>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RecordedEpisode {
+    outcome: Outcome,
 }
 
 /// One run's evaluation on one world.
@@ -80,16 +147,23 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> SimError + '_ {
 }
 
 impl RunResult {
-    fn load(dir: &Path, at_steps: Option<u64>) -> Result<Self, SimError> {
+    fn load(dir: &Path, which: Snapshot) -> Result<Self, SimError> {
         let run = Run::open(dir)?;
         let progress = run
             .progress()?
             .ok_or_else(|| SimError::Invalid(format!("{}: no checkpoint yet (train it first)", dir.display())))?;
-        let (ckpt, steps, wall_s, sessions) = match at_steps {
-            None => (load_checkpoint_actor(dir)?, progress.steps, Some(progress.wall_s), Some(progress.sessions)),
-            Some(budget) => {
+        let (ckpt, steps, wall_s, sessions) = match which {
+            Snapshot::Latest => {
+                (load_checkpoint_actor(dir)?, progress.steps, Some(progress.wall_s), Some(progress.sessions))
+            }
+            Snapshot::AtOrAfter(budget) => {
                 let (step, snapshot) = snapshot_at(&run, budget)?;
                 (load_checkpoint_actor(&snapshot)?, step, wall_at(dir, step), None)
+            }
+            Snapshot::Chosen => {
+                let (step, snapshot) = chosen_snapshot(&run)?;
+                // The wall time of the whole run: choosing a snapshot needs every evaluation.
+                (load_checkpoint_actor(&snapshot)?, step, Some(progress.wall_s), Some(progress.sessions))
             }
         };
         let body = ckpt.policy_body()?;
@@ -119,6 +193,10 @@ impl RunResult {
         let w = slamnav_world::load_world(world)?;
         let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
         let n = episodes.min(set.episodes.len());
+        if let Some(r) = self.recorded(world, n)? {
+            self.results.insert(world.into(), r);
+            return Ok(());
+        }
         let records = eval::run_policy(&self.method, &self.actor, world, &set.episodes[..n], threads, false)?;
         let r = WorldResult {
             world: world.into(),
@@ -133,6 +211,55 @@ impl RunResult {
         self.results.insert(world.into(), r);
         Ok(())
     }
+}
+
+impl RunResult {
+    /// The run's own `eval --json` record of this snapshot on `world` over `n` evaluation
+    /// episodes with its own pose source, if it has one (None: evaluate afresh).
+    fn recorded(&self, world: &str, n: usize) -> Result<Option<WorldResult>, SimError> {
+        let file = if world == self.method.world { "eval.json".to_string() } else { format!("eval-{world}.json") };
+        let path = self.dir.join(file);
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(source) => return Err(SimError::Io { path: path.display().to_string(), source }),
+        };
+        let r: EvalRecord = serde_json::from_str(&text)
+            .map_err(|e| SimError::Invalid(format!("{}: not an eval --json record ({e})", path.display())))?;
+        let same = r.world == world
+            && r.split == crate::episodes::Split::Evaluation
+            && r.training_steps == self.steps
+            && r.pose_source == self.method.pose_source
+            && r.summary.episodes == n;
+        Ok(same.then(|| WorldResult {
+            world: r.world,
+            step: r.training_steps,
+            summary: r.summary,
+            outcomes: r.per_episode.iter().map(|e| e.outcome).collect(),
+        }))
+    }
+}
+
+/// The snapshot a run's `chosen-step.txt` names.
+fn chosen_snapshot(run: &Run) -> Result<(u64, PathBuf), SimError> {
+    let path = run.dir.join(CHOSEN_STEP_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|source| SimError::Io {
+        path: format!("{} (choose a snapshot first: scripts/final_runs.sh)", path.display()),
+        source,
+    })?;
+    let step: u64 = text
+        .trim()
+        .parse()
+        .map_err(|e| SimError::Invalid(format!("{}: \"{}\" is not a step ({e})", path.display(), text.trim())))?;
+    let dir = run.snapshot_dir(step);
+    if !dir.is_dir() {
+        return Err(SimError::Invalid(format!(
+            "{}: names step {step}, but {} is missing",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok((step, dir))
 }
 
 /// The run's first snapshot with N ≥ `budget` steps: the trainer snapshots just after crossing
@@ -194,6 +321,49 @@ impl Group<'_> {
     }
 }
 
+impl Group<'_> {
+    /// Successes and episodes of every run on `world`, pooled.
+    fn pooled_successes(&self, world: &str) -> (usize, usize) {
+        self.runs.iter().filter_map(|r| r.results.get(world)).fold((0, 0), |(wins, n), r| {
+            let s = &r.summary;
+            (wins + (s.success_rate * s.episodes as f64).round() as usize, n + s.episodes)
+        })
+    }
+
+    /// The 95 % Wilson interval of the pooled success rate, as a cell.
+    fn success_interval(&self, world: &str) -> String {
+        match self.pooled_successes(world) {
+            (_, 0) => "—".into(),
+            (wins, n) => {
+                let (lo, hi) = slamnav_util::stats::wilson_interval(wins, n);
+                format!("{:.0}–{:.0} % ({wins}/{n})", 100.0 * lo, 100.0 * hi)
+            }
+        }
+    }
+}
+
+/// The paper's success rate (its Tables 1–4) for a preset on the world of the same name.
+fn paper_success(method: &str, world: &str) -> Option<f64> {
+    let column = match world {
+        "env1" => 0,
+        "env2" => 1,
+        "env3" => 2,
+        _ => return None,
+    };
+    let row: [f64; 3] = match method {
+        "np-gt" => [0.61, 0.65, 0.63],
+        "np-slam" => [0.33, 0.42, 0.37],
+        "ours-24" => [0.49, 0.60, 0.53],
+        "p-ate" => [0.05, 0.10, 0.08],
+        "fixed-threshold" => [0.04, 0.04, 0.05],
+        // Table 1 compares the region layouts on Env 1 only.
+        "ours-16" if column == 0 => [0.31, f64::NAN, f64::NAN],
+        "ours-36" if column == 0 => [0.23, f64::NAN, f64::NAN],
+        _ => return None,
+    };
+    Some(row[column]).filter(|v| v.is_finite())
+}
+
 fn pct(s: Option<(f64, f64, f64, usize)>) -> String {
     match s {
         None => "—".into(),
@@ -230,15 +400,20 @@ fn label(method: &str) -> String {
 }
 
 fn outcome_table(out: &mut String, groups: &[&Group], world: &str) {
-    let _ = writeln!(out, "| method | runs | success | collision | SLAM lost | pose diverged | timeout |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "| method | runs | success | paper | success, 95 % interval | collision | SLAM lost | pose diverged | timeout |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
     for g in groups {
         let Some((_, _, _, n)) = g.stat(world, |s| Some(s.success_rate)) else { continue };
         let _ = writeln!(
             out,
-            "| {} | {n} | {} | {} | {} | {} | {} |",
+            "| {} | {n} | {} | {} | {} | {} | {} | {} | {} |",
             g.label,
             pct(g.stat(world, |s| Some(s.success_rate))),
+            paper_success(&g.method, world).map_or_else(|| "—".to_string(), |p| format!("{:.0} %", 100.0 * p)),
+            g.success_interval(world),
             pct(g.stat(world, |s| Some(s.collision_rate))),
             pct(g.stat(world, |s| Some(s.slam_lost_rate))),
             pct(g.stat(world, |s| Some(s.pose_diverged_rate))),
@@ -266,6 +441,7 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
     page.outcome_tables(&mut md, &groups);
     page.localisation(&mut md, &groups);
     page.margins(&mut md, &groups);
+    page.episode_classes(&mut md, &groups)?;
     page.training_curves(&mut md, &runs)?;
     page.figure6(&mut md, &groups)?;
     page.notes(&mut md)?;
@@ -276,9 +452,10 @@ pub fn run(opts: &ReportOptions) -> Result<String, SimError> {
 
 /// Every run folder, evaluated on the worlds its method is reported on.
 fn load_runs(opts: &ReportOptions) -> Result<Vec<RunResult>, SimError> {
+    let which = opts.snapshot()?;
     let mut runs = Vec::new();
     for dir in &opts.runs {
-        let mut r = RunResult::load(dir, opts.at_steps)?;
+        let mut r = RunResult::load(dir, which)?;
         for world in worlds_for(&r.method.method, &opts.worlds) {
             r.evaluate_world(world, opts.episodes, opts.threads)?;
         }
@@ -339,9 +516,10 @@ impl Page<'_> {
         let opts = self.opts;
         let world_list = opts.worlds.join(", ");
         let _ = writeln!(md, "# Results: the paper's evaluation in our worlds\n");
-        let which = match opts.at_steps {
-            None => "Each run's latest checkpoint".to_string(),
-            Some(n) => format!("Each run's first snapshot at or after {n} environment steps (one budget for all)"),
+        let which = match (opts.at_steps, opts.chosen) {
+            (Some(n), _) => format!("Each run's first snapshot at or after {n} environment steps (one budget for all)"),
+            (None, true) => "Each run's snapshot chosen on the validation set (its `chosen-step.txt`)".to_string(),
+            (None, false) => "Each run's latest checkpoint".to_string(),
         };
         let _ = writeln!(
             md,
@@ -349,7 +527,9 @@ impl Page<'_> {
              {which} is frozen into the runtime's actor and evaluated on the first {} \
              episodes of each world's committed evaluation set ({world_list}; the region layouts on the first \
              only), with the run's own episode rules and pose source. Rates are shares of episodes; with \
-             several runs of one method the cell is the mean and (min–max) over runs.\n",
+             several runs of one method the cell is the mean and (min–max) over runs, and the success \
+             interval is the 95 % Wilson interval of all their episodes pooled. The paper's column is its \
+             figure for the world of the same name.\n",
             opts.episodes
         );
         let _ = writeln!(md, "```\n{}\n```\n", opts.command);
@@ -395,7 +575,15 @@ impl Page<'_> {
         );
         let _ = writeln!(md, "|---|{}", "---|".repeat(opts.worlds.len()));
         for g in pick(groups, &["ours-24", "fixed-threshold"]) {
-            let cells: Vec<String> = opts.worlds.iter().map(|w| pct(g.stat(w, |s| Some(s.success_rate)))).collect();
+            let cells: Vec<String> = opts
+                .worlds
+                .iter()
+                .map(|w| {
+                    let paper = paper_success(&g.method, w)
+                        .map_or_else(String::new, |p| format!(" (paper {:.0} %)", 100.0 * p));
+                    format!("{}{paper}", pct(g.stat(w, |s| Some(s.success_rate))))
+                })
+                .collect();
             let _ = writeln!(md, "| {} | {} |", g.label, cells.join(" | "));
         }
         md.push('\n');
@@ -480,6 +668,80 @@ impl Page<'_> {
         md.push('\n');
     }
 
+    /// How episodes end on the training world by their straight-line goal distance, every run
+    /// of a method pooled, and the episodes that no run of a SLAM method wins: where and how
+    /// each method fails.
+    fn episode_classes(&self, md: &mut String, groups: &[Group]) -> Result<(), SimError> {
+        let env1 = self.env1;
+        let with_outcomes: Vec<&Group> = groups
+            .iter()
+            .filter(|g| g.runs.iter().all(|r| r.results.get(env1).is_some_and(|w| !w.outcomes.is_empty())))
+            .collect();
+        if with_outcomes.is_empty() {
+            return Ok(());
+        }
+        let w = slamnav_world::load_world(env1)?;
+        let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
+        let distance = |i: usize| set.episodes.get(i).map(goal_distance_m);
+        let _ = writeln!(md, "## How episodes end on {env1}, by goal distance\n");
+        let _ = writeln!(
+            md,
+            "Every run of a method pooled (episodes × runs); the straight-line distance from start to goal. \
+             Cells: success / SLAM lost / collision / pose diverged / time-out, as shares of the band's episodes.\n"
+        );
+        let _ = writeln!(md, "| method | {} |", DISTANCE_BANDS_M.map(|(lo, hi)| format!("{lo}–{hi} m")).join(" | "));
+        let _ = writeln!(md, "|---|{}", "---|".repeat(DISTANCE_BANDS_M.len()));
+        let band_of = |d: f64| DISTANCE_BANDS_M.iter().position(|&(lo, hi)| d >= lo && d < hi);
+        for g in &with_outcomes {
+            let mut counts = [[0usize; 5]; DISTANCE_BANDS_M.len()];
+            for r in &g.runs {
+                let Some(wr) = r.results.get(env1) else { continue };
+                for (i, &o) in wr.outcomes.iter().enumerate() {
+                    if let Some(b) = distance(i).and_then(band_of) {
+                        counts[b][outcome_column(o)] += 1;
+                    }
+                }
+            }
+            let cells: Vec<String> = counts
+                .iter()
+                .map(|c| {
+                    let n: usize = c.iter().sum();
+                    if n == 0 {
+                        return "—".to_string();
+                    }
+                    let share = |k: usize| format!("{:.0}", 100.0 * c[k] as f64 / n as f64);
+                    format!("{} / {} / {} / {} / {} ({n})", share(0), share(1), share(2), share(3), share(4))
+                })
+                .collect();
+            let _ = writeln!(md, "| {} | {} |", g.label, cells.join(" | "));
+        }
+        md.push('\n');
+        // Episodes that no run of a SLAM method wins, and how they end.
+        let slam_runs: Vec<&RunResult> = with_outcomes
+            .iter()
+            .filter(|g| g.runs[0].method.pose_source == PoseSource::Slam)
+            .flat_map(|g| g.runs.iter().copied())
+            .collect();
+        let n = slam_runs.iter().filter_map(|r| r.results.get(env1)).map(|w| w.outcomes.len()).min().unwrap_or(0);
+        if slam_runs.is_empty() || n == 0 {
+            return Ok(());
+        }
+        let outcome = |r: &RunResult, i: usize| r.results.get(env1).map(|w| w.outcomes[i]);
+        let never_won: Vec<usize> =
+            (0..n).filter(|&i| slam_runs.iter().all(|r| outcome(r, i) != Some(Outcome::Success))).collect();
+        let always_lost =
+            never_won.iter().filter(|&&i| slam_runs.iter().all(|r| outcome(r, i) == Some(Outcome::SlamLost))).count();
+        let won_by_all = (0..n).filter(|&i| slam_runs.iter().all(|r| outcome(r, i) == Some(Outcome::Success))).count();
+        let _ = writeln!(
+            md,
+            "Of the first {n} episodes, **{}** are won by no run on SLAM's pose ({} runs), and **{always_lost}** of \
+             them end with SLAM lost in every run; {won_by_all} are won by every run.\n",
+            never_won.len(),
+            slam_runs.len()
+        );
+        Ok(())
+    }
+
     /// Figure 5: the success rate during training, every run on one plot.
     fn training_curves(&self, md: &mut String, runs: &[RunResult]) -> Result<(), SimError> {
         let (opts, images, env1) = (self.opts, self.images, self.env1);
@@ -487,10 +749,16 @@ impl Page<'_> {
         let curve = images.join("results-training-success.png");
         let dirs: Vec<&Path> = runs.iter().map(|r| r.dir.as_path()).collect();
         let until = opts.at_steps.map(|_| runs.iter().map(|r| r.steps).max().unwrap_or(0));
-        crate::experiment::curves::draw_runs_until(&dirs, until, &curve, &format!("success during training ({env1})"))?;
+        crate::experiment::curves::draw_seed_bands(&dirs, until, &curve, &format!("success during training ({env1})"))?;
         let _ = writeln!(md, "## Figure 5 — success rate during training\n");
-        let _ =
-            writeln!(md, "Each run's periodic evaluation (its `eval.csv`).\n\n![training curves]({})\n", rel(&curve));
+        let _ = writeln!(
+            md,
+            "Each run's periodic evaluation on the validation set (its `eval.csv`): runs whose folders differ only \
+             in a `-s<seed>` suffix are one line, the mean of the seeds, with their range shaded; above against \
+             environment steps (control periods), below against wall-clock hours, evaluations included.\n\n\
+             ![training curves]({})\n",
+            rel(&curve)
+        );
         Ok(())
     }
 
@@ -509,23 +777,31 @@ impl Page<'_> {
                 let (Some(ro), Some(rn)) = (ours.results.get(env1), np.results.get(env1)) else {
                     return Err(SimError::Invalid(format!("{env1} was not evaluated")));
                 };
-                let chosen: Vec<usize> = (0..ro.outcomes.len().min(rn.outcomes.len()))
+                let w = slamnav_world::load_world(env1)?;
+                let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
+                let distance = |i: usize| set.episodes.get(i).map_or(0.0, goal_distance_m);
+                // The paper's picture: NP-SLAM lost where Ours arrives, the longest such routes
+                // first; then episodes where Ours is at least not lost.
+                let mut chosen: Vec<usize> = (0..ro.outcomes.len().min(rn.outcomes.len()))
                     .filter(|&i| rn.outcomes[i] == Outcome::SlamLost && ro.outcomes[i] != Outcome::SlamLost)
-                    .take(MAX_FIGURE6_EPISODES)
                     .collect();
+                chosen.sort_by(|&a, &b| {
+                    (ro.outcomes[a] != Outcome::Success)
+                        .cmp(&(ro.outcomes[b] != Outcome::Success))
+                        .then(distance(b).total_cmp(&distance(a)))
+                });
+                chosen.truncate(MAX_FIGURE6_EPISODES);
                 if chosen.is_empty() {
                     let _ =
                         writeln!(md, "No episode of the {} on {env1} has NP-SLAM lost and Ours not.\n", opts.episodes);
                 } else {
-                    let w = slamnav_world::load_world(env1)?;
-                    let set = crate::episodes::resolve(&w, None, crate::episodes::Split::Evaluation)?;
                     let specs: Vec<_> = chosen.iter().map(|&i| set.episodes[i]).collect();
                     let _ = writeln!(
                         md,
                         "Blue: true path; orange: the SLAM estimate; green: the goal. Left Ours (`{}`), right NP-SLAM (`{}`).\n",
                         ours.name, np.name
                     );
-                    let _ = writeln!(md, "| episode | Ours | NP-SLAM |");
+                    let _ = writeln!(md, "| episode (goal distance) | Ours | NP-SLAM |");
                     let _ = writeln!(md, "|---|---|---|");
                     let rec_o = eval::run_policy(&ours.method, &ours.actor, env1, &specs, opts.threads, true)?;
                     let rec_n = eval::run_policy(&np.method, &np.actor, env1, &specs, opts.threads, true)?;
@@ -536,7 +812,8 @@ impl Page<'_> {
                         eval::plot_episode(&w, &specs[k], &rec_n[k], &fnp)?;
                         let _ = writeln!(
                             md,
-                            "| {i} | ![ours]({}) {} | ![np-slam]({}) {} |",
+                            "| {i} ({:.1} m) | ![ours]({}) {} | ![np-slam]({}) {} |",
+                            distance(i),
                             rel(&fo),
                             outcome_name(rec_o[k].outcome),
                             rel(&fnp),
