@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The benchmark figures of two builds in one run, on one machine: ORB, tracking, encoder, actor
-# and renderer (criterion), environment steps/s (`bench-env`) and the runtime loop (a 5-minute
-# lock-step soak at 640×480). Rounds alternate before/after, after/before, so that drift of the
-# machine hits both builds alike. Run it on idle cores.
+# and renderer (criterion, where the executables are in the folders), environment steps/s
+# (`bench-env`), a TD3 update at the presets' sizes (`bench-td3`) and the runtime loop (a
+# lock-step soak at 640×480, SOAK_S seconds of robot time, default 300). Rounds alternate
+# before/after, after/before, so that drift of the machine hits both builds alike. Run it on idle
+# cores.
 #
 #   bench/before_after.sh BEFORE_DIR AFTER_DIR OUT_DIR
 #
@@ -16,8 +18,8 @@ before=$(realpath "$1"); after=$(realpath "$2"); out=$3
 mkdir -p "$out"
 out=$(realpath "$out")
 soak="$out/soak.toml"
-# The shipped 30-minute soak, shortened to 5 minutes of robot time (3000 periods).
-sed -e 's/^max_duration_s = .*/max_duration_s = 300.0/' \
+# The shipped 30-minute soak, shortened to SOAK_S of robot time (5 minutes: 3000 periods).
+sed -e "s/^max_duration_s = .*/max_duration_s = ${SOAK_S:-300}.0/" \
     -e "s|^file = \"../policies/|file = \"$PWD/configs/policies/|" configs/bench/soak-640.toml > "$soak"
 criterion_flags=(--bench --warm-up-time 1 --measurement-time 3 --noplot)
 for round in 1 2; do
@@ -25,9 +27,12 @@ for round in 1 2; do
     for who in "${order[@]}"; do
         dir=$before; [ "$who" = after ] && dir=$after
         for bench in orb tracking encode policy render; do
+            [ -x "$dir/$bench" ] || continue
             CRITERION_HOME="$out/criterion-$who-$round" "$dir/$bench" "${criterion_flags[@]}" > "$out/$bench-$who-$round.txt" 2>&1
         done
         "$dir/slamnav-sim" bench-env --world env1 --steps 2000 --json > "$out/env-$who-$round.json" 2>/dev/null
+        "$dir/slamnav-sim" bench-td3 --batch 128 --actor-hidden 256,256,256 --critic-hidden 256,256 --layer-norm \
+            --updates 200 --json > "$out/td3-$who-$round.json" 2>/dev/null
         "$dir/slamnav-runtime" --config "$soak" --summary-json "$out/soak-$who-$round.json" > /dev/null 2>&1
     done
 done

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The before/after table of `bench/before_after.sh OUT_DIR` as Markdown.
 
-Each figure is the median of a benchmark's samples (criterion's point estimate), per round;
+Each figure is the median of a benchmark's samples (criterion's point estimate; the runtime's
+and `bench-td3`'s own medians), per round;
 the table gives both rounds of each build and the ratio of their means (after / before: below 1
 is faster).
 
@@ -41,6 +42,8 @@ def main():
     out = Path(sys.argv[1])
     rows = []
     for bench in BENCHES:
+        if not (out / f"{bench}-before-1.txt").exists():
+            continue
         runs = {(who, r): criterion_medians(out / f"{bench}-{who}-{r}.txt")
                 for who in ("before", "after") for r in (1, 2)}
         for name in runs[("before", 1)]:
@@ -60,7 +63,9 @@ def main():
 
     for label, kind, get, show in [
         ("env steps/s (env1, 320×240, one thread)", "env", lambda d: d["steps_per_s"], lambda v: f"{v:.1f}/s"),
+        ("TD3 update, presets' sizes (median of 200)", "td3", lambda d: d["median_ms"], fmt),
         ("soak: frame → command median (640×480)", "soak", lambda d: d["frame_to_command"]["median_ms"], fmt),
+        ("soak: frame → command p99", "soak", lambda d: d["frame_to_command"]["p99_ms"], fmt),
         ("soak: SLAM median", "soak", lambda d: d["slam"]["median_ms"], fmt),
         ("soak: loop overhead median", "soak", lambda d: d["loop_overhead"]["median_ms"], fmt),
         ("soak: max RSS", "soak", lambda d: d["max_rss_mb"], lambda v: f"{v:.0f} MB"),

@@ -1,6 +1,9 @@
 //! Full RGB-D tracking per frame (extract, match, optimise, map) on a gallery tour:
 //! `cargo bench -p slamnav-slam --bench tracking`. One thread. Frames are rendered before
-//! timing starts; the tracker runs the sequence in order, restarting at its end.
+//! timing starts; the tracker runs the sequence in order, restarting at its end. Each size runs
+//! twice in the same process: with the default settings, and as the baseline without local
+//! mapping (no neighbour fusion, local bundle adjustment or keyframe culling), so that what the
+//! local mapping adds to a frame, amortised over the keyframes, is measured in one run.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 
@@ -48,20 +51,32 @@ fn bench_tracking(c: &mut Criterion) {
     let mut group = c.benchmark_group("tracking");
     for (w, h) in [(640u32, 480u32), (320, 240)] {
         let seq = sequence(w, h);
-        let mut tracker = Tracker::new(seq.camera, TrackerConfig::for_image(w));
-        let mut k = 0usize;
-        group.bench_function(format!("gallery/{w}x{h}"), |b| {
-            b.iter(|| {
-                if k == 0 {
-                    tracker.reset();
-                    tracker.set_initial_pose(seq.frames[0].2);
-                }
-                let (gray, depth, _) = &seq.frames[k];
-                let r = tracker.track(gray, depth, k as f64 * DT).expect("valid frame");
-                k = (k + 1) % seq.frames.len();
-                black_box(r.tracked)
-            })
-        });
+        let without_local_mapping = TrackerConfig {
+            fusion_neighbours: 0,
+            fusion_second_neighbours: 0,
+            local_ba_keyframes: 0,
+            culling_redundancy: 0.0,
+            ..TrackerConfig::for_image(w)
+        };
+        for (name, config) in [
+            (format!("gallery/{w}x{h}"), TrackerConfig::for_image(w)),
+            (format!("gallery/{w}x{h}/without local mapping"), without_local_mapping),
+        ] {
+            let mut tracker = Tracker::new(seq.camera, config);
+            let mut k = 0usize;
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    if k == 0 {
+                        tracker.reset();
+                        tracker.set_initial_pose(seq.frames[0].2);
+                    }
+                    let (gray, depth, _) = &seq.frames[k];
+                    let r = tracker.track(gray, depth, k as f64 * DT).expect("valid frame");
+                    k = (k + 1) % seq.frames.len();
+                    black_box(r.tracked)
+                })
+            });
+        }
     }
     group.finish();
 }
