@@ -176,9 +176,7 @@ impl RuntimeConfig {
 
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
         let bad = |key: &str, reason: String| ConfigError::Invalid { file: file.into(), key: key.into(), reason };
-        let positive = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(key, format!("must be a positive number, got {v}"))) }
-        };
+        let positive = |key: &str, v: f64| crate::io::positive(key, v).map_err(|p| bad(&p.key, p.reason));
         let c = &self.control;
         positive("loop.period_s", c.period_s)?;
         if c.period_s > MAX_PERIOD_S {
