@@ -107,7 +107,7 @@ fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
     let key = rmw7.publish_key("tb3/cmd_vel", TWIST);
     assert!(key.starts_with("7/tb3/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_"));
     let subscriber = listener.declare_subscriber(key.as_str()).wait().unwrap();
-    let mut drive = ZenohDrive::new(&robot, &rmw7, "/tb3/cmd_vel", false, None).unwrap();
+    let mut drive = ZenohDrive::new(&robot, &rmw7, "/tb3/cmd_vel", false, None, false).unwrap();
     let cmd = DriveCommand { linear_mps: 0.04, angular_radps: 0.02 };
     let deadline = Instant::now() + Duration::from_secs(10);
     let mut seen = Vec::new();
@@ -140,7 +140,7 @@ fn rmw_zenoh_style_uses_the_typed_key_and_the_attachment() {
 fn twist_arrives_byte_exact() {
     let (listener, robot) = pair();
     let subscriber = listener.declare_subscriber("cmd_vel").wait().unwrap();
-    let mut drive = ZenohDrive::new(&robot, &Graph::default(), "cmd_vel", false, None).unwrap();
+    let mut drive = ZenohDrive::new(&robot, &Graph::default(), "cmd_vel", false, None, false).unwrap();
 
     let cmd = DriveCommand { linear_mps: 0.05, angular_radps: -0.08 };
     let want = to_cdr(&twist(0.05, -0.08)).unwrap();
@@ -225,7 +225,7 @@ fn on_humble_keys_carry_no_type_hash_and_goals_from_humble_are_heard() {
     assert_eq!(humble.publish_key("cmd_vel", TWIST), humble_key);
     let on_humble = listener.declare_subscriber(humble_key).wait().unwrap();
     let on_jazzy = listener.declare_subscriber(jazzy.publish_key("cmd_vel", TWIST)).wait().unwrap();
-    let mut drive = ZenohDrive::new(&robot, &humble, "cmd_vel", false, None).unwrap();
+    let mut drive = ZenohDrive::new(&robot, &humble, "cmd_vel", false, None, false).unwrap();
     let mut goals = Ros2Goals::new(&robot, &humble, "goal_pose").unwrap();
     let rviz = listener.declare_publisher(humble.publish_key("goal_pose", POSE_STAMPED)).wait().unwrap();
     assert!(rviz.key_expr().as_str().ends_with("/TypeHashNotSupported"));

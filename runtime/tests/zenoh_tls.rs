@@ -58,7 +58,7 @@ fn session(
 /// Commands that reach `robot` on `cmd_vel` from a drive on `session` within `wait`.
 fn commands_arriving(robot: &zenoh::Session, session: &zenoh::Session, wait: Duration) -> usize {
     let subscriber = robot.declare_subscriber("cmd_vel").wait().unwrap();
-    let mut drive = ZenohDrive::new(session, &Graph::default(), "cmd_vel", false, None).unwrap();
+    let mut drive = ZenohDrive::new(session, &Graph::default(), "cmd_vel", false, None, false).unwrap();
     let deadline = Instant::now() + wait;
     let mut got = 0;
     while Instant::now() < deadline {

@@ -91,7 +91,8 @@ pub struct LoopConfig {
     #[serde(default = "yes")]
     pub end_on_collision: bool,
     /// Lock-step with a camera over the network (hardware-in-the-loop): how long a period waits
-    /// for its frame, wall seconds, before it goes on without one.
+    /// for its frame, wall seconds, before it goes on without one (the first frame is waited for
+    /// 10 s at least, within `exit_without_frames_s`: the run starts with it).
     #[serde(default = "default_frame_wait")]
     pub frame_wait_s: f64,
     /// When no frame has arrived for this long (wall time, seconds), end the run as

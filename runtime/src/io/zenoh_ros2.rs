@@ -28,15 +28,40 @@ pub struct RosPublisher {
 }
 
 impl RosPublisher {
+    /// A publisher whose messages the transport may drop when its queue is full (a newer one
+    /// follows within a period).
     pub fn new(session: &zenoh::Session, graph: &Graph, topic: &str, ty: RosType) -> Result<Self, IoError> {
+        Self::with_congestion(session, graph, topic, ty, zenoh::qos::CongestionControl::Drop)
+    }
+
+    /// A publisher with the given congestion control: `Block` where no message may be lost.
+    pub fn with_congestion(
+        session: &zenoh::Session,
+        graph: &Graph,
+        topic: &str,
+        ty: RosType,
+        congestion: zenoh::qos::CongestionControl,
+    ) -> Result<Self, IoError> {
         let key = graph.publish_key(topic, ty);
-        Self::on_key(session, key, graph.style == KeyStyle::RmwZenoh)
+        Self::declare(session, key, graph.style == KeyStyle::RmwZenoh, congestion)
     }
 
     /// On an explicit key (`rmw`: with rmw_zenoh's attachment).
     pub fn on_key(session: &zenoh::Session, key: String, rmw: bool) -> Result<Self, IoError> {
-        let publisher =
-            session.declare_publisher(key.clone()).wait().map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
+        Self::declare(session, key, rmw, zenoh::qos::CongestionControl::Drop)
+    }
+
+    fn declare(
+        session: &zenoh::Session,
+        key: String,
+        rmw: bool,
+        congestion: zenoh::qos::CongestionControl,
+    ) -> Result<Self, IoError> {
+        let publisher = session
+            .declare_publisher(key.clone())
+            .congestion_control(congestion)
+            .wait()
+            .map_err(|e| unavailable(&format!("zenoh key {key}"), e))?;
         Ok(Self { publisher, key, rmw: rmw.then(|| (session.zid().to_le_bytes(), 0)) })
     }
 

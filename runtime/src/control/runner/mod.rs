@@ -31,6 +31,23 @@ mod timing;
 /// slice whatever `loop.frame_wait_s` is.
 const SIGNAL_POLL: Duration = Duration::from_millis(100);
 
+/// Lock-step: the first frame is waited for at least this long, wall seconds. Before it there
+/// is nothing to decide on, and a command sent without it would move a simulated camera's robot
+/// a period before the runtime has seen it, so the episode would start a period late: a network
+/// camera's first frames are lost while the runtime's subscription is still on its way to it
+/// (seconds over TLS on a loaded machine), however often the camera offers them again.
+const FIRST_FRAME_WAIT_S: f64 = 10.0;
+
+/// How long a lock-step period waits for its frame: `loop.frame_wait_s`, and for the first frame
+/// [`FIRST_FRAME_WAIT_S`] at least, within `loop.exit_without_frames_s` where that is set.
+fn lockstep_wait_s(opts: &RunOptions, seen_a_frame: bool) -> f64 {
+    if seen_a_frame {
+        return opts.frame_wait_s;
+    }
+    let first = opts.frame_wait_s.max(FIRST_FRAME_WAIT_S);
+    opts.exit_without_frames_s.map_or(first, |limit| first.min(limit.max(opts.frame_wait_s)))
+}
+
 /// A lock-step wait for the period's frame that a signal cuts short (it then reports no frame;
 /// the loop sees the signal and stops the robot). Sources that answer at once are asked once.
 fn wait_interruptibly(
@@ -218,7 +235,8 @@ impl Runner<'_> {
             let fetched = if opts.realtime {
                 self.camera.next_frame(&mut frame)
             } else {
-                wait_interruptibly(&mut *self.camera, &mut frame, Duration::from_secs_f64(opts.frame_wait_s), shutdown)
+                let wait_s = lockstep_wait_s(opts, state.last_frame_at.is_some());
+                wait_interruptibly(&mut *self.camera, &mut frame, Duration::from_secs_f64(wait_s), shutdown)
             };
             let got = match fetched {
                 Ok(g) => g,
@@ -574,7 +592,28 @@ impl LoopState {
 
 #[cfg(test)]
 mod tests {
-    use super::RunOutcome;
+    use super::{FIRST_FRAME_WAIT_S, RunOptions, RunOutcome, lockstep_wait_s};
+
+    #[test]
+    fn lock_step_waits_longer_for_its_first_frame_within_the_no_frames_limit() {
+        let opts = RunOptions {
+            period_s: 0.1,
+            realtime: false,
+            max_duration_s: 60.0,
+            lost_timeout_s: 5.0,
+            goal_tolerance_m: 0.5,
+            status_every_s: 0.0,
+            end_on_collision: true,
+            frame_wait_s: 2.0,
+            exit_without_frames_s: None,
+        };
+        assert_eq!(lockstep_wait_s(&opts, true), 2.0, "after the first frame: loop.frame_wait_s");
+        assert_eq!(lockstep_wait_s(&opts, false), FIRST_FRAME_WAIT_S, "the first frame: longer");
+        let quick = RunOptions { exit_without_frames_s: Some(3.0), ..opts };
+        assert_eq!(lockstep_wait_s(&quick, false), 3.0, "never past the no-frames limit");
+        let slow = RunOptions { frame_wait_s: 12.0, ..opts };
+        assert_eq!(lockstep_wait_s(&slow, false), 12.0, "never shorter than loop.frame_wait_s");
+    }
 
     #[test]
     fn console_and_json_spell_outcomes_alike() {

@@ -65,7 +65,16 @@ impl SinkKind for ZenohDriveConfig {
     fn open(&self, edges: &mut Edges) -> Result<Box<dyn DriveSink>, IoError> {
         let graph = edges.drive_graph.clone().unwrap_or_default();
         let status_key = edges.status_key.clone();
-        Ok(Box::new(ZenohDrive::new(edges.net.session()?, &graph, &self.key, self.stamped, status_key.as_deref())?))
+        // Lock-step: every command is a period of the simulated robot's, so none may be lost.
+        let lossless = !edges.realtime;
+        Ok(Box::new(ZenohDrive::new(
+            edges.net.session()?,
+            &graph,
+            &self.key,
+            self.stamped,
+            status_key.as_deref(),
+            lossless,
+        )?))
     }
 
     #[cfg(not(feature = "zenoh"))]

@@ -18,15 +18,23 @@ pub struct ZenohDrive {
 impl ZenohDrive {
     /// Publishes on `topic` of `graph` (zenoh-bridge-ros2dds: the key is the resolved topic;
     /// rmw_zenoh: the typed key, and every message carries the attachment rmw_zenoh reads).
+    ///
+    /// `lossless`: the transport blocks rather than drops a command when its queue is full. In
+    /// lock-step every command advances the simulated robot by one period, so a lost one would
+    /// put the runtime a period out of step with it; in real time a lost command is superseded
+    /// by the next period's, and the loop must not wait on the network.
     pub fn new(
         session: &zenoh::Session,
         graph: &crate::io::ros2::Graph,
         topic: &str,
         stamped: bool,
         status_key: Option<&str>,
+        lossless: bool,
     ) -> Result<Self, IoError> {
+        use zenoh::qos::CongestionControl;
         let ty = if stamped { crate::io::ros2::TWIST_STAMPED } else { crate::io::ros2::TWIST };
-        let publisher = crate::io::zenoh_ros2::RosPublisher::new(session, graph, topic, ty)?;
+        let congestion = if lossless { CongestionControl::Block } else { CongestionControl::Drop };
+        let publisher = crate::io::zenoh_ros2::RosPublisher::with_congestion(session, graph, topic, ty, congestion)?;
         let status = match status_key {
             Some(k) => Some(
                 session
