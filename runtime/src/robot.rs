@@ -311,10 +311,10 @@ fn ros2_node(_: &mut Net, cfg: &RuntimeConfig) -> Result<Ros2Node> {
     }
 }
 
-/// The error for a config that needs a crate feature this binary was built without (one
-/// wording for the run and for `--check-config`).
-fn not_built(what: &str, feature: &str) -> anyhow::Error {
-    anyhow::anyhow!("{what} needs a runtime built with the `{feature}` feature")
+/// The error for a config that needs a crate feature this binary was built without: the edges'
+/// own `IoError::NotBuilt`, so the run and `--check-config` word it alike.
+fn not_built(what: &str, feature: &'static str) -> anyhow::Error {
+    slamnav_runtime::io::IoError::NotBuilt { what: what.into(), feature }.into()
 }
 
 /// The crop a camera wider than the policy's field of view needs (None for one that is not),

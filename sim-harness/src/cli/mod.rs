@@ -4,6 +4,7 @@
 use anyhow::{Context, Result};
 
 use serde::Serialize;
+use slamnav_runtime::io::source::CAMERA_SIDES_PX;
 use slamnav_sim::commands;
 use slamnav_sim::mdp::env::PoseSource;
 use slamnav_world::{CameraConfig, RobotConfig, load_world};
@@ -19,9 +20,6 @@ pub struct CameraArgs {
     height: u32,
 }
 
-/// The image sides a simulated camera may have, pixels (the runtime's config takes the same).
-const CAMERA_SIDE_PX: std::ops::RangeInclusive<u32> = 16..=4096;
-
 impl CameraArgs {
     fn camera(&self) -> Result<CameraConfig> {
         check_camera_size("--width/--height", self.width, self.height)?;
@@ -29,13 +27,13 @@ impl CameraArgs {
     }
 }
 
-/// Refuses an image size outside [`CAMERA_SIDE_PX`], naming the flag.
+/// Refuses an image size outside the runtime config's [`CAMERA_SIDES_PX`], naming the flag.
 fn check_camera_size(flag: &str, width: u32, height: u32) -> Result<()> {
     anyhow::ensure!(
-        CAMERA_SIDE_PX.contains(&width) && CAMERA_SIDE_PX.contains(&height),
+        CAMERA_SIDES_PX.contains(&width) && CAMERA_SIDES_PX.contains(&height),
         "{flag} {width} {height}: each side must be {}–{} pixels",
-        CAMERA_SIDE_PX.start(),
-        CAMERA_SIDE_PX.end()
+        CAMERA_SIDES_PX.start(),
+        CAMERA_SIDES_PX.end()
     );
     Ok(())
 }

@@ -79,10 +79,7 @@ impl SourceKind for SimCameraConfig {
 
     #[cfg(feature = "sim")]
     fn model_before_opening(&self) -> Result<Option<PinholeCamera>, IoError> {
-        slamnav_world::load_world(&self.world).map_err(|e| IoError::Unavailable {
-            what: format!("camera.world = \"{}\"", self.world),
-            reason: e.to_string(),
-        })?;
+        self.world()?;
         Ok(Some(pinhole_of(&self.camera())))
     }
 
@@ -93,10 +90,7 @@ impl SourceKind for SimCameraConfig {
 
     #[cfg(feature = "sim")]
     fn open(&self, edges: &mut Edges, _drive: Option<&mut dyn DriveSink>) -> Result<OpenedCamera, IoError> {
-        let world = slamnav_world::load_world(&self.world).map_err(|e| IoError::Unavailable {
-            what: format!("camera.world = \"{}\"", self.world),
-            reason: e.to_string(),
-        })?;
+        let world = self.world()?;
         let [x, y, yaw] = self.start;
         let description = format!(
             "embedded simulator: '{}', start ({x:.2}, {y:.2}, {yaw:.2}), {}×{} at {:.0}°",
@@ -121,6 +115,15 @@ impl SourceKind for SimCameraConfig {
 }
 
 impl SimCameraConfig {
+    /// The world this section names, or why it does not load (naming `camera.world`).
+    #[cfg(feature = "sim")]
+    fn world(&self) -> Result<slamnav_world::World, IoError> {
+        slamnav_world::load_world(&self.world).map_err(|e| IoError::Unavailable {
+            what: format!("camera.world = \"{}\"", self.world),
+            reason: e.to_string(),
+        })
+    }
+
     /// The simulated camera this section describes.
     #[cfg(feature = "sim")]
     pub fn camera(&self) -> slamnav_world::CameraConfig {
