@@ -253,16 +253,21 @@ fn levenberg_marquardt(
             by_point[o.point].push(k);
         }
     }
+    // Blocks of the normal equations, and W_ij per observation with a free pose (the
+    // pose-point coupling): allocated once, refilled every iteration.
+    let mut u = vec![Matrix6::<f64>::zeros(); n_free];
+    let mut bp = vec![Vector6::<f64>::zeros(); n_free];
+    let mut v = vec![Matrix3::<f64>::zeros(); n_points];
+    let mut bx = vec![Vector3::<f64>::zeros(); n_points];
+    let mut w: Vec<Option<Matrix6x3<f64>>> = vec![None; problem.observations.len()];
     let mut taken = 0;
     for _ in 0..max_iterations {
         taken += 1;
-        // Blocks of the normal equations.
-        let mut u = vec![Matrix6::<f64>::zeros(); n_free];
-        let mut bp = vec![Vector6::<f64>::zeros(); n_free];
-        let mut v = vec![Matrix3::<f64>::zeros(); n_points];
-        let mut bx = vec![Vector3::<f64>::zeros(); n_points];
-        // W_ij per observation with a free pose (pose-point coupling).
-        let mut w: Vec<Option<Matrix6x3<f64>>> = vec![None; problem.observations.len()];
+        u.fill(Matrix6::zeros());
+        bp.fill(Vector6::zeros());
+        v.fill(Matrix3::zeros());
+        bx.fill(Vector3::zeros());
+        w.fill(None);
         let rotations: Vec<Matrix3<f64>> =
             problem.poses.iter().map(|p| p.camera_from_world.rotation.to_rotation_matrix().into_inner()).collect();
         for (k, o) in problem.observations.iter().enumerate() {
@@ -351,30 +356,38 @@ fn solve_damped(
     // V_j⁻¹ (damped); a point seen too weakly to invert is held still (δx = 0).
     let v_inv: Vec<Option<Matrix3<f64>>> = v.iter().map(|m| damp3(m).try_inverse()).collect();
     let dim = 6 * n_free;
-    let mut s = DMatrix::<f64>::zeros(dim, dim);
+    // The reduced system's lower triangle as 6 × 6 blocks (a, b), b ≤ a, at a * n_free + b:
+    // fixed-size blocks accumulate faster than views into the dense matrix. Cholesky reads only
+    // the lower triangle of S (nalgebra's `Cholesky::new`), so the upper one is never formed.
+    let mut blocks = vec![Matrix6::<f64>::zeros(); n_free * n_free];
     let mut rhs = DVector::<f64>::zeros(dim);
     for (f, (uf, bf)) in u.iter().zip(bp).enumerate() {
         let mut d = *uf;
         for k in 0..6 {
             d[(k, k)] += lambda * uf[(k, k)].max(1e-9);
         }
-        s.fixed_view_mut::<6, 6>(6 * f, 6 * f).copy_from(&d);
+        blocks[f * n_free + f] = d;
         rhs.fixed_rows_mut::<6>(6 * f).copy_from(bf);
     }
+    let mut couplings: Vec<(usize, Matrix6x3<f64>)> = Vec::new();
     for (j, obs) in by_point.iter().enumerate() {
         let Some(vi) = v_inv[j] else { continue };
-        let couplings: Vec<(usize, Matrix6x3<f64>)> =
-            obs.iter().filter_map(|&k| Some((free_index[problem.observations[k].pose]?, w[k]?))).collect();
+        couplings.clear();
+        couplings.extend(obs.iter().filter_map(|&k| Some((free_index[problem.observations[k].pose]?, w[k]?))));
         for &(a, wa) in &couplings {
             let wa_vi = wa * vi;
             let r = wa_vi * bx[j];
             let mut block = rhs.fixed_rows_mut::<6>(6 * a);
             block -= r;
-            for &(b, wb) in &couplings {
-                let m = wa_vi * wb.transpose();
-                let mut sb = s.fixed_view_mut::<6, 6>(6 * a, 6 * b);
-                sb -= m;
+            for &(b, wb) in couplings.iter().filter(|(b, _)| *b <= a) {
+                blocks[a * n_free + b] -= wa_vi * wb.transpose();
             }
+        }
+    }
+    let mut s = DMatrix::<f64>::zeros(dim, dim);
+    for a in 0..n_free {
+        for b in 0..=a {
+            s.fixed_view_mut::<6, 6>(6 * a, 6 * b).copy_from(&blocks[a * n_free + b]);
         }
     }
     let dp = if dim > 0 { s.cholesky()?.solve(&rhs) } else { DVector::zeros(0) };
