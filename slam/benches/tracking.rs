@@ -1,6 +1,7 @@
 //! Full RGB-D tracking per frame (extract, match, optimise, map) on a gallery tour:
 //! `cargo bench -p slamnav-slam --bench tracking`. One thread. Frames are rendered before
-//! timing starts; the tracker runs the sequence in order, restarting at its end. Each size runs
+//! timing starts; each iteration tracks the whole sequence from a fresh map (criterion's
+//! throughput is frames per second; the time per frame is its inverse). Each size runs
 //! twice in the same process: with the default settings, and as the baseline without local
 //! mapping (no neighbour fusion, local bundle adjustment or keyframe culling), so that what the
 //! local mapping adds to a frame, amortised over the keyframes, is measured in one run.
@@ -10,7 +11,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Isometry2, Isometry3, Vector2};
 use slamnav_slam::image::GrayImage;
 use slamnav_slam::{PinholeCamera, Tracker, TrackerConfig};
@@ -49,6 +50,12 @@ fn sequence(w: u32, h: u32) -> Sequence {
 
 fn bench_tracking(c: &mut Criterion) {
     let mut group = c.benchmark_group("tracking");
+    // One iteration is the whole tour from a fresh map, so every sample holds the same
+    // keyframes and their local mapping: the time per frame is the tour's time over its frames
+    // (criterion's throughput), amortised exactly rather than by where a sample happened to
+    // fall in the sequence.
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(FRAMES as u64));
     for (w, h) in [(640u32, 480u32), (320, 240)] {
         let seq = sequence(w, h);
         let without_local_mapping = TrackerConfig {
@@ -63,17 +70,15 @@ fn bench_tracking(c: &mut Criterion) {
             (format!("gallery/{w}x{h}/without local mapping"), without_local_mapping),
         ] {
             let mut tracker = Tracker::new(seq.camera, config);
-            let mut k = 0usize;
             group.bench_function(name, |b| {
                 b.iter(|| {
-                    if k == 0 {
-                        tracker.reset();
-                        tracker.set_initial_pose(seq.frames[0].2);
+                    tracker.reset();
+                    tracker.set_initial_pose(seq.frames[0].2);
+                    let mut tracked = 0;
+                    for (k, (gray, depth, _)) in seq.frames.iter().enumerate() {
+                        tracked += tracker.track(gray, depth, k as f64 * DT).expect("valid frame").tracked;
                     }
-                    let (gray, depth, _) = &seq.frames[k];
-                    let r = tracker.track(gray, depth, k as f64 * DT).expect("valid frame");
-                    k = (k + 1) % seq.frames.len();
-                    black_box(r.tracked)
+                    black_box(tracked)
                 })
             });
         }
