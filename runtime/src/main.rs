@@ -91,6 +91,9 @@ struct SlamReport {
     /// share of Ok frames more than 10 / 15 cm off, wrong relocalisations.
     accuracy: Option<AccuracyReport>,
     median_ms: f64,
+    /// Time per frame over the sequence: local mapping, which runs on keyframes only, spread
+    /// over every frame (the median does not see it).
+    mean_ms: f64,
     p99_ms: f64,
     stage_median_ms: StageMedians,
 }
@@ -199,6 +202,7 @@ fn run_slam(
             "none (no ground truth)"
         },
         median_ms: percentile(&times, 0.5),
+        mean_ms: times.iter().sum::<f64>() / times.len().max(1) as f64,
         p99_ms: percentile(&times, 0.99),
         stage_median_ms: StageMedians {
             extract: percentile(&stages[0], 0.5),
@@ -260,7 +264,10 @@ fn main() -> Result<()> {
                         a.relocalisations
                     );
                 }
-                println!("tracking {:.2} ms median, {:.2} ms p99", r.median_ms, r.p99_ms);
+                println!(
+                    "tracking {:.2} ms median, {:.2} ms mean (local mapping amortised), {:.2} ms p99",
+                    r.median_ms, r.mean_ms, r.p99_ms
+                );
             }
         }
         Some(Command::CdrSamples) => {

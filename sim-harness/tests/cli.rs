@@ -221,3 +221,41 @@ fn eval_reports_each_episodes_outcome() {
     assert_eq!(successes / 2.0, v["success_rate"].as_f64().unwrap());
     assert!(per.iter().all(|e| e["steps"].as_u64().unwrap() > 0 && e["path_length_m"].as_f64().unwrap() >= 0.0));
 }
+
+#[test]
+fn slam_check_writes_one_named_column_per_field_and_agrees_with_its_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let report = last_json(&sim(&[
+        "slam-check",
+        "--world",
+        "gallery",
+        "--frames",
+        "60",
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--frames-out",
+        out,
+        "--json",
+    ]));
+    let text = std::fs::read_to_string(dir.path().join("gallery-320-1.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 60);
+    assert!(rows.iter().all(|r| r.len() == header.len()), "every row has a value per column: {header:?}");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let (state, keypoints, with_depth, error) =
+        (col("state"), col("keypoints"), col("keypoints_with_depth"), col("error_m"));
+    let ok_rows: Vec<&Vec<&str>> = rows.iter().filter(|r| r[state] == "ok").collect();
+    let tour = &report["tours"][0];
+    assert_eq!(ok_rows.len() as u64, tour["ok_frames"].as_u64().unwrap());
+    for r in &rows {
+        assert!(r[with_depth].parse::<usize>().unwrap() <= r[keypoints].parse::<usize>().unwrap());
+    }
+    // The error column is the one the report's worst Ok error is taken from.
+    let worst = ok_rows.iter().map(|r| r[error].parse::<f64>().unwrap()).fold(0.0, f64::max);
+    assert!((worst - tour["worst_ok_error_m"].as_f64().unwrap()).abs() < 1e-4, "{worst} against {tour}");
+}

@@ -46,6 +46,8 @@ pub struct SlamCheckReport {
     pub map_points: usize,
     /// Tracking time per frame, milliseconds (this machine, one thread).
     pub median_ms: f64,
+    /// The tour's time over its frames: local mapping, which runs on keyframes only, amortised.
+    pub mean_ms: f64,
     pub p99_ms: f64,
 }
 
@@ -102,7 +104,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let dt = 1.0 / CAMERA_RATE_HZ;
     let mut check = AccuracyCheck::new();
     let mut times = Vec::with_capacity(opts.frames);
-    let mut lines = String::from("frame,state,keypoints,tracked,sigma_m,error_m,relocalised,keyframe\n");
+    let mut lines = String::from("frame,state,keypoints,keypoints_with_depth,tracked,sigma_m,error_m,relocalised,keyframe\n");
     for i in 0..opts.frames {
         if i > 0 {
             follower.step(world, dt)?;
@@ -157,6 +159,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         keyframes: tracker.map().keyframes.len(),
         map_points: tracker.map().points().len(),
         median_ms: quantile(&mut times.clone(), 0.5),
+        mean_ms: times.iter().sum::<f64>() / times.len().max(1) as f64,
         p99_ms: quantile(&mut times, 0.99),
     })
 }
