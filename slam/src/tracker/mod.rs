@@ -107,6 +107,15 @@ pub struct TrackerConfig {
     /// (a robot cannot teleport; repeated texture can fool descriptor matching).
     pub max_speed_mps: f64,
     pub reloc_slack_m: f64,
+    /// The same reach between consecutive tracked frames: a pose farther from the last
+    /// frame's than `max_speed_mps` allows in the time between them, plus this slack, is Lost.
+    /// Tracking can snap onto mismatched points in one frame (measured on env1's tour at
+    /// 640 × 480: 2.7 → 21 cm off from one frame to the next, 60 → 240 inliers, and the
+    /// pose's σ back below the consistency check's bound two frames later), a jump no robot
+    /// makes; a well-tracked pose moves a few millimetres a frame more than the robot did.
+    /// 10 cm: at 5 cm the check also fired on env3's tour at 320 × 240 where a pose 7 cm off
+    /// snapped back towards the truth, and lost the rest of the tour.
+    pub frame_jump_slack_m: f64,
     /// A relocalised pose is reported only after this many consecutive frames have tracked the
     /// local map from it (until then the state stays Lost and nothing is mapped): a pose found
     /// by descriptor matching alone may be an alias, which the next frames do not confirm.
@@ -142,7 +151,9 @@ pub struct TrackerConfig {
     /// How relocalisation forms pose hypotheses from a candidate keyframe's matches.
     pub reloc_solver: RelocSolver,
     /// Covisible keyframes used to triangulate points that have no depth (beyond the sensor's
-    /// range); 0 disables triangulation.
+    /// range); 0 disables triangulation. ORB-SLAM2's 10: with 4, env3's tour at 320 × 240
+    /// faced far texture for 11 s on few points and drifted to 16 cm while Ok (3 noise seeds;
+    /// 13.4 cm with 10, and 1.1 → 1.0 cm ATE in the textured rooms).
     pub triangulation_neighbours: usize,
     /// Neighbour fusion after each keyframe: its best covisibles, and theirs (ORB-SLAM2: 10
     /// and 5 for RGB-D); 0 disables fusion.
@@ -175,7 +186,7 @@ impl Default for TrackerConfig {
             fps: 30.0,
             local_keyframes: 30,
             reloc_candidates: 8,
-            triangulation_neighbours: 4,
+            triangulation_neighbours: 10,
             fusion_neighbours: 10,
             fusion_second_neighbours: 5,
             local_ba_keyframes: 20,
@@ -189,6 +200,7 @@ impl Default for TrackerConfig {
             disparity_sigma_px: 0.5,
             max_speed_mps: 1.0,
             reloc_slack_m: 0.3,
+            frame_jump_slack_m: 0.1,
             reloc_confirm_frames: 3,
             max_position_sigma_m: 0.012,
             max_position_sigma_reloc_m: 0.008,
@@ -376,6 +388,16 @@ impl Tracker {
     }
 
     /// Refills `tracked_positions` from the current frame (no allocation once it has grown).
+    /// Whether the current pose is within the robot's reach of the last frame's (true when
+    /// the last frame was not tracked: relocalisation has its own bound).
+    fn reachable_from_last_frame(&self) -> bool {
+        let (Some(current), Some(last)) = (self.current.as_ref(), self.last.as_ref()) else { return true };
+        let (Some(now), Some(before)) = (current.camera_from_world, last.camera_from_world) else { return true };
+        let moved = (now.inverse() * Point3::origin() - before.inverse() * Point3::origin()).norm();
+        let dt = (current.timestamp - last.timestamp).abs();
+        moved <= self.config.max_speed_mps * dt + self.config.frame_jump_slack_m
+    }
+
     fn gather_tracked_positions(&mut self) {
         self.tracked_positions.clear();
         let Some(frame) = self.current.as_ref() else { return };
@@ -449,7 +471,7 @@ impl Tracker {
                 if !ok {
                     ok = self.track_reference_keyframe(&mut times);
                 }
-                ok && self.track_local_map(&mut times)
+                ok && self.track_local_map(&mut times) && self.reachable_from_last_frame()
             }
             TrackingState::Lost => {
                 relocalised = self.relocalise(&mut times);

@@ -168,7 +168,9 @@ fn the_reference_keyframe_takes_over_when_the_motion_model_predicts_wrong() {
     let scene = Scene::new(4);
     let mut t = tracker();
     // 20 cm sideways per frame, then a sudden stop: the model predicts 20 cm (≈ 29 px at 2 m)
-    // from where the camera is, beyond its search window.
+    // from where the camera is, beyond its search window. A camera this fast (6 m/s) is
+    // declared to the frame-to-frame reach check, which is tested on its own below.
+    t.config.max_speed_mps = 10.0;
     for k in 0..2 {
         assert_eq!(track(&mut t, &scene, &pose(0.2 * f64::from(k), 0.0, 0.0), k).state, TrackingState::Ok);
     }
@@ -373,4 +375,29 @@ fn the_consistency_check_loses_a_pose_that_the_points_do_not_determine() {
         "σ {} m for a view that cannot place the camera",
         est.position_sigma_m
     );
+}
+
+#[test]
+fn a_pose_that_jumps_farther_than_the_robot_can_move_in_a_frame_is_lost() {
+    let scene = Scene::new(13);
+    // 1 m/s at 30 frames per second with 10 cm of slack reaches 13 cm in one frame.
+    let reach = |t: &Tracker| t.config.max_speed_mps / FPS + t.config.frame_jump_slack_m;
+    let mut t = tracker();
+    assert!((reach(&t) - 0.1333).abs() < 1e-3);
+    assert_eq!(track(&mut t, &scene, &Isometry3::identity(), 0).state, TrackingState::Ok);
+    // Within reach: tracked, whatever stage found the pose.
+    let r = track(&mut t, &scene, &pose(0.1, 0.0, 0.0), 1);
+    assert_eq!(r.state, TrackingState::Ok);
+    // 40 cm in one frame: the reference keyframe's descriptors place it exactly (the views
+    // are exact), yet no robot moved so: Lost, and not a pose to build on.
+    let r = track(&mut t, &scene, &pose(0.5, 0.0, 0.0), 2);
+    assert_eq!(r.state, TrackingState::Lost, "a 40 cm jump in one frame was reported Ok");
+    assert!(r.world_from_camera.is_none());
+    // The same frames with the check off: the jump is tracked (so it is the check that lost it).
+    let mut unchecked = tracker();
+    unchecked.config.frame_jump_slack_m = f64::INFINITY;
+    for (k, x) in [0.0, 0.1, 0.5].into_iter().enumerate() {
+        let r = track(&mut unchecked, &scene, &pose(x, 0.0, 0.0), k as u32);
+        assert_eq!(r.state, TrackingState::Ok, "frame {k} at {x} m");
+    }
 }
