@@ -387,7 +387,6 @@ impl Tracker {
         self.tracked_positions.iter()
     }
 
-    /// Refills `tracked_positions` from the current frame (no allocation once it has grown).
     /// Whether the current pose is within the robot's reach of the last frame's (true when
     /// the last frame was not tracked: relocalisation has its own bound).
     fn reachable_from_last_frame(&self) -> bool {
@@ -398,6 +397,7 @@ impl Tracker {
         moved <= self.config.max_speed_mps * dt + self.config.frame_jump_slack_m
     }
 
+    /// Refills `tracked_positions` from the current frame (no allocation once it has grown).
     fn gather_tracked_positions(&mut self) {
         self.tracked_positions.clear();
         let Some(frame) = self.current.as_ref() else { return };
