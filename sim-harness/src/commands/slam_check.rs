@@ -104,7 +104,8 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let dt = 1.0 / CAMERA_RATE_HZ;
     let mut check = AccuracyCheck::new();
     let mut times = Vec::with_capacity(opts.frames);
-    let mut lines = String::from("frame,state,keypoints,keypoints_with_depth,tracked,sigma_m,error_m,relocalised,keyframe\n");
+    let mut lines =
+        String::from("frame,state,keypoints,keypoints_with_depth,tracked,sigma_m,error_m,relocalised,keyframe\n");
     for i in 0..opts.frames {
         if i > 0 {
             follower.step(world, dt)?;
