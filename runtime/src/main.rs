@@ -202,7 +202,7 @@ fn run_slam(
             "none (no ground truth)"
         },
         median_ms: percentile(&times, 0.5),
-        mean_ms: times.iter().sum::<f64>() / times.len().max(1) as f64,
+        mean_ms: slamnav_util::stats::mean(&times),
         p99_ms: percentile(&times, 0.99),
         stage_median_ms: StageMedians {
             extract: percentile(&stages[0], 0.5),

@@ -26,6 +26,15 @@ pub fn median(xs: &mut [f64]) -> f64 {
     if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
 }
 
+/// Arithmetic mean; 0 for an empty slice. For a per-frame time it is what a cost paid on some
+/// frames only (a keyframe's local mapping) adds to every frame, which the median does not see.
+pub fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
 /// z of a two-sided 95 % interval.
 const Z_95: f64 = 1.959_963_984_540_054;
 
@@ -62,6 +71,11 @@ mod tests {
         assert_eq!(quantile(&mut hundred, 0.99), 99.0);
         assert_eq!(median(&mut []), 0.0);
         assert_eq!(quantile(&mut [], 0.5), 0.0);
+        // One slow frame in ten moves the mean and not the median.
+        let frames = [2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 22.0];
+        assert_eq!(mean(&frames), 4.0);
+        assert_eq!(median(&mut frames.to_vec()), 2.0);
+        assert_eq!(mean(&[]), 0.0);
     }
 
     #[test]

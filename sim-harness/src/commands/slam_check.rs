@@ -160,7 +160,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         keyframes: tracker.map().keyframes.len(),
         map_points: tracker.map().points().len(),
         median_ms: quantile(&mut times.clone(), 0.5),
-        mean_ms: times.iter().sum::<f64>() / times.len().max(1) as f64,
+        mean_ms: slamnav_util::stats::mean(&times),
         p99_ms: quantile(&mut times, 0.99),
     })
 }
