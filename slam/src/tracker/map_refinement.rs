@@ -266,6 +266,8 @@ impl Tracker {
                             .and_then(|o| o.keypoints.get(**idx))
                             .is_some_and(|kp| kp.level <= level + 1)
                     })
+                    // Enough is enough (ORB-SLAM2 stops counting there too).
+                    .take(REDUNDANT_OBSERVERS)
                     .count();
                 redundant += usize::from(finer >= REDUNDANT_OBSERVERS);
             }
