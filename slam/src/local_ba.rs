@@ -356,17 +356,16 @@ fn solve_damped(
     // V_j⁻¹ (damped); a point seen too weakly to invert is held still (δx = 0).
     let v_inv: Vec<Option<Matrix3<f64>>> = v.iter().map(|m| damp3(m).try_inverse()).collect();
     let dim = 6 * n_free;
-    // The reduced system's lower triangle as 6 × 6 blocks (a, b), b ≤ a, at a * n_free + b:
-    // fixed-size blocks accumulate faster than views into the dense matrix. Cholesky reads only
-    // the lower triangle of S (nalgebra's `Cholesky::new`), so the upper one is never formed.
-    let mut blocks = vec![Matrix6::<f64>::zeros(); n_free * n_free];
+    // Cholesky reads only the lower triangle of S (nalgebra's `Cholesky::new`), so only the
+    // blocks (a, b) with b ≤ a are formed: half the pairs, and the same bits in what is read.
+    let mut s = DMatrix::<f64>::zeros(dim, dim);
     let mut rhs = DVector::<f64>::zeros(dim);
     for (f, (uf, bf)) in u.iter().zip(bp).enumerate() {
         let mut d = *uf;
         for k in 0..6 {
             d[(k, k)] += lambda * uf[(k, k)].max(1e-9);
         }
-        blocks[f * n_free + f] = d;
+        s.fixed_view_mut::<6, 6>(6 * f, 6 * f).copy_from(&d);
         rhs.fixed_rows_mut::<6>(6 * f).copy_from(bf);
     }
     let mut couplings: Vec<(usize, Matrix6x3<f64>)> = Vec::new();
@@ -380,14 +379,9 @@ fn solve_damped(
             let mut block = rhs.fixed_rows_mut::<6>(6 * a);
             block -= r;
             for &(b, wb) in couplings.iter().filter(|(b, _)| *b <= a) {
-                blocks[a * n_free + b] -= wa_vi * wb.transpose();
+                let mut sb = s.fixed_view_mut::<6, 6>(6 * a, 6 * b);
+                sb -= wa_vi * wb.transpose();
             }
-        }
-    }
-    let mut s = DMatrix::<f64>::zeros(dim, dim);
-    for a in 0..n_free {
-        for b in 0..=a {
-            s.fixed_view_mut::<6, 6>(6 * a, 6 * b).copy_from(&blocks[a * n_free + b]);
         }
     }
     let dp = if dim > 0 { s.cholesky()?.solve(&rhs) } else { DVector::zeros(0) };
