@@ -4,7 +4,9 @@
 //! throughput is frames per second; the time per frame is its inverse). Each size runs
 //! twice in the same process: with the default settings, and as the baseline without local
 //! mapping (no neighbour fusion, local bundle adjustment or keyframe culling), so that what the
-//! local mapping adds to a frame, amortised over the keyframes, is measured in one run.
+//! local mapping adds to a frame, amortised over the keyframes, is measured in one run. The
+//! refinement of a keyframe (fusion, local BA, culling) runs at the start of the next frame's
+//! `track` here, as in training; the robot runs it between frames, at the same CPU cost.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is how it fails
 
@@ -78,6 +80,9 @@ fn bench_tracking(c: &mut Criterion) {
                     for (k, (gray, depth, _)) in seq.frames.iter().enumerate() {
                         tracked += tracker.track(gray, depth, k as f64 * DT).expect("valid frame").tracked;
                     }
+                    // A keyframe's refinement is done at the start of the next frame's `track`;
+                    // the tour's last one is done here, so that every keyframe's is timed.
+                    tracker.refine_map();
                     black_box(tracked)
                 })
             });

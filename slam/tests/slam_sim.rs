@@ -176,6 +176,48 @@ fn same_input_same_trajectory() {
     assert_eq!(run(), run());
 }
 
+/// The robot refines the map after each command (`refine_map` between frames); training leaves
+/// it to the next `track`. Both must give the same tour, pose for pose and map for map — and the
+/// keyframe's own frame must be answered before its refinement, in both.
+#[test]
+fn refining_between_frames_or_in_the_next_one_gives_the_same_tour() {
+    let run = |between: bool| {
+        let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);
+        let mut tracker = Tracker::new(rig.camera, TrackerConfig::for_image(320));
+        let mut refined = 0;
+        let frames: Vec<_> = (0..150)
+            .map(|i| {
+                if i > 0 {
+                    if i < 90 { rig.drive(0.3, 0.0) } else { rig.drive(0.2, 0.4) }
+                }
+                let was_pending = tracker.refinement_pending();
+                let (r, _) = rig.track(&mut tracker);
+                // Left to this frame, the last keyframe's refinement is done first and timed.
+                assert_eq!(r.times.refine_ms > 0.0, was_pending, "frame {i}");
+                // A later keyframe (not the initial one) leaves its refinement pending.
+                assert_eq!(tracker.refinement_pending(), r.keyframe_inserted && i > 0, "frame {i}");
+                let tracked: Vec<_> = tracker.tracked_points().map(|p| p.coords).collect();
+                if between {
+                    refined += usize::from(tracker.refine_map());
+                    assert!(!tracker.refinement_pending());
+                }
+                (r.state, r.world_from_camera.map(|p| p.to_homogeneous()), r.tracked, r.keyframe_inserted, tracked)
+            })
+            .collect();
+        tracker.refine_map();
+        let map: Vec<_> = tracker.map_points().map(|p| p.coords).collect();
+        (frames, map, refined)
+    };
+    let (between, between_map, refinements) = run(true);
+    let (next, next_map, _) = run(false);
+    assert!(refinements >= 3, "the tour makes keyframes to refine: {refinements}");
+    assert_eq!(between.len(), next.len());
+    for (i, (a, b)) in between.iter().zip(&next).enumerate() {
+        assert_eq!(a, b, "frame {i}");
+    }
+    assert_eq!(between_map, next_map, "the final maps");
+}
+
 #[test]
 fn map_stays_within_its_limits() {
     let mut rig = Rig::new("gallery", 1.2, 1.0, 0.0);

@@ -41,7 +41,9 @@ impl Tracker {
     }
 
     /// Turns the current frame into a keyframe, adds its observations and new close points,
-    /// and runs the (synchronous) local mapping: covisibility, point culling, map bounds.
+    /// and runs the part of local mapping the frame's own result needs: covisibility, new
+    /// points, point culling, map bounds. The refinement (fusion, local BA, keyframe culling)
+    /// is left pending for `Tracker::refine_map`.
     pub(super) fn insert_keyframe(&mut self, initial: bool) {
         let Some(frame) = self.current.as_ref() else { return };
         let Some(pose) = frame.camera_from_world else { return };
@@ -100,11 +102,9 @@ impl Tracker {
         }
         self.cull_recent_points(id);
         self.recent_points.extend(new_points.iter().map(|(_, p)| *p));
+        // Fusion, local BA and culling wait for `refine_map` (see `map_refinement`).
         if !initial {
-            let merged = self.search_in_neighbours(id);
-            self.redirect(&merged);
-            self.local_bundle_adjustment(id);
-            self.cull_keyframes(id);
+            self.pending_refinement = Some(id);
         }
         self.reference = Some(id);
         self.last_keyframe_time = self.current.as_ref().map_or(0.0, |f| f.timestamp);

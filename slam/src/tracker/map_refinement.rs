@@ -1,9 +1,15 @@
-//! Refining the map around a new keyframe (the rest of ORB-SLAM2's `LocalMapping`, run inline
-//! after point creation): neighbour fusion (`SearchInNeighbors` / `Fuse`), local bundle
-//! adjustment, and the culling of redundant keyframes (`KeyFrameCulling`).
+//! Refining the map around a new keyframe (the rest of ORB-SLAM2's `LocalMapping`, after point
+//! creation): neighbour fusion (`SearchInNeighbors` / `Fuse`), local bundle adjustment, and the
+//! culling of redundant keyframes (`KeyFrameCulling`).
 //!
-//! Inline rather than on a thread: training and the robot then refine the same map at the same
-//! frame, so a policy meets on the robot the SLAM it was trained with, bit for bit.
+//! ORB-SLAM2 runs this on its own thread, so the frame that made the keyframe is answered
+//! without waiting for it, and the map changes under tracking whenever the thread gets there.
+//! Here it runs between frames: the keyframe's frame is answered from the map as tracking left
+//! it, and the refinement is done before the next frame is tracked — by `Tracker::refine_map`
+//! when the caller has time for it (the robot's loop, once the command is sent), else at the
+//! start of the next `track`. Either way the next frame meets the same refined map, so training
+//! (which never calls it) and the robot see the same SLAM bit for bit, and the robot's
+//! frame-to-command latency does not carry the refinement.
 
 use super::tracking::{PointView, view_of};
 use super::*;
@@ -20,6 +26,32 @@ const FUSE_CHI2_MONO: f64 = 5.99;
 const REDUNDANT_OBSERVERS: usize = 3;
 
 impl Tracker {
+    /// Whether a keyframe's refinement is waiting for `refine_map`.
+    pub fn refinement_pending(&self) -> bool {
+        self.pending_refinement.is_some()
+    }
+
+    /// Refines the map around the last keyframe, if that is still to do: fusion, local BA and
+    /// keyframe culling. Returns whether there was anything to refine. The next `track` does
+    /// it first otherwise; calling it earlier changes when the time is spent, not the result.
+    pub fn refine_map(&mut self) -> bool {
+        let Some(id) = self.pending_refinement.take() else { return false };
+        let merged = self.search_in_neighbours(id);
+        self.redirect(&merged);
+        self.local_bundle_adjustment(id);
+        self.cull_keyframes(id);
+        // Points merged away or gone with a culled keyframe no longer belong to the frames the
+        // next one is tracked from.
+        for frame in [self.current.as_mut(), self.last.as_mut()].into_iter().flatten() {
+            for p in frame.points.iter_mut() {
+                if p.is_some_and(|id| self.map.point(id).is_none()) {
+                    *p = None;
+                }
+            }
+        }
+        true
+    }
+
     /// ORB-SLAM2's `SearchInNeighbors`: the new keyframe's points are projected into its
     /// neighbours (the best covisibles and theirs) and theirs into it; a match to a keypoint
     /// without a point adds an observation, a match to one with another point merges the two

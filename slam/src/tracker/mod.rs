@@ -267,6 +267,9 @@ pub struct StageTimes {
     pub match_ms: f64,
     pub optimise_ms: f64,
     pub map_ms: f64,
+    /// The last keyframe's refinement, when the caller left it to this frame (see
+    /// `Tracker::refine_map`); 0 when it was done between the frames.
+    pub refine_ms: f64,
 }
 
 /// What tracking one frame produced.
@@ -323,6 +326,8 @@ pub struct Tracker {
     /// the map is hot in cache: the encoder reads them every period, and a map lookup per
     /// tracked point there costs it a cache miss each.
     tracked_positions: Vec<Point3<f64>>,
+    /// The keyframe whose fusion, local BA and culling `refine_map` has still to do.
+    pending_refinement: Option<KeyFrameId>,
 }
 
 impl Tracker {
@@ -357,6 +362,7 @@ impl Tracker {
             poorly_determined: 0,
             tracked_positions: Vec::new(),
             last_good_time: None,
+            pending_refinement: None,
         }
     }
 
@@ -374,6 +380,8 @@ impl Tracker {
         &self.camera
     }
 
+    /// The map as the last `track` left it: a new keyframe's fusion, local BA and culling are
+    /// in it once `refine_map` (or the next `track`) has run.
     pub fn map(&self) -> &Map {
         &self.map
     }
@@ -445,6 +453,10 @@ impl Tracker {
         timestamp: f64,
     ) -> TrackingResult {
         let mut times = StageTimes::default();
+        let t = Instant::now();
+        if self.refine_map() {
+            times.refine_ms = ms(t);
+        }
         let id = self.frames;
         self.frames += 1;
         // The previous frame becomes the motion model's last frame (moved, not copied).
