@@ -65,6 +65,13 @@ impl Pipeline {
         r.world_from_camera.filter(|_| r.state == TrackingState::Ok).map(|w| w * self.camera_from_robot)
     }
 
+    /// Refines the map around a new keyframe (fusion, local BA, culling) if one is pending;
+    /// returns whether it did. For the time after the command is sent: the next `sense` does
+    /// it first otherwise, with the same result (training leaves it to that).
+    pub fn refine_map(&mut self) -> bool {
+        self.tracker.refine_map()
+    }
+
     /// Encodes the observation for a robot at `map_from_robot` (SLAM's pose, or the truth for
     /// the ground-truth baselines) with the frame's depth image and the last command.
     pub fn encode(

@@ -495,10 +495,12 @@ fn report(s: &RunSummary, summary_json: Option<&Path>) -> Result<()> {
     .context("writing the run's summary to stdout")?;
     writeln!(
         out,
-        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; loop overhead {:.0} µs median, {:.0} µs in decision periods (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
+        "frame→command {:.2} ms median, {:.2} ms p99; SLAM {:.2} ms median; map refinement after the command {:.2} ms median, {:.2} ms p99 per keyframe; loop overhead {:.0} µs median, {:.0} µs in decision periods (encode {:.0} µs, actor {:.0} µs); RSS {} → {} MB; map ≤ {} points",
         s.frame_to_command.median_ms,
         s.frame_to_command.p99_ms,
         s.slam.median_ms,
+        s.map_refinement.median_ms,
+        s.map_refinement.p99_ms,
         s.loop_overhead.median_ms * 1e3,
         s.decision_overhead.median_ms * 1e3,
         s.encode.median_ms * 1e3,

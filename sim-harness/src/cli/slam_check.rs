@@ -98,7 +98,8 @@ pub fn run(args: Args) -> Result<()> {
                 println!(
                     "{} {}x{} seed {}: {} frames, {} Ok, {} lost, {} relocalisations ({} wrong); ATE {} cm, \
                      median {} cm, worst {} cm while Ok; {:.1} % of Ok > 10 cm, {:.1} % > 15 cm; {} keyframes, \
-                     {} points; {:.2} ms median, {:.2} ms p99",
+                     {} points; tracking {:.2} ms median, {:.2} ms p99; refinement {:.2} ms per keyframe \
+                     (median), all work {:.2} ms a frame (mean), {:.2} ms p99",
                     r.world,
                     r.width,
                     r.height,
@@ -116,7 +117,10 @@ pub fn run(args: Args) -> Result<()> {
                     r.keyframes,
                     r.map_points,
                     r.median_ms,
-                    r.p99_ms
+                    r.p99_ms,
+                    r.refine_median_ms,
+                    r.work_mean_ms,
+                    r.work_p99_ms
                 );
             }
             tours.push(r);

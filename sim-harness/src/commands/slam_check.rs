@@ -44,11 +44,19 @@ pub struct SlamCheckReport {
     pub accuracy: AccuracyReport,
     pub keyframes: usize,
     pub map_points: usize,
-    /// Tracking time per frame, milliseconds (this machine, one thread).
+    /// Tracking time per frame, frame in → pose out, milliseconds (this machine, one thread).
     pub median_ms: f64,
-    /// The tour's time over its frames: local mapping, which runs on keyframes only, amortised.
     pub mean_ms: f64,
     pub p99_ms: f64,
+    /// Map refinement (fusion, local BA, culling) per keyframe, run after the frame's pose is
+    /// out as the robot's loop runs it: median and p99, milliseconds.
+    pub refine_median_ms: f64,
+    pub refine_p99_ms: f64,
+    /// All the tracker's work over the tour's frames (tracking and refinement): the CPU time a
+    /// frame costs, local mapping amortised.
+    pub work_mean_ms: f64,
+    /// The same per frame (tracking, plus a keyframe's refinement): what must fit in a period.
+    pub work_p99_ms: f64,
 }
 
 /// `TrackerConfig::for_image(width)` with the keys of a TOML text over it (any subset of the
@@ -104,6 +112,8 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let dt = 1.0 / CAMERA_RATE_HZ;
     let mut check = AccuracyCheck::new();
     let mut times = Vec::with_capacity(opts.frames);
+    let mut refine_times = Vec::new();
+    let mut work_times = Vec::with_capacity(opts.frames);
     let mut lines =
         String::from("frame,state,keypoints,keypoints_with_depth,tracked,sigma_m,error_m,relocalised,keyframe\n");
     for i in 0..opts.frames {
@@ -126,7 +136,18 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         let r = tracker
             .track(&gray, &depth, i as f64 * dt)
             .map_err(|e| SimError::Invalid(format!("tracking frame {i}: {e}")))?;
-        times.push(t.elapsed().as_secs_f64() * 1e3);
+        let tracked_ms = t.elapsed().as_secs_f64() * 1e3;
+        times.push(tracked_ms);
+        // Refined after the pose is out, as the robot's loop does once its command is sent.
+        let t = Instant::now();
+        let refined_ms = if tracker.refine_map() {
+            let refine_ms = t.elapsed().as_secs_f64() * 1e3;
+            refine_times.push(refine_ms);
+            refine_ms
+        } else {
+            0.0
+        };
+        work_times.push(tracked_ms + refined_ms);
         if opts.frames_out.is_some() {
             let error =
                 r.world_from_camera.map_or(f64::NAN, |p| (p.translation.vector - truth.translation.vector).norm());
@@ -162,5 +183,9 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         median_ms: quantile(&mut times.clone(), 0.5),
         mean_ms: slamnav_util::stats::mean(&times),
         p99_ms: quantile(&mut times, 0.99),
+        refine_median_ms: quantile(&mut refine_times.clone(), 0.5),
+        refine_p99_ms: quantile(&mut refine_times, 0.99),
+        work_mean_ms: slamnav_util::stats::mean(&work_times),
+        work_p99_ms: quantile(&mut work_times, 0.99),
     })
 }

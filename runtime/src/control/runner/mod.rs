@@ -318,6 +318,13 @@ impl Runner<'_> {
             };
             // A status that cannot go out is a fault like any other (`run` sends the zero).
             self.drive.heartbeat(&beat)?;
+            // A new keyframe's map refinement (fusion, local BA, culling), off the command's
+            // path: the command is out, and the next frame would wait for it anyway. It is
+            // the period's work all the same (deadline accounting below counts it).
+            let t_refine = Instant::now();
+            if self.pipeline.refine_map() {
+                state.timings.refinement(t_refine.elapsed().as_secs_f64());
+            }
             state.count_stop(stop, time_s);
             if got {
                 state.timings.period(state.periods, (t_sent - t_frame).as_secs_f64(), sensed.slam_s, sensed.decided);
@@ -495,6 +502,7 @@ impl Runner<'_> {
             collided,
             frame_to_command: timing.frame_to_command,
             slam: timing.slam,
+            map_refinement: timing.map_refinement,
             loop_overhead: timing.loop_overhead,
             decision_overhead: timing.decision_overhead,
             encode: timing.encode,

@@ -78,6 +78,9 @@ pub struct RunSummary {
     /// Frame in → command out (SLAM + encode + actor + governor + send).
     pub frame_to_command: Percentiles,
     pub slam: Percentiles,
+    /// Map refinement after a new keyframe (fusion, local BA, culling), done once the
+    /// period's command is sent: per keyframe, not per period, and not in `frame_to_command`.
+    pub map_refinement: Percentiles,
     /// The loop's own work outside SLAM: encode + actor + governor + send, every period with
     /// a frame.
     pub loop_overhead: Percentiles,

@@ -26,6 +26,8 @@ impl LoopClock {
 pub(super) struct PeriodTimings {
     frame_to_command: Vec<f64>,
     slam: Vec<f64>,
+    refinement: Vec<f64>,
+    refinements: u64,
     overhead: Vec<f64>,
     decision_overhead: Vec<f64>,
     encode: Vec<f64>,
@@ -37,6 +39,7 @@ pub(super) struct PeriodTimings {
 pub(super) struct TimingSummary {
     pub(super) frame_to_command: Percentiles,
     pub(super) slam: Percentiles,
+    pub(super) map_refinement: Percentiles,
     pub(super) loop_overhead: Percentiles,
     pub(super) decision_overhead: Percentiles,
     pub(super) encode: Percentiles,
@@ -49,6 +52,8 @@ impl PeriodTimings {
         Self {
             frame_to_command: buffer(),
             slam: buffer(),
+            refinement: buffer(),
+            refinements: 0,
             overhead: buffer(),
             decision_overhead: buffer(),
             encode: buffer(),
@@ -61,6 +66,12 @@ impl PeriodTimings {
     pub(super) fn decision(&mut self, period: u64, encode_s: f64, actor_s: f64) {
         record(&mut self.encode, period, encode_s * 1e3);
         record(&mut self.actor, period, actor_s * 1e3);
+    }
+
+    /// A keyframe's map refinement, seconds (after the command; see `Pipeline::refine_map`).
+    pub(super) fn refinement(&mut self, refine_s: f64) {
+        record(&mut self.refinement, self.refinements, refine_s * 1e3);
+        self.refinements += 1;
     }
 
     /// A period with a frame: frame in → command out, and SLAM's share of it, seconds. The
@@ -80,6 +91,7 @@ impl PeriodTimings {
         TimingSummary {
             frame_to_command: percentiles(&mut self.frame_to_command),
             slam: percentiles(&mut self.slam),
+            map_refinement: percentiles(&mut self.refinement),
             loop_overhead: percentiles(&mut self.overhead),
             decision_overhead: percentiles(&mut self.decision_overhead),
             encode: percentiles(&mut self.encode),
