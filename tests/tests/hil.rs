@@ -265,7 +265,13 @@ fn an_unauthorised_publisher_cannot_move_the_robot() {
             seen += 1;
         }
     };
-    assert!(status.success(), "{}", slamnav_tests::tail(&sim.log_text()));
+    // The status names a signal where serve was killed without a word in its log.
+    assert!(
+        status.success(),
+        "serve: {status}\n{}\nruntime:\n{}",
+        slamnav_tests::tail(&sim.log_text()),
+        slamnav_tests::tail(&rt.log_text())
+    );
     assert!(rt.expect_exit(Duration::from_secs(20)).success(), "{}", rt.log_text());
     let report = hil.sim_report();
     assert_eq!(report["outcome"], "success", "{report}");
