@@ -6,9 +6,9 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 use slamnav_runtime::dataset::tum::{DatasetCamera, TumSequence, write_trajectory};
 use slamnav_slam::metrics::{AccuracyCheck, AccuracyReport, FrameVerdict, ate_rmse, ate_rmse_aligned, rpe_trans_rmse};
+use slamnav_slam::timing::{SequenceTimer, SequenceTimes};
 use slamnav_slam::{PinholeCamera, Tracker, TrackerConfig, TrackingState};
 use std::path::PathBuf;
-use std::time::Instant;
 
 #[derive(Parser)]
 #[command(name = "slamnav-runtime", version, about = "slamnav robot runtime and SLAM tools")]
@@ -90,18 +90,10 @@ struct SlamReport {
     /// Every Ok pose against the ground truth (None without one): worst error while Ok, the
     /// share of Ok frames more than 10 / 15 cm off, wrong relocalisations.
     accuracy: Option<AccuracyReport>,
-    /// Tracking time per frame, frame in → pose out.
-    median_ms: f64,
-    mean_ms: f64,
-    p99_ms: f64,
-    /// Map refinement (fusion, local BA, culling) per keyframe, run after the pose is out as
-    /// the robot's loop runs it.
-    refine_median_ms: f64,
-    refine_p99_ms: f64,
-    /// Tracking and refinement together over the frames: the CPU a frame costs, local
-    /// mapping amortised; and their per-frame p99 (what must fit in a control period).
-    work_mean_ms: f64,
-    work_p99_ms: f64,
+    /// Tracking and map refinement times, each refinement run after its frame's pose is out
+    /// as the robot's loop runs it.
+    #[serde(flatten)]
+    times: SequenceTimes,
     stage_median_ms: StageMedians,
 }
 
@@ -138,9 +130,7 @@ fn run_slam(
     let mut tracker = Tracker::new(camera, TrackerConfig::for_image(camera.width));
     let n = max_frames.unwrap_or(usize::MAX).min(seq.frames.len());
     let (mut tracked, mut lost, mut relocs) = (0, 0, 0);
-    let mut times = Vec::with_capacity(n);
-    let mut refine_times = Vec::new();
-    let mut work_times = Vec::with_capacity(n);
+    let mut timer = SequenceTimer::with_capacity(n);
     let mut stages: [Vec<f64>; 4] = Default::default();
     let mut trajectory: Vec<(f64, Isometry3<f64>)> = Vec::new();
     let mut pairs = Vec::new();
@@ -153,19 +143,7 @@ fn run_slam(
         {
             tracker.set_initial_pose(gt);
         }
-        let t = Instant::now();
-        let r = tracker.track(&gray, &depth, t_frame)?;
-        let tracked_ms = t.elapsed().as_secs_f64() * 1e3;
-        times.push(tracked_ms);
-        let t = Instant::now();
-        let refined_ms = if tracker.refine_map() {
-            let refine_ms = t.elapsed().as_secs_f64() * 1e3;
-            refine_times.push(refine_ms);
-            refine_ms
-        } else {
-            0.0
-        };
-        work_times.push(tracked_ms + refined_ms);
+        let r = timer.track(&mut tracker, &gray, &depth, t_frame)?;
         for (v, x) in stages.iter_mut().zip([r.times.extract_ms, r.times.match_ms, r.times.optimise_ms, r.times.map_ms])
         {
             v.push(x);
@@ -220,13 +198,7 @@ fn run_slam(
         } else {
             "none (no ground truth)"
         },
-        median_ms: percentile(&times, 0.5),
-        mean_ms: slamnav_util::stats::mean(&times),
-        p99_ms: percentile(&times, 0.99),
-        refine_median_ms: percentile(&refine_times, 0.5),
-        refine_p99_ms: percentile(&refine_times, 0.99),
-        work_mean_ms: slamnav_util::stats::mean(&work_times),
-        work_p99_ms: percentile(&work_times, 0.99),
+        times: timer.summary(),
         stage_median_ms: StageMedians {
             extract: percentile(&stages[0], 0.5),
             matching: percentile(&stages[1], 0.5),
@@ -290,7 +262,12 @@ fn main() -> Result<()> {
                 println!(
                     "tracking {:.2} ms median, {:.2} ms p99; refinement {:.2} ms per keyframe (median), \
                      {:.2} ms p99; all work {:.2} ms a frame (mean), {:.2} ms p99",
-                    r.median_ms, r.p99_ms, r.refine_median_ms, r.refine_p99_ms, r.work_mean_ms, r.work_p99_ms
+                    r.times.median_ms,
+                    r.times.p99_ms,
+                    r.times.refine_median_ms,
+                    r.times.refine_p99_ms,
+                    r.times.work_mean_ms,
+                    r.times.work_p99_ms
                 );
             }
         }

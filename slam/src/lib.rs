@@ -42,6 +42,7 @@ pub mod orb;
 pub mod orb_opencv;
 pub mod pnp;
 pub mod smoothing;
+pub mod timing;
 pub mod tracker;
 
 pub use camera::PinholeCamera;

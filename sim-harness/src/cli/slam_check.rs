@@ -116,11 +116,11 @@ pub fn run(args: Args) -> Result<()> {
                     100.0 * a.ok_over_15cm,
                     r.keyframes,
                     r.map_points,
-                    r.median_ms,
-                    r.p99_ms,
-                    r.refine_median_ms,
-                    r.work_mean_ms,
-                    r.work_p99_ms
+                    r.times.median_ms,
+                    r.times.p99_ms,
+                    r.times.refine_median_ms,
+                    r.times.work_mean_ms,
+                    r.times.work_p99_ms
                 );
             }
             tours.push(r);

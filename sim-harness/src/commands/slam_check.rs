@@ -11,10 +11,9 @@ use crate::tour::{TourDrive, TourFollower, read_waypoints};
 use serde::Serialize;
 use slamnav_slam::image::GrayImage;
 use slamnav_slam::metrics::{AccuracyCheck, AccuracyReport, FrameVerdict};
+use slamnav_slam::timing::{SequenceTimer, SequenceTimes};
 use slamnav_slam::{Tracker, TrackerConfig, TrackingState};
-use slamnav_util::stats::quantile;
 use slamnav_world::{CameraConfig, Renderer, RobotConfig, World};
-use std::time::Instant;
 
 /// One tour's settings.
 pub struct SlamCheckOptions {
@@ -44,19 +43,10 @@ pub struct SlamCheckReport {
     pub accuracy: AccuracyReport,
     pub keyframes: usize,
     pub map_points: usize,
-    /// Tracking time per frame, frame in → pose out, milliseconds (this machine, one thread).
-    pub median_ms: f64,
-    pub mean_ms: f64,
-    pub p99_ms: f64,
-    /// Map refinement (fusion, local BA, culling) per keyframe, run after the frame's pose is
-    /// out as the robot's loop runs it: median and p99, milliseconds.
-    pub refine_median_ms: f64,
-    pub refine_p99_ms: f64,
-    /// All the tracker's work over the tour's frames (tracking and refinement): the CPU time a
-    /// frame costs, local mapping amortised.
-    pub work_mean_ms: f64,
-    /// The same per frame (tracking, plus a keyframe's refinement): what must fit in a period.
-    pub work_p99_ms: f64,
+    /// Tracking and map refinement times, each refinement run after its frame's pose is out
+    /// as the robot's loop runs it.
+    #[serde(flatten)]
+    pub times: SequenceTimes,
 }
 
 /// `TrackerConfig::for_image(width)` with the keys of a TOML text over it (any subset of the
@@ -111,9 +101,7 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
     let mut depth = vec![0.0f32; w * h];
     let dt = 1.0 / CAMERA_RATE_HZ;
     let mut check = AccuracyCheck::new();
-    let mut times = Vec::with_capacity(opts.frames);
-    let mut refine_times = Vec::new();
-    let mut work_times = Vec::with_capacity(opts.frames);
+    let mut timer = SequenceTimer::with_capacity(opts.frames);
     let mut lines =
         String::from("frame,state,keypoints,keypoints_with_depth,tracked,sigma_m,error_m,relocalised,keyframe\n");
     for i in 0..opts.frames {
@@ -132,22 +120,9 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         if tracker.state() == TrackingState::NotInitialised {
             tracker.set_initial_pose(truth);
         }
-        let t = Instant::now();
-        let r = tracker
-            .track(&gray, &depth, i as f64 * dt)
+        let r = timer
+            .track(&mut tracker, &gray, &depth, i as f64 * dt)
             .map_err(|e| SimError::Invalid(format!("tracking frame {i}: {e}")))?;
-        let tracked_ms = t.elapsed().as_secs_f64() * 1e3;
-        times.push(tracked_ms);
-        // Refined after the pose is out, as the robot's loop does once its command is sent.
-        let t = Instant::now();
-        let refined_ms = if tracker.refine_map() {
-            let refine_ms = t.elapsed().as_secs_f64() * 1e3;
-            refine_times.push(refine_ms);
-            refine_ms
-        } else {
-            0.0
-        };
-        work_times.push(tracked_ms + refined_ms);
         if opts.frames_out.is_some() {
             let error =
                 r.world_from_camera.map_or(f64::NAN, |p| (p.translation.vector - truth.translation.vector).norm());
@@ -180,12 +155,6 @@ pub fn run(world: &World, opts: &SlamCheckOptions) -> Result<SlamCheckReport, Si
         accuracy: check.report(),
         keyframes: tracker.map().keyframes.len(),
         map_points: tracker.map().points().len(),
-        median_ms: quantile(&mut times.clone(), 0.5),
-        mean_ms: slamnav_util::stats::mean(&times),
-        p99_ms: quantile(&mut times, 0.99),
-        refine_median_ms: quantile(&mut refine_times.clone(), 0.5),
-        refine_p99_ms: quantile(&mut refine_times, 0.99),
-        work_mean_ms: slamnav_util::stats::mean(&work_times),
-        work_p99_ms: quantile(&mut work_times, 0.99),
+        times: timer.summary(),
     })
 }
